@@ -1,0 +1,17 @@
+"""lerobot-focal: the Focal-CVAE policy and the `aloha_rgbd` RGB-D sim env as a LeRobot plugin.
+
+Importing the package registers `FocalCVAEConfig` (policy type `focal_cvae`) and `AlohaRGBDEnvConfig`
+(env type `aloha_rgbd`). Both config modules are light: MuJoCo and the model are imported only when an
+env or a policy is built.
+"""
+
+from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+
+try:  # the env plugin lands separately; the policy must not depend on it
+    from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+except ModuleNotFoundError as err:  # pragma: no cover - only while the env module is absent
+    if err.name != "lerobot_focal.envs.configuration_aloha_rgbd":
+        raise
+    AlohaRGBDEnvConfig = None
+
+__all__ = ["AlohaRGBDEnvConfig", "FocalCVAEConfig"]

@@ -1,0 +1,257 @@
+"""Configuration of the Focal-CVAE policy (Shen, Huang, Song: "Efficient Bi-manipulation using RGBD
+Multi-model Fusion based on Attention Mechanism", section III).
+
+Registered with LeRobot as policy type ``focal_cvae``. This module imports nothing heavy, so LeRobot can
+import it while it parses the command line.
+"""
+
+import logging
+from dataclasses import dataclass, field
+from typing import Literal
+
+from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
+from lerobot.optim import AdamWConfig
+from lerobot.utils.constants import OBS_STATE
+
+OBS_VELOCITY = "observation.velocity"
+DEPTH_SUFFIX = "_depth"
+VALID_BACKBONES = ("resnet18", "resnet34", "resnet50")
+
+logger = logging.getLogger(__name__)
+
+
+@PreTrainedConfig.register_subclass("focal_cvae")
+@dataclass
+class FocalCVAEConfig(PreTrainedConfig):
+    """Configuration of `FocalCVAEPolicy`.
+
+    Inputs follow LeRobot's conventions: every camera ``observation.images.<cam>`` (RGB) may have a sibling
+    ``observation.images.<cam>_depth`` (1 x H x W, in the unit the dataset records, 0 or non-finite = no
+    measurement); ``observation.state`` holds joint positions and the optional ``observation.velocity``
+    joint velocities. ``action`` is the only output. Defaults reproduce the paper's simulated ALOHA setting
+    (ACT-sized transformer, chunk 100) with the cost-saving choices documented on each field.
+
+    The three ablation switches of the paper's Tables 5-6 are `use_depth`, `use_mfa` and `use_saliency`:
+    with all three off the network is ACT (ResNet tokens through a dense transformer encoder).
+    """
+
+    # Input / output structure.
+    n_obs_steps: int = 1
+    # k in a_{t:t+k}: number of future actions predicted per call.
+    chunk_size: int = 100
+    # Actions executed from each predicted chunk before the policy is queried again.
+    n_action_steps: int = 100
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.MEAN_STD,
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+        }
+    )
+
+    # Ablation switches (paper Tables 5-6).
+    # None: use depth when the dataset has `<cam>_depth` streams, else run RGB-only (logged). True: require
+    # depth (error without it). False: ignore depth even if present.
+    use_depth: bool | None = None
+    # Mixed focal attention (III.B) for the visual tokens; False = ACT-style flattened backbone tokens
+    # that only go through the dense (or saliency) transformer encoder.
+    use_mfa: bool = True
+    # Saliency attention (III.C, eq. 3) in the CVAE encoder and decoder; False = dense attention.
+    use_saliency: bool = True
+
+    # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
+    vision_backbone: str = "resnet18"
+    depth_backbone: str = "resnet18"
+    # torchvision weights name for the RGB trunk (e.g. "ResNet18_Weights.IMAGENET1K_V1"); None = random
+    # init, so nothing needs the network. The depth trunk's stem then gets the RGB filters summed.
+    pretrained_backbone_weights: str | None = None
+    replace_final_stride_with_dilation: bool = False
+    # Integer factor by which depth maps are area-downsampled before the depth ResNet. Depth is smooth
+    # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
+    # quarter; the focal cross-attention handles the smaller depth map. 1 = full resolution.
+    depth_downsample: int = 2
+
+    # Transformer widths shared by every block.
+    dim_model: int = 512
+    n_heads: int = 8
+    dim_feedforward: int = 3200
+    feedforward_activation: str = "relu"
+    pre_norm: bool = False
+    dropout: float = 0.1
+
+    # Mixed focal attention (III.B).
+    # r: the reference grid has ceil(H/r) x ceil(W/r) points per feature map (eq. 1).
+    focal_downsample_factor: int = 2
+    # Offsets are bounded to +- offset_range_factor grid cells (tanh), as in DAT.
+    focal_offset_range_factor: float = 2.0
+    # PConv convolves dim_model // pconv_n_div channels of the query map (FasterNet).
+    pconv_n_div: int = 4
+    # Feed-forward width inside the MFA blocks.
+    mfa_dim_feedforward: int = 1024
+    # Size (H, W) of the feature map the relative-position bias table is laid out for; other sizes are
+    # interpolated. (15, 20) is a ResNet map of a 480 x 640 frame.
+    rpe_table_size: tuple[int, int] = (15, 20)
+
+    # Saliency attention (III.C): u = saliency_factor * ceil(ln L_Q) queries get full attention.
+    saliency_factor: float = 5.0
+
+    # CVAE. The encoder q(z | a_{t:t+k}, o_t) reads [CLS, state, action chunk]; z = 0 at inference.
+    use_vae: bool = True
+    latent_dim: int = 32
+    n_vae_encoder_layers: int = 4
+    # Layers of the saliency encoder over [z, F_p, F_v] (the paper's SCS block). With MFA on, the visual
+    # tokens were already refined by focal self- and cross-attention, so one layer suffices; the ACT
+    # baseline (use_mfa=False) uses ACT's 4 (`n_encoder_layers_without_mfa`).
+    n_encoder_layers: int = 1
+    n_encoder_layers_without_mfa: int = 4
+    # ACT's reference code only ever used its first decoder layer; we match it.
+    n_decoder_layers: int = 1
+    # Width of the proprioception MLP that maps [joint positions, joint velocities] to F_p.
+    proprio_hidden_dim: int = 512
+
+    # Loss (eq. 4-6): kl_weight * KL + reconstruction_weight * reconstruction, padded actions excluded.
+    kl_weight: float = 10.0
+    reconstruction_weight: float = 1.0
+    reconstruction_loss: Literal["mse", "l1"] = "mse"
+
+    # Inference. Exponential weight of ACT's temporal ensembling (0.01 in ACT); None = off. Needs
+    # n_action_steps == 1.
+    temporal_ensemble_coeff: float | None = None
+    # Record the decoder's cross-attention share on depth vs RGB tokens after every inference call
+    # (paper Fig. 5); read it from `FocalCVAEPolicy.last_modality_attention`. Outputs are unchanged.
+    track_modality_attention: bool = True
+
+    # Training preset.
+    optimizer_lr: float = 1e-5
+    optimizer_weight_decay: float = 1e-4
+    optimizer_lr_backbone: float = 1e-5
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name in ("vision_backbone", "depth_backbone"):
+            value = getattr(self, name)
+            if value not in VALID_BACKBONES:
+                raise ValueError(f"`{name}` must be one of {VALID_BACKBONES}. Got {value!r}.")
+        if self.n_action_steps > self.chunk_size:
+            raise ValueError(
+                "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions). "
+                f"Got n_action_steps={self.n_action_steps}, chunk_size={self.chunk_size}."
+            )
+        if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
+            raise ValueError(
+                "`n_action_steps` must be 1 with temporal ensembling (the policy is queried every step). "
+                f"Got n_action_steps={self.n_action_steps}, "
+                f"temporal_ensemble_coeff={self.temporal_ensemble_coeff}."
+            )
+        if self.n_obs_steps != 1:
+            raise ValueError(f"`n_obs_steps` must be 1. Got {self.n_obs_steps}.")
+        if self.reconstruction_loss not in ("mse", "l1"):
+            raise ValueError(
+                f"`reconstruction_loss` must be 'mse' or 'l1'. Got {self.reconstruction_loss!r}."
+            )
+        if self.dim_model % self.n_heads:
+            raise ValueError(
+                f"`dim_model` must be divisible by `n_heads`. Got dim_model={self.dim_model}, "
+                f"n_heads={self.n_heads}."
+            )
+        for name in ("depth_downsample", "focal_downsample_factor", "chunk_size", "n_decoder_layers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"`{name}` must be >= 1. Got {getattr(self, name)!r}.")
+        if self.saliency_factor <= 0:
+            raise ValueError(f"`saliency_factor` must be > 0. Got {self.saliency_factor!r}.")
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def rgb_features(self) -> dict[str, PolicyFeature]:
+        """Colour cameras: visual inputs that are not `<cam>_depth` streams."""
+        return {k: ft for k, ft in self.image_features.items() if not k.endswith(DEPTH_SUFFIX)}
+
+    @property
+    def depth_features(self) -> dict[str, PolicyFeature]:
+        """Depth streams present among the inputs, keyed like `observation.images.<cam>_depth`."""
+        return {k: ft for k, ft in self.image_features.items() if k.endswith(DEPTH_SUFFIX)}
+
+    @property
+    def velocity_feature(self) -> PolicyFeature | None:
+        return (self.input_features or {}).get(OBS_VELOCITY)
+
+    @property
+    def depth_enabled(self) -> bool:
+        """Whether the network reads depth: `use_depth`, resolved against the input features."""
+        if self.use_depth is None:
+            return bool(self.depth_features)
+        return self.use_depth
+
+    @property
+    def num_encoder_layers(self) -> int:
+        return self.n_encoder_layers if self.use_mfa else self.n_encoder_layers_without_mfa
+
+    def validate_features(self) -> None:
+        """Check the input/output features against the switches; raises ValueError naming what is wrong."""
+        if not self.rgb_features:
+            raise ValueError(
+                "focal_cvae needs at least one RGB camera `observation.images.<cam>` among the input "
+                f"features. Got {sorted(self.input_features)}."
+            )
+        if OBS_STATE not in self.input_features:
+            raise ValueError(
+                f"focal_cvae needs `{OBS_STATE}` (joint positions). Got {sorted(self.input_features)}."
+            )
+        if self.action_feature is None:
+            raise ValueError(f"focal_cvae needs an `action` output. Got {sorted(self.output_features)}.")
+        shapes = {ft.shape for ft in self.rgb_features.values()}
+        if len(shapes) > 1:
+            raise ValueError(f"All RGB cameras must share one shape. Got {self.rgb_features}.")
+        for key, ft in self.rgb_features.items():
+            if ft.shape[0] != 3:
+                raise ValueError(f"`{key}` must have 3 channels (C, H, W). Got shape {tuple(ft.shape)}.")
+        if self.use_depth and not self.depth_features:
+            raise ValueError(
+                "`use_depth=True` needs a depth stream `observation.images.<cam>_depth` for a camera; the "
+                f"input features are {sorted(self.input_features)}. Use an RGB-D dataset, or set "
+                "`--policy.use_depth=false` (or leave it unset) to train RGB-only."
+            )
+        if self.use_depth is None and not self.depth_features:
+            logger.info("focal_cvae: the inputs have no `<cam>_depth` stream; running RGB-only (use_depth off).")
+        if self.depth_enabled:
+            for key, ft in self.depth_features.items():
+                rgb_key = key.removesuffix(DEPTH_SUFFIX)
+                if rgb_key not in self.rgb_features:
+                    raise ValueError(
+                        f"Depth stream `{key}` has no RGB sibling `{rgb_key}`. RGB cameras: "
+                        f"{sorted(self.rgb_features)}."
+                    )
+                rgb_shape = tuple(self.rgb_features[rgb_key].shape)
+                if tuple(ft.shape) != (1, *rgb_shape[1:]):
+                    raise ValueError(
+                        f"`{key}` must have shape (1, H, W) matching `{rgb_key}` {rgb_shape}. "
+                        f"Got {tuple(ft.shape)}."
+                    )
+            missing = [k for k in self.rgb_features if f"{k}{DEPTH_SUFFIX}" not in self.depth_features]
+            if missing:
+                raise ValueError(
+                    f"With depth on, every RGB camera needs a depth stream; missing for {missing}. "
+                    "Set `--policy.use_depth=false` to ignore depth."
+                )
+        for key in (OBS_STATE, OBS_VELOCITY):
+            ft = self.input_features.get(key)
+            if ft is not None and ft.type is not FeatureType.STATE:
+                raise ValueError(f"`{key}` must be a STATE feature. Got {ft.type}.")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
