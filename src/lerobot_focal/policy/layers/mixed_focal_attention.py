@@ -1,0 +1,194 @@
+"""Mixed focal attention (MFA, paper III.B, Fig. 2): RGB-D fusion into the visual tokens F_v.
+
+::
+
+    rgb (B, C, H, W) ----> focal self-attn + FFN --+--> focal cross-attn (q: rgb,   kv: depth) + FFN --> rgb tokens
+                                                   |            ^ position embeddings on Q and K
+    depth (B, C, H', W') -> focal self-attn + FFN -+--> focal cross-attn (q: depth, kv: rgb)   + FFN --> depth tokens
+
+    F_v = concat(rgb tokens (H*W), depth tokens (H'*W'))            (B, H*W + H'*W', C)
+
+Both stages use :class:`FocalAttention`, so the cross stage stays sparse too: each RGB position attends
+to a few points sampled from the depth map and vice versa; both cross-attentions read the outputs of
+the self-attention stage. The self-attention stage carries no absolute position embedding (its
+relative-position bias already encodes geometry); the cross stage adds the caller's embeddings to Q
+and K as the paper describes. Every block is post-norm with a ReLU feed-forward, like the encoder layer
+of ACT (the baseline the paper builds on). RGB and depth maps may differ in size (e.g. depth at half
+resolution): displacements are measured in normalised coordinates over the same field of view.
+
+Axis legend: b - batch, c - channels, h/w - RGB map size, h'/w' - depth map size, l - tokens.
+"""
+
+import torch
+from einops import rearrange
+from torch import Tensor, nn
+
+from lerobot_focal.policy.layers.focal_attention import FocalAttention
+
+
+def depth_token_mask(
+    num_rgb_tokens: int, num_depth_tokens: int, *, device: torch.device | str | None = None
+) -> Tensor:
+    """Which tokens of F_v come from depth, given the RGB-first layout of :class:`MixedFocalAttention`.
+
+    Args:
+        num_rgb_tokens: H * W.
+        num_depth_tokens: H' * W' (0 for RGB-only).
+        device: device of the result.
+
+    Returns:
+        (H*W + H'*W',) bool, True for depth tokens.
+    """
+    mask = torch.zeros(num_rgb_tokens + num_depth_tokens, dtype=torch.bool, device=device)
+    mask[num_rgb_tokens:] = True
+    return mask
+
+
+class FocalBlock(nn.Module):
+    """Focal attention + residual + LayerNorm, then FFN + residual + LayerNorm (post-norm, as ACT)."""
+
+    def __init__(
+        self,
+        dim: int,
+        *,
+        heads: int = 8,
+        dim_feedforward: int = 1024,
+        downsample_factor: int = 2,
+        offset_range_factor: float = 2.0,
+        pconv_n_div: int = 4,
+        rpe_table_size: tuple[int, int] = (15, 20),
+        dropout: float = 0.1,
+    ):
+        """Args: as :class:`MixedFocalAttention`; ``dropout`` is used on the attention weights and both residuals."""
+        super().__init__()
+        self.attn = FocalAttention(
+            dim,
+            heads=heads,
+            downsample_factor=downsample_factor,
+            offset_range_factor=offset_range_factor,
+            pconv_n_div=pconv_n_div,
+            rpe_table_size=rpe_table_size,
+            dropout=dropout,
+        )
+        self.ff = nn.Sequential(
+            nn.Linear(dim, dim_feedforward), nn.ReLU(), nn.Dropout(dropout), nn.Linear(dim_feedforward, dim)
+        )
+        self.norm1 = nn.LayerNorm(dim)
+        self.norm2 = nn.LayerNorm(dim)
+        self.dropout1 = nn.Dropout(dropout)
+        self.dropout2 = nn.Dropout(dropout)
+
+    def forward(
+        self,
+        x: Tensor,
+        *,
+        context: Tensor | None = None,
+        query_pos: Tensor | None = None,
+        key_pos: Tensor | None = None,
+    ) -> Tensor:
+        """Args: x (B, C, H, W); context (B, C, H', W') or None; positions as :class:`FocalAttention`.
+
+        Returns:
+            (B, H*W, C) tokens.
+        """
+        tokens = rearrange(x, "b c h w -> b (h w) c")
+        attended = self.attn(x, context=context, query_pos=query_pos, key_pos=key_pos)
+        tokens = self.norm1(tokens + self.dropout1(attended))
+        return self.norm2(tokens + self.dropout2(self.ff(tokens)))
+
+
+class MixedFocalAttention(nn.Module):
+    """Focal self-attention per modality, then focal RGB <-> depth cross-attention -> F_v."""
+
+    def __init__(
+        self,
+        dim: int,
+        *,
+        heads: int = 8,
+        dim_feedforward: int = 1024,
+        downsample_factor: int = 2,
+        offset_range_factor: float = 2.0,
+        pconv_n_div: int = 4,
+        rpe_table_size: tuple[int, int] = (15, 20),
+        dropout: float = 0.1,
+        use_cross_modal: bool = True,
+        use_depth: bool = True,
+    ):
+        """Args:
+        dim: C, channels of both feature maps (after the backbones' 1x1 input projections).
+        heads: attention heads of every focal attention.
+        dim_feedforward: hidden width of each block's feed-forward network.
+        downsample_factor: r, reference grid = ceil(H / r) x ceil(W / r).
+        offset_range_factor: offset bound in half reference spacings (see :class:`FocalAttention`).
+        pconv_n_div: PConv convolves ``dim // pconv_n_div`` channels in the offset networks.
+        rpe_table_size: (Th, Tw) of the relative-position tables.
+        dropout: dropout on attention weights and residual branches.
+        use_cross_modal: run the RGB <-> depth cross-attention stage (False: self-attention only and the
+            two token sets are concatenated, an ablation).
+        use_depth: build the depth modules; False makes an RGB-only module that rejects depth input.
+        """
+        super().__init__()
+
+        def block() -> FocalBlock:
+            return FocalBlock(
+                dim,
+                heads=heads,
+                dim_feedforward=dim_feedforward,
+                downsample_factor=downsample_factor,
+                offset_range_factor=offset_range_factor,
+                pconv_n_div=pconv_n_div,
+                rpe_table_size=rpe_table_size,
+                dropout=dropout,
+            )
+
+        self.dim = dim
+        self.use_depth = use_depth
+        self.use_cross_modal = use_cross_modal and use_depth
+        self.rgb_self = block()
+        self.depth_self = block() if use_depth else None
+        self.rgb_cross = block() if self.use_cross_modal else None
+        self.depth_cross = block() if self.use_cross_modal else None
+
+    def forward(
+        self,
+        rgb: Tensor,
+        depth: Tensor | None,
+        *,
+        rgb_pos: Tensor | None = None,
+        depth_pos: Tensor | None = None,
+    ) -> Tensor:
+        """Fuse an RGB and a depth feature map into visual tokens.
+
+        Args:
+            rgb: (B, C, H, W) RGB feature map.
+            depth: (B, C, H', W') depth feature map, or None for RGB-only (self-attention only).
+            rgb_pos: (B or 1, H*W, C) position embedding of the RGB map, added to Q / K in the cross
+                stage (it has no use without depth).
+            depth_pos: (B or 1, H'*W', C) position embedding of the depth map, same role.
+
+        Returns:
+            (B, H*W + H'*W', C) visual tokens F_v, RGB tokens first; (B, H*W, C) when depth is None.
+        """
+        if rgb.dim() != 4 or rgb.shape[1] != self.dim:
+            raise ValueError(f"`rgb` must be (B, {self.dim}, H, W). Got {tuple(rgb.shape)}.")
+        if depth is None:
+            if depth_pos is not None:
+                raise ValueError("`depth_pos` was given without a depth feature map.")
+            return self.rgb_self(rgb)
+        if not self.use_depth:
+            raise ValueError("This MixedFocalAttention was built with use_depth=False; got a depth map.")
+        if depth.dim() != 4 or depth.shape[:2] != (rgb.shape[0], self.dim):
+            raise ValueError(
+                f"`depth` must be (B={rgb.shape[0]}, {self.dim}, H', W'). Got {tuple(depth.shape)}."
+            )
+
+        rgb_tokens = self.rgb_self(rgb)  # (b, h*w, c)
+        depth_tokens = self.depth_self(depth)  # (b, h'*w', c)
+        if not self.use_cross_modal:
+            return torch.cat((rgb_tokens, depth_tokens), dim=1)
+
+        rgb_map = rearrange(rgb_tokens, "b (h w) c -> b c h w", h=rgb.shape[2], w=rgb.shape[3])
+        depth_map = rearrange(depth_tokens, "b (h w) c -> b c h w", h=depth.shape[2], w=depth.shape[3])
+        rgb_out = self.rgb_cross(rgb_map, context=depth_map, query_pos=rgb_pos, key_pos=depth_pos)
+        depth_out = self.depth_cross(depth_map, context=rgb_map, query_pos=depth_pos, key_pos=rgb_pos)
+        return torch.cat((rgb_out, depth_out), dim=1)  # (b, h*w + h'*w', c)
