@@ -1,0 +1,69 @@
+import urllib.request
+
+import pytest
+import torch
+import torchvision
+
+from lerobot_focal.policy.layers.backbones import ResNetTrunk
+
+WEIGHTS = "ResNet18_Weights.IMAGENET1K_V1"
+
+
+@pytest.mark.parametrize("in_channels", [3, 1])
+def test_trunk_shapes_and_frozen_batch_norm(in_channels):
+    trunk = ResNetTrunk(in_channels=in_channels)
+    features = trunk(torch.randn(2, in_channels, 64, 96))
+    assert trunk.out_channels == 512 and features.shape == (2, 512, 2, 3)
+    assert trunk.body.conv1.in_channels == in_channels
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in trunk.modules())
+    assert "avgpool" not in dict(trunk.body.named_children()) and "fc" not in dict(
+        trunk.body.named_children()
+    )
+
+
+def test_dilation_halves_the_downsampling():
+    trunk = ResNetTrunk(name="resnet50", replace_final_stride_with_dilation=True)
+    assert trunk.out_channels == 2048
+    assert trunk(torch.randn(1, 3, 64, 64)).shape == (1, 2048, 4, 4)
+    with pytest.raises(ValueError, match="bottleneck"):
+        ResNetTrunk(name="resnet18", replace_final_stride_with_dilation=True)
+
+
+def test_bad_arguments_raise():
+    with pytest.raises(ValueError, match=r"resnet18.*resnet34.*resnet50.*Got 'resnet19'"):
+        ResNetTrunk(name="resnet19")
+    with pytest.raises(ValueError, match="expects"):
+        ResNetTrunk(in_channels=1)(torch.randn(1, 3, 32, 32))
+
+
+def test_unreachable_weights_give_a_clear_error(tmp_path, monkeypatch):
+    # A real download attempt through a proxy that refuses connections, with an empty hub cache.
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path))
+    for var in ("https_proxy", "HTTPS_PROXY", "http_proxy", "HTTP_PROXY"):
+        monkeypatch.setenv(var, "http://127.0.0.1:9")
+    monkeypatch.delenv("no_proxy", raising=False)
+    monkeypatch.delenv("NO_PROXY", raising=False)
+    urllib.request.install_opener(urllib.request.build_opener())  # pick up the proxy variables
+    try:
+        with pytest.raises(RuntimeError, match="could not be downloaded.*pretrained_backbone_weights=None"):
+            ResNetTrunk(weights=WEIGHTS)
+    finally:
+        urllib.request.install_opener(None)  # the next urlopen rebuilds its opener from the environment
+
+
+def test_depth_stem_starts_from_summed_rgb_filters(tmp_path, monkeypatch):
+    # Put a known checkpoint where torch.hub looks first, so "pretrained" loading runs offline.
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path))
+    url = torchvision.models.get_weight(WEIGHTS).url
+    checkpoints = tmp_path / "hub" / "checkpoints"
+    checkpoints.mkdir(parents=True)
+    torch.manual_seed(0)
+    state = torchvision.models.resnet18().state_dict()
+    torch.save(state, checkpoints / url.rsplit("/", 1)[-1])
+    rgb, depth = ResNetTrunk(weights=WEIGHTS), ResNetTrunk(in_channels=1, weights=WEIGHTS)
+    torch.testing.assert_close(rgb.body.conv1.weight, state["conv1.weight"])
+    torch.testing.assert_close(depth.body.conv1.weight, state["conv1.weight"].sum(1, keepdim=True))
+    torch.testing.assert_close(depth.body.layer1[0].conv1.weight, state["layer1.0.conv1.weight"])
+    # A grey image through the depth stem equals its 3-channel copy through the RGB stem.
+    grey = torch.rand(1, 1, 32, 32)
+    torch.testing.assert_close(depth.body.conv1(grey), rgb.body.conv1(grey.expand(-1, 3, -1, -1)))
