@@ -1,0 +1,242 @@
+"""Perception-deficiency scenes: edits of gym-aloha's own MJCF model, made with MuJoCo's MjSpec.
+
+Every scene starts from gym-aloha's `bimanual_viperx_<task>.xml` (no copy of its files) and changes
+appearance only: light colours and shadows, material colours, fog, render quality. Geometry, masses and
+contacts are untouched, so the same seed and actions give the same states, and the same depth, in every
+scene; only `depth_noise` corrupts the depth it reports.
+
+| scene              | what changes                                                                       |
+| ------------------ | ---------------------------------------------------------------------------------- |
+| `normal`           | nothing (gym-aloha's three directional lights and headlight)                        |
+| `dim`              | every light at about a tenth of its strength: dark, low-contrast, noisy-looking RGB |
+| `overexposed`      | lights 3-4x too strong and a white veiling glare (fog): washed-out colours          |
+| `shadow`           | a strong directional light casting hard stripes through slats above the cameras     |
+| `background_color` | the scene's lights removed (headlight only) and the objects recoloured to the table |
+| `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes    |
+
+The slats of `shadow` hang 1.5 m above the table, higher than every camera of the scene, and have no
+contacts; the model's statistics (extent, centre) are pinned to gym-aloha's so the clipping planes and
+hence the depth stay identical.
+"""
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from gym_aloha.constants import ASSETS_DIR
+
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import INSERTION, TRANSFER_CUBE, check_task
+from lerobot_focal.envs.rendering import default_multisampling, default_shadow_map_size
+
+MODEL_FILES = {
+    TRANSFER_CUBE: "bimanual_viperx_transfer_cube.xml",
+    INSERTION: "bimanual_viperx_insertion.xml",
+}
+# Geoms of the manipulated objects, recoloured in `background_color`.
+OBJECT_GEOMS = {
+    TRANSFER_CUBE: ("red_box",),
+    INSERTION: ("red_peg", "socket-1", "socket-2", "socket-3", "socket-4", "pin"),
+}
+TABLE_GEOM = "table"
+
+DIM_LIGHT_SCALE = 0.1
+DIM_HEADLIGHT = 0.04
+OVEREXPOSED_LIGHT = 1.0  # per light and channel; gym-aloha's are 0.3
+OVEREXPOSED_HEADLIGHT = 0.7
+# White haze from the camera on: at the table (~0.8-1.2 m) about half of each pixel is glare.
+OVEREXPOSED_FOG_START_M, OVEREXPOSED_FOG_END_M = 0.0, 1.8
+SHADOW_LIGHT = 0.9
+SHADOW_FILL_SCALE = 0.25  # what is left of the other lights, so that shade is clearly darker
+SHADOW_HEADLIGHT = 0.12
+SHADOW_LIGHT_DIR = (0.3, 0.2, -1.0)
+# A spotlight 2.5 m behind the slats: MuJoCo's directional-light shadow maps showed acne at this scale.
+SHADOW_LIGHT_BACK_M, SHADOW_LIGHT_CUTOFF_DEG = 2.5, 30.0
+SLAT_HEIGHT_M = 1.5
+# The spot magnifies the slats' shadows about 1.6x on the table: ~10 cm stripes, ~19 cm apart.
+SLAT_COUNT, SLAT_PITCH_M, SLAT_HALF_WIDTH_M, SLAT_HALF_LENGTH_M = 9, 0.12, 0.03, 0.8
+
+
+@dataclass(frozen=True)
+class SceneLook:
+    """What the renderer and the depth encoder must do on top of the compiled model."""
+
+    name: str
+    fog: bool = False
+    depth_noise: bool = False
+
+
+def check_scene(scene: str) -> str:
+    """Return `scene` if it is known, else raise a `ValueError` listing the valid ones."""
+    if scene not in SCENES:
+        raise ValueError(f"`scene` must be one of {list(SCENES)}. Got {scene!r}.")
+    return scene
+
+
+def _scale_lights(spec: mujoco.MjSpec, scale: float) -> None:
+    for light in spec.lights:
+        light.diffuse = np.asarray(light.diffuse) * scale
+        light.specular = np.asarray(light.specular) * scale
+        light.ambient = np.asarray(light.ambient) * scale
+
+
+def _set_headlight(spec: mujoco.MjSpec, level: float) -> None:
+    spec.visual.headlight.ambient = [level] * 3
+    spec.visual.headlight.diffuse = [level] * 3
+    spec.visual.headlight.specular = [min(level, 0.5)] * 3
+
+
+def _edit_dim(spec: mujoco.MjSpec, task: str) -> None:
+    _scale_lights(spec, DIM_LIGHT_SCALE)
+    _set_headlight(spec, DIM_HEADLIGHT)
+
+
+def _edit_overexposed(spec: mujoco.MjSpec, task: str) -> None:
+    for light in spec.lights:
+        light.diffuse = [OVEREXPOSED_LIGHT] * 3
+        light.specular = [OVEREXPOSED_LIGHT] * 3
+    _set_headlight(spec, OVEREXPOSED_HEADLIGHT)
+    # MuJoCo measures fog in units of the model extent.
+    extent = spec.stat.extent
+    spec.visual.map.fogstart = OVEREXPOSED_FOG_START_M / extent
+    spec.visual.map.fogend = OVEREXPOSED_FOG_END_M / extent
+    spec.visual.rgba.fog = [1.0, 1.0, 1.0, 1.0]
+
+
+def _edit_shadow(spec: mujoco.MjSpec, task: str) -> None:
+    _scale_lights(spec, SHADOW_FILL_SCALE)
+    for light in spec.lights:  # one shadow pass, as in `normal`, but from the new light
+        light.castshadow = False
+    _set_headlight(spec, SHADOW_HEADLIGHT)
+    direction = np.asarray(SHADOW_LIGHT_DIR) / np.linalg.norm(SHADOW_LIGHT_DIR)
+    table_centre = np.asarray(spec.body("table").pos)
+    # Slats up-light of the table centre at SLAT_HEIGHT_M, so their shadow falls on the workspace.
+    slat_centre = table_centre - direction * (SLAT_HEIGHT_M - table_centre[2]) / -direction[2]
+    slats = spec.worldbody.add_body(name="shadow_slats", pos=slat_centre)
+    for i in range(SLAT_COUNT):
+        offset = (i - (SLAT_COUNT - 1) / 2) * SLAT_PITCH_M
+        slats.add_geom(
+            name=f"shadow_slat_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[offset, 0.0, 0.0],
+            size=[SLAT_HALF_WIDTH_M, SLAT_HALF_LENGTH_M, 0.01],
+            contype=0,
+            conaffinity=0,
+            mass=0.0,
+            rgba=[0.3, 0.3, 0.3, 1.0],
+        )
+    light = spec.worldbody.add_light(
+        name="shadow_spot", pos=slat_centre - direction * SHADOW_LIGHT_BACK_M, dir=direction, castshadow=True
+    )
+    light.type = mujoco.mjtLightType.mjLIGHT_SPOT
+    light.cutoff = SHADOW_LIGHT_CUTOFF_DEG
+    light.exponent = 1.0  # nearly even over the cone, the stripes rather than the falloff should show
+    light.diffuse = [SHADOW_LIGHT] * 3
+    light.specular = [0.3] * 3
+
+
+def _edit_background_color(spec: mujoco.MjSpec, task: str) -> None:
+    for light in list(spec.lights):
+        spec.delete(light)
+    table_rgba = np.asarray(spec.geom(TABLE_GEOM).rgba)
+    for name in OBJECT_GEOMS[task]:
+        spec.geom(name).rgba = table_rgba
+
+
+_EDITS = {
+    "normal": None,
+    "dim": _edit_dim,
+    "overexposed": _edit_overexposed,
+    "shadow": _edit_shadow,
+    "background_color": _edit_background_color,
+    "depth_noise": None,
+}
+
+
+def build_model(
+    task: str,
+    scene: str,
+    *,
+    height: int,
+    width: int,
+    shadow_map_size: int | None = None,
+    multisampling: int | None = None,
+) -> tuple[mujoco.MjModel, SceneLook]:
+    """Compile gym-aloha's model of `task` with the edits of `scene`.
+
+    Args:
+        task: "AlohaTransferCube-v0" or "AlohaInsertion-v0".
+        scene: one of SCENES.
+        height, width: image size; the offscreen buffer is made exactly this large.
+        shadow_map_size: shadow-map side in texels; None = `default_shadow_map_size(height, width)`.
+        multisampling: MSAA samples; None = `default_multisampling(height, width)`.
+
+    Returns:
+        The compiled model and the scene's render-time settings.
+    """
+    check_task(task)
+    check_scene(scene)
+    spec = mujoco.MjSpec.from_file(str(ASSETS_DIR / MODEL_FILES[task]))
+    # Pin the statistics of the unedited model: the clipping planes (hence depth) derive from them.
+    stock = spec.compile()
+    spec.stat.extent = stock.stat.extent
+    spec.stat.center = stock.stat.center
+    spec.stat.meansize = stock.stat.meansize
+    spec.stat.meanmass = stock.stat.meanmass
+    spec.stat.meaninertia = stock.stat.meaninertia
+    edit = _EDITS[scene]
+    if edit is not None:
+        edit(spec, task)
+    spec.visual.global_.offwidth = width
+    spec.visual.global_.offheight = height
+    spec.visual.quality.shadowsize = (
+        default_shadow_map_size(height, width) if shadow_map_size is None else shadow_map_size
+    )
+    spec.visual.quality.offsamples = (
+        default_multisampling(height, width) if multisampling is None else multisampling
+    )
+    model = spec.compile()
+    return model, SceneLook(name=scene, fog=scene == "overexposed", depth_noise=scene == "depth_noise")
+
+
+# Depth sensor model of `depth_noise`, loosely after structured-light / active-stereo cameras: axial
+# noise grows with the square of the distance, pixels at depth discontinuities often drop out
+# (occlusion between projector and sensor), plus random invalid blobs and isolated dead pixels.
+NOISE_STD_M_AT_0 = 0.001
+NOISE_STD_M_PER_M2 = 0.005
+EDGE_JUMP_M = 0.02
+EDGE_DROP_PROB = 0.6
+DEAD_PIXEL_PROB = 0.01
+MEAN_HOLES = 3.0
+HOLE_RADIUS_FRAC = (0.02, 0.07)  # of the image width
+
+
+def corrupt_depth(depth_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Apply `depth_noise`'s sensor model to a clean depth map.
+
+    Args:
+        depth_m: (H, W) metres.
+        rng: the episode's generator (seeded by `reset`).
+
+    Returns:
+        (H, W) float32 metres with noise; 0 where the sensor gives no measurement.
+    """
+    height, width = depth_m.shape
+    noisy = depth_m + rng.standard_normal(depth_m.shape) * (
+        NOISE_STD_M_AT_0 + NOISE_STD_M_PER_M2 * depth_m**2
+    )
+    jump = np.zeros(depth_m.shape, dtype=bool)
+    jump[:, 1:] |= np.abs(np.diff(depth_m, axis=1)) > EDGE_JUMP_M
+    jump[1:, :] |= np.abs(np.diff(depth_m, axis=0)) > EDGE_JUMP_M
+    # Widen the discontinuities by a pixel, as the shadow of a stereo baseline does.
+    jump[:, :-1] |= jump[:, 1:]
+    jump[:-1, :] |= jump[1:, :]
+    invalid = (jump & (rng.random(depth_m.shape) < EDGE_DROP_PROB)) | (
+        rng.random(depth_m.shape) < DEAD_PIXEL_PROB
+    )
+    rows, cols = np.ogrid[:height, :width]
+    for _ in range(rng.poisson(MEAN_HOLES)):
+        cy, cx = rng.uniform(0, height), rng.uniform(0, width)
+        ry, rx = rng.uniform(*HOLE_RADIUS_FRAC, size=2) * width
+        invalid |= ((rows - cy) / ry) ** 2 + ((cols - cx) / rx) ** 2 <= 1.0
+    return np.where(invalid, 0.0, noisy).astype(np.float32)
