@@ -7,6 +7,9 @@ env or a policy is built.
 
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 
+# Registers the policy's own processor step, so a saved preprocessor loads wherever the plugin is imported.
+from lerobot_focal.policy.processor_focal_cvae import ImputeInvalidDepthProcessorStep
+
 try:  # the env plugin lands separately; the policy must not depend on it
     from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
 except ModuleNotFoundError as err:  # pragma: no cover - only while the env module is absent
@@ -14,4 +17,4 @@ except ModuleNotFoundError as err:  # pragma: no cover - only while the env modu
         raise
     AlohaRGBDEnvConfig = None
 
-__all__ = ["AlohaRGBDEnvConfig", "FocalCVAEConfig"]
+__all__ = ["AlohaRGBDEnvConfig", "FocalCVAEConfig", "ImputeInvalidDepthProcessorStep"]

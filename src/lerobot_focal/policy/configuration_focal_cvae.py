@@ -71,6 +71,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
     # quarter; the focal cross-attention handles the smaller depth map. 1 = full resolution.
     depth_downsample: int = 2
+    # Depth readings at or below this value (in the dataset's depth unit, mm by default) or non-finite
+    # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
+    # LeRobot's depth-video quantiser stores as its depth_min of 0.01 m, hence 10 mm.
+    depth_min_valid: float = 10.0
 
     # Transformer widths shared by every block.
     dim_model: int = 512
@@ -218,7 +222,9 @@ class FocalCVAEConfig(PreTrainedConfig):
                 "`--policy.use_depth=false` (or leave it unset) to train RGB-only."
             )
         if self.use_depth is None and not self.depth_features:
-            logger.info("focal_cvae: the inputs have no `<cam>_depth` stream; running RGB-only (use_depth off).")
+            logger.info(
+                "focal_cvae: the inputs have no `<cam>_depth` stream; running RGB-only (use_depth off)."
+            )
         if self.depth_enabled:
             for key, ft in self.depth_features.items():
                 rgb_key = key.removesuffix(DEPTH_SUFFIX)

@@ -1,0 +1,424 @@
+"""Focal-CVAE policy (Shen, Huang, Song, section III): RGB-D fusion with mixed focal attention and a CVAE
+whose encoder and decoder use saliency (top-u query) attention, with ACT-style action chunking.
+
+`FocalCVAEPolicy` is the LeRobot glue (action queue, temporal ensembling, loss, optimiser groups, Hub
+card); `FocalCVAE` is the network; the attention blocks live in `lerobot_focal.policy.layers`.
+"""
+
+from collections import deque
+from typing import NamedTuple
+
+import einops
+import torch
+import torch.nn.functional as F  # noqa: N812
+from huggingface_hub import ModelCard
+from lerobot.policies.act.modeling_act import (
+    ACTSinusoidalPositionEmbedding2d,
+    ACTTemporalEnsembler,
+    create_sinusoidal_pos_embedding,
+)
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import Tensor, nn
+
+from lerobot_focal.policy.configuration_focal_cvae import DEPTH_SUFFIX, OBS_VELOCITY, FocalCVAEConfig
+from lerobot_focal.policy.layers.backbones import ResNetTrunk
+from lerobot_focal.policy.layers.mixed_focal_attention import MixedFocalAttention
+from lerobot_focal.policy.layers.saliency_attention import DenseAttention, SaliencyAttention
+from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer
+
+PAPER_CITATION = """@article{shen2025focalcvae,
+  title   = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
+  author  = {Shen, Jian and Huang, Jiaxin and Song, Zhigong},
+  year    = {2025},
+  note    = {School of Mechanical Engineering, Jiangnan University}
+}"""
+
+
+class ModalityAttentionShare(NamedTuple):
+    """Fraction of the decoder's cross-attention mass on RGB vs depth tokens (paper Fig. 5).
+
+    Aggregated over heads, decoder layers and action queries; the two shares sum to 1 per sample.
+    """
+
+    rgb: Tensor  # (B,)
+    depth: Tensor  # (B,)
+
+
+class FocalCVAEPolicy(PreTrainedPolicy):
+    """LeRobot policy wrapper around `FocalCVAE` (type ``focal_cvae``)."""
+
+    config_class = FocalCVAEConfig
+    name = "focal_cvae"
+
+    def __init__(self, config: FocalCVAEConfig, **kwargs):
+        if not isinstance(config, FocalCVAEConfig):
+            raise TypeError(
+                f"FocalCVAEPolicy needs a FocalCVAEConfig (policy type 'focal_cvae'). Got a "
+                f"{type(config).__name__} (type {getattr(config, 'type', None)!r}): this checkpoint belongs "
+                "to another policy; load it with that policy's class or `--policy.path` alone."
+            )
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = FocalCVAE(config)
+        self.temporal_ensembler = (
+            ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
+            if config.temporal_ensemble_coeff is not None
+            else None
+        )
+        self.last_modality_attention: ModalityAttentionShare | None = None
+        self.reset()
+
+    def get_optim_params(self) -> list[dict]:
+        backbone = [p for n, p in self.named_parameters() if _is_backbone(n) and p.requires_grad]
+        rest = [p for n, p in self.named_parameters() if not _is_backbone(n) and p.requires_grad]
+        return [{"params": rest}, {"params": backbone, "lr": self.config.optimizer_lr_backbone}]
+
+    def reset(self) -> None:
+        """Call whenever the environment is reset."""
+        if self.temporal_ensembler is not None:
+            self.temporal_ensembler.reset()
+        self._action_queue = deque([], maxlen=self.config.n_action_steps)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        """One action (B, action_dim) per call; the model runs when the queue is empty (or every step with
+        temporal ensembling)."""
+        self.eval()
+        if self.temporal_ensembler is not None:
+            return self.temporal_ensembler.update(self.predict_action_chunk(batch))
+        if not self._action_queue:
+            actions = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
+            self._action_queue.extend(actions.transpose(0, 1))  # queue of (B, action_dim)
+        return self._action_queue.popleft()
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
+        """(B, chunk_size, action_dim) actions from normalised observations, with z = 0."""
+        self.eval()
+        out = self.model(batch, need_attention=self.config.track_modality_attention)
+        self.last_modality_attention = out.modality_attention
+        return out.actions
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon."""
+        action_dim = self.config.action_feature.shape[0]
+        if ACTION not in batch or batch[ACTION].shape[-1] != action_dim:
+            found = tuple(batch[ACTION].shape) if ACTION in batch else "no `action` key"
+            raise ValueError(
+                f"`{ACTION}` must be (B, chunk_size={self.config.chunk_size}, {action_dim}). Got {found}."
+            )
+        out = self.model(batch)
+        valid = ~batch["action_is_pad"].unsqueeze(-1)  # (B, S, 1)
+        if self.config.reconstruction_loss == "mse":
+            err = F.mse_loss(out.actions, batch[ACTION], reduction="none")
+        else:
+            err = F.l1_loss(out.actions, batch[ACTION], reduction="none")
+        num_valid = (valid.sum() * err.shape[-1]).clamp_min(1)
+        recon = (err * valid).sum() / num_valid
+        loss_dict = {f"{self.config.reconstruction_loss}_loss": recon.item()}
+        loss = self.config.reconstruction_weight * recon
+        if out.mu is not None:
+            # KL per sample summed over latent dims, averaged over the batch (Kingma & Welling, App. B).
+            kld = (-0.5 * (1 + out.log_sigma_x2 - out.mu.pow(2) - out.log_sigma_x2.exp())).sum(-1).mean()
+            loss_dict["kld_loss"] = kld.item()
+            loss = loss + self.config.kl_weight * kld
+        return loss, loss_dict
+
+    def generate_model_card(self, *args, **kwargs) -> ModelCard:
+        card = super().generate_model_card(*args, **kwargs)
+        intro = (
+            "**Focal-CVAE** (`focal_cvae`, from the `lerobot_policy_focal_cvae` plugin) is an RGB-D "
+            "imitation-learning policy for bimanual manipulation: separate ResNets for colour and depth, "
+            "mixed focal (deformable) attention that fuses the two modalities, and a CVAE whose encoder "
+            "and decoder use saliency (top-u query) attention, with ACT-style action chunking "
+            "(Shen, Huang and Song, *Efficient Bi-manipulation using RGBD Multi-model Fusion based on "
+            "Attention Mechanism*)."
+        )
+        generic = f"This is a **{self.config.type}** policy trained with"
+        lines = [intro if line.startswith(generic) else line for line in card.text.splitlines()]
+        card.text = "\n".join(lines) + f"\n\n## Citation\n\n```bibtex\n{PAPER_CITATION}\n```\n"
+        return card
+
+
+def _is_backbone(param_name: str) -> bool:
+    return param_name.startswith(("model.vision.rgb_backbone", "model.vision.depth_backbone"))
+
+
+def _inner_attention(config: FocalCVAEConfig) -> nn.Module:
+    if config.use_saliency:
+        return SaliencyAttention(saliency_factor=config.saliency_factor, dropout=config.dropout)
+    return DenseAttention(dropout=config.dropout)
+
+
+class VisualTokens(NamedTuple):
+    tokens: Tensor  # (B, N, D) F_v
+    pos: Tensor  # (1, N, D) 2-D sine positions of every token
+    is_depth: Tensor  # (N,) bool, True where a token comes from a depth map
+
+
+class RGBDTokenizer(nn.Module):
+    """Cameras -> visual tokens F_v: ResNet per modality, 1x1 projection, then MFA (or ACT's flattening).
+
+    Every camera runs through the same modules; tokens of all cameras are concatenated (as in ACT).
+    """
+
+    def __init__(self, config: FocalCVAEConfig):
+        super().__init__()
+        self.use_depth = config.depth_enabled
+        self.use_mfa = config.use_mfa
+        self.depth_downsample = config.depth_downsample
+        dim = config.dim_model
+        self.rgb_backbone = ResNetTrunk(
+            name=config.vision_backbone,
+            in_channels=3,
+            weights=config.pretrained_backbone_weights,
+            replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
+        )
+        self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
+        if self.use_depth:
+            self.depth_backbone = ResNetTrunk(
+                name=config.depth_backbone,
+                in_channels=1,
+                weights=config.pretrained_backbone_weights,
+                replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
+            )
+            self.depth_proj = nn.Conv2d(self.depth_backbone.out_channels, dim, kernel_size=1)
+        self.pos_2d = ACTSinusoidalPositionEmbedding2d(dim // 2)
+        if self.use_mfa:
+            self.mfa = MixedFocalAttention(
+                dim,
+                heads=config.n_heads,
+                dim_feedforward=config.mfa_dim_feedforward,
+                downsample_factor=config.focal_downsample_factor,
+                offset_range_factor=config.focal_offset_range_factor,
+                pconv_n_div=config.pconv_n_div,
+                rpe_table_size=config.rpe_table_size,
+                dropout=config.dropout,
+                use_depth=self.use_depth,
+            )
+
+    def forward(self, rgb_images: list[Tensor], depth_images: list[Tensor] | None) -> VisualTokens:
+        """rgb_images: per camera (B, 3, H, W); depth_images: per camera (B, 1, H, W) normalised."""
+        tokens, positions, is_depth = [], [], []
+        for cam, rgb in enumerate(rgb_images):
+            rgb_map = self.rgb_proj(self.rgb_backbone(rgb))  # (B, D, h, w)
+            rgb_pos = self.pos_2d(rgb_map).to(rgb_map.dtype)  # (1, D, h, w)
+            depth_map = depth_pos = None
+            if self.use_depth:
+                depth = depth_images[cam]
+                if self.depth_downsample > 1:
+                    depth = F.avg_pool2d(depth, self.depth_downsample, ceil_mode=True)
+                depth_map = self.depth_proj(self.depth_backbone(depth))  # (B, D, h', w')
+                depth_pos = self.pos_2d(depth_map).to(depth_map.dtype)
+            maps = [(rgb_map, rgb_pos, False)] + ([(depth_map, depth_pos, True)] if self.use_depth else [])
+            flat_pos = [einops.rearrange(p, "1 d h w -> 1 (h w) d") for _, p, _ in maps]
+            if self.use_mfa:
+                cam_tokens = self.mfa(
+                    rgb_map,
+                    depth_map,
+                    rgb_pos=flat_pos[0].expand(rgb.shape[0], -1, -1),
+                    depth_pos=flat_pos[1].expand(rgb.shape[0], -1, -1) if self.use_depth else None,
+                )  # (B, hw + h'w', D)
+            else:
+                cam_tokens = torch.cat([einops.rearrange(m, "b d h w -> b (h w) d") for m, _, _ in maps], 1)
+            tokens.append(cam_tokens)
+            positions.extend(flat_pos)
+            for (m, _, depth_flag), p in zip(maps, flat_pos, strict=True):
+                is_depth.append(torch.full((p.shape[1],), depth_flag, dtype=torch.bool, device=m.device))
+        return VisualTokens(torch.cat(tokens, 1), torch.cat(positions, 1), torch.cat(is_depth))
+
+
+class FocalCVAEOutput(NamedTuple):
+    actions: Tensor  # (B, chunk_size, action_dim)
+    mu: Tensor | None  # (B, latent_dim), training with the VAE only
+    log_sigma_x2: Tensor | None  # (B, latent_dim), log(sigma^2)
+    modality_attention: ModalityAttentionShare | None
+
+
+class FocalCVAE(nn.Module):
+    """The Focal-CVAE network.
+
+    ```
+     training only: posterior q(z | a_{t:t+k}, o_t)           observation o_t
+    ┌──────────────────────────────────────┐   RGB (B,3,H,W)        depth (B,1,H,W)
+    │ [CLS, state, a_t ... a_t+k]  (B,k+2,D)│        │                     │ area-downsample x depth_downsample
+    │   + sine positions                    │   ResNet (RGB)          ResNet (1-ch depth)
+    │ saliency self-attention x N_vae       │   1x1 conv -> D         1x1 conv -> D
+    │   (CLS always active, pads masked)    │        │                     │
+    │ CLS -> Linear -> (mu, log sigma^2)    │   ┌────▼─────────────────────▼─────────┐
+    └───────────────┬──────────────────────┘   │ Mixed focal attention (per camera)  │
+                    │ z ~ N(mu, sigma) (train) │  focal self-attn RGB | focal self-attn depth
+                    │ z = 0          (infer)   │  RGB <-> depth focal cross-attn (+pos on Q,K)
+                    ▼                          └────────────────┬────────────────────┘
+       z -> Linear (B,1,D)    [state, velocity] -> MLP = F_p (B,1,D)   F_v (B,N,D)
+                    └──────────────┬──────────────────┘───────────────────┘
+                         memory [z, F_p, F_v] + positions
+                         saliency encoder (SCS) x N_enc
+                                   │
+          action queries (B,k,D) ──► saliency decoder x N_dec (self + cross attention)
+                                   │
+                              Linear -> actions (B, k, action_dim)
+    ```
+
+    With `use_mfa=False` the ResNet tokens go straight into the encoder (ACT); with `use_saliency=False`
+    every attention is dense; with depth off the depth branch and the cross-attention are absent.
+    """
+
+    def __init__(self, config: FocalCVAEConfig):
+        super().__init__()
+        self.config = config
+        dim = config.dim_model
+        self.rgb_keys = list(config.rgb_features)
+        self.depth_keys = [f"{k}{DEPTH_SUFFIX}" for k in self.rgb_keys] if config.depth_enabled else []
+        self.use_velocity = config.velocity_feature is not None
+        state_dim = config.robot_state_feature.shape[0]
+        action_dim = config.action_feature.shape[0]
+        proprio_dim = state_dim + (config.velocity_feature.shape[0] if self.use_velocity else 0)
+
+        def encoder(num_layers: int) -> Encoder:
+            layers = [
+                EncoderLayer(
+                    dim,
+                    attention=_inner_attention(config),
+                    heads=config.n_heads,
+                    dim_feedforward=config.dim_feedforward,
+                    activation=config.feedforward_activation,
+                    dropout=config.dropout,
+                    pre_norm=config.pre_norm,
+                )
+                for _ in range(num_layers)
+            ]
+            return Encoder(layers, dim=dim, pre_norm=config.pre_norm)
+
+        # CVAE posterior over [CLS, state, action chunk].
+        if config.use_vae:
+            self.vae_encoder = encoder(config.n_vae_encoder_layers)
+            self.vae_cls_embed = nn.Parameter(torch.zeros(1, 1, dim))
+            self.vae_state_proj = nn.Linear(state_dim, dim)
+            self.vae_action_proj = nn.Linear(action_dim, dim)
+            self.vae_latent_proj = nn.Linear(dim, 2 * config.latent_dim)
+            self.register_buffer(
+                "vae_pos", create_sinusoidal_pos_embedding(config.chunk_size + 2, dim).unsqueeze(0)
+            )  # (1, k+2, D)
+
+        self.vision = RGBDTokenizer(config)
+        self.proprio_mlp = nn.Sequential(
+            nn.Linear(proprio_dim, config.proprio_hidden_dim),
+            nn.ReLU(),
+            nn.Linear(config.proprio_hidden_dim, dim),
+        )
+        self.latent_proj = nn.Linear(config.latent_dim, dim)
+        self.memory_1d_pos = nn.Parameter(torch.zeros(1, 2, dim))  # positions of [z, F_p]
+        self.encoder = encoder(config.num_encoder_layers)
+        self.decoder_layers = nn.ModuleList(
+            DecoderLayer(
+                dim,
+                self_attention=_inner_attention(config),
+                cross_attention=_inner_attention(config),
+                heads=config.n_heads,
+                dim_feedforward=config.dim_feedforward,
+                activation=config.feedforward_activation,
+                dropout=config.dropout,
+                pre_norm=config.pre_norm,
+            )
+            for _ in range(config.n_decoder_layers)
+        )
+        self.decoder_norm = nn.LayerNorm(dim) if config.pre_norm else nn.Identity()
+        self.query_pos = nn.Parameter(torch.zeros(1, config.chunk_size, dim))
+        self.action_head = nn.Linear(dim, action_dim)
+        self._reset_parameters()
+
+    def _reset_parameters(self) -> None:
+        """Xavier-uniform transformer weights as in ACT; learned embeddings ~ N(0, 1) like nn.Embedding."""
+        modules = [self.encoder, self.decoder_layers] + ([self.vae_encoder] if self.config.use_vae else [])
+        for module in modules:
+            for p in module.parameters():
+                if p.dim() > 1:
+                    nn.init.xavier_uniform_(p)
+        for p in (self.query_pos, self.memory_1d_pos) + (
+            (self.vae_cls_embed,) if self.config.use_vae else ()
+        ):
+            nn.init.normal_(p)
+
+    def _posterior(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """(mu, log sigma^2), each (B, latent_dim), from [CLS, state, actions]."""
+        batch_size = batch[OBS_STATE].shape[0]
+        tokens = torch.cat(
+            [
+                self.vae_cls_embed.expand(batch_size, -1, -1),
+                self.vae_state_proj(batch[OBS_STATE]).unsqueeze(1),
+                self.vae_action_proj(batch[ACTION]),
+            ],
+            dim=1,
+        )  # (B, k+2, D)
+        not_pad = torch.zeros(batch_size, 2, dtype=torch.bool, device=tokens.device)
+        key_padding_mask = torch.cat([not_pad, batch["action_is_pad"]], dim=1)  # (B, k+2)
+        always_active = torch.zeros(tokens.shape[1], dtype=torch.bool, device=tokens.device)
+        always_active[0] = True  # the CLS token produces z
+        out = self.vae_encoder(
+            tokens, pos=self.vae_pos, key_padding_mask=key_padding_mask, always_active=always_active
+        )
+        params = self.vae_latent_proj(out[:, 0])  # (B, 2 * latent_dim)
+        return params.chunk(2, dim=-1)
+
+    def forward(self, batch: dict[str, Tensor], *, need_attention: bool = False) -> FocalCVAEOutput:
+        """Batch keys: `observation.images.<cam>` (B,3,H,W), `observation.images.<cam>_depth` (B,1,H,W)
+        when depth is on, `observation.state` (B,S), `observation.velocity` (B,S) if configured, and in
+        training `action` (B,k,A) with `action_is_pad` (B,k)."""
+        self._check_images(batch)
+        state = batch[OBS_STATE]
+        batch_size = state.shape[0]
+        if self.config.use_vae and self.training:
+            mu, log_sigma_x2 = self._posterior(batch)
+            latent = mu + (0.5 * log_sigma_x2).exp() * torch.randn_like(mu)  # reparameterisation
+        else:
+            mu = log_sigma_x2 = None
+            latent = state.new_zeros(batch_size, self.config.latent_dim)
+
+        proprio = torch.cat([state, batch[OBS_VELOCITY]], -1) if self.use_velocity else state
+        visual = self.vision(
+            [batch[k] for k in self.rgb_keys],
+            [batch[k] for k in self.depth_keys] if self.depth_keys else None,
+        )
+        memory = torch.cat(
+            [self.latent_proj(latent).unsqueeze(1), self.proprio_mlp(proprio).unsqueeze(1), visual.tokens], 1
+        )  # (B, 2 + N, D)
+        memory_pos = torch.cat([self.memory_1d_pos, visual.pos], 1)  # (1, 2 + N, D)
+        always_active = torch.zeros(memory.shape[1], dtype=torch.bool, device=memory.device)
+        always_active[:2] = True  # z and F_p condition every action: never replace them by the mean
+        memory = self.encoder(memory, pos=memory_pos, always_active=always_active)
+
+        x = memory.new_zeros(batch_size, self.config.chunk_size, self.config.dim_model)
+        cross_weights = []
+        for layer in self.decoder_layers:
+            x, weights = layer(
+                x, memory, query_pos=self.query_pos, memory_pos=memory_pos, need_weights=need_attention
+            )
+            cross_weights.append(weights)
+        actions = self.action_head(self.decoder_norm(x))
+        share = self._modality_share(cross_weights, visual.is_depth) if need_attention else None
+        return FocalCVAEOutput(actions, mu, log_sigma_x2, share)
+
+    def _check_images(self, batch: dict[str, Tensor]) -> None:
+        for rgb_key, depth_key in zip(self.rgb_keys, self.depth_keys, strict=False):
+            rgb, depth = batch[rgb_key], batch[depth_key]
+            if depth.shape[-2:] != rgb.shape[-2:] or depth.shape[-3] != 1:
+                raise ValueError(
+                    f"`{depth_key}` must be (B, 1, H, W) with the H, W of `{rgb_key}` {tuple(rgb.shape)}. "
+                    f"Got {tuple(depth.shape)}."
+                )
+
+    @staticmethod
+    def _modality_share(cross_weights: list[Tensor], is_depth: Tensor) -> ModalityAttentionShare | None:
+        """Mass of the cross-attention on depth vs RGB tokens; memory = [z, F_p, F_v]."""
+        if not bool(is_depth.any()):
+            return None
+        weights = torch.stack(cross_weights)  # (layers, B, h, k, 2 + N)
+        visual = weights[..., 2:]
+        depth_mass = visual[..., is_depth].sum(-1)
+        rgb_mass = visual[..., ~is_depth].sum(-1)
+        depth_share = depth_mass / (depth_mass + rgb_mass).clamp_min(torch.finfo(weights.dtype).tiny)
+        depth_share = einops.reduce(depth_share, "n b h k -> b", "mean")
+        return ModalityAttentionShare(rgb=1 - depth_share, depth=depth_share)

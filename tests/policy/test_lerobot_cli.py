@@ -1,0 +1,91 @@
+"""The plugin through LeRobot's own entry points: discovery in a fresh interpreter and `lerobot-train`."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
+
+BIN = Path(sys.executable).parent
+TINY_POLICY_FLAGS = [
+    "--policy.type=focal_cvae",
+    "--policy.device=cpu",
+    "--policy.push_to_hub=false",
+    "--policy.dim_model=32",
+    "--policy.n_heads=4",
+    "--policy.dim_feedforward=64",
+    "--policy.mfa_dim_feedforward=64",
+    "--policy.proprio_hidden_dim=32",
+    "--policy.latent_dim=8",
+    "--policy.n_vae_encoder_layers=1",
+    "--policy.chunk_size=8",
+    "--policy.n_action_steps=8",
+    "--policy.rpe_table_size=[3,4]",
+]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ, HF_HUB_OFFLINE="1", WANDB_MODE="disabled", TOKENIZERS_PARALLELISM="false")
+    env.setdefault("MUJOCO_GL", "egl")
+    return env
+
+
+def test_lerobot_discovers_the_plugin_in_a_fresh_interpreter():
+    code = (
+        "from lerobot.utils.import_utils import register_third_party_plugins\n"
+        "register_third_party_plugins()\n"
+        "from lerobot.configs.policies import PreTrainedConfig\n"
+        "from lerobot.policies.factory import get_policy_class, make_policy_config\n"
+        "assert 'focal_cvae' in PreTrainedConfig.get_known_choices()\n"
+        "cls = get_policy_class('focal_cvae')\n"
+        "cfg = make_policy_config('focal_cvae')\n"
+        "print(cls.__module__, cls.__name__, type(cfg).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
+    assert "lerobot_focal.policy.modeling_focal_cvae FocalCVAEPolicy FocalCVAEConfig" in out.stdout
+
+
+@pytest.mark.slow
+def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path):
+    root = tmp_path / "tiny_rgbd"
+    write_tiny_rgbd_dataset(root, episodes=2, frames=16)
+    out_dir = tmp_path / "train"
+    cmd = [
+        str(BIN / "lerobot-train"),
+        "--dataset.repo_id=local/tiny_rgbd",
+        f"--dataset.root={root}",
+        f"--output_dir={out_dir}",
+        "--steps=3",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--save_freq=3",
+        "--log_freq=1",
+        "--wandb.enable=false",
+        *TINY_POLICY_FLAGS,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    ckpt = out_dir / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "model.safetensors").exists()
+
+    # Load the checkpoint the way `--policy.path` does and predict a chunk on a dataset sample.
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    config = PreTrainedConfig.from_pretrained(ckpt)
+    assert config.type == "focal_cvae" and config.depth_enabled
+    policy = get_policy_class(config.type).from_pretrained(ckpt, config=config)
+    pre, post = make_pre_post_processors(config, pretrained_path=str(ckpt))
+    sample = LeRobotDataset("local/tiny_rgbd", root=root)[3]
+    obs = {k: v for k, v in sample.items() if k.startswith("observation.")}
+    with torch.no_grad():
+        chunk = policy.predict_action_chunk(pre(obs))
+    assert chunk.shape == (1, 8, 14) and torch.isfinite(chunk).all()
+    action = post(chunk[:, 0])
+    assert action.shape == (1, 14)
+    assert 0 < float(policy.last_modality_attention.depth[0]) < 1

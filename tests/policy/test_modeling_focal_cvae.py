@@ -1,0 +1,235 @@
+"""FocalCVAEPolicy: training step, inference queue, ablations, modality share, errors, save/load."""
+
+import itertools
+import logging
+
+import pytest
+import torch
+
+from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
+from tests.policy.tiny import STATE_DIM, make_batch, make_config
+
+
+def test_training_step_backward_reaches_every_block(tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    policy.train()
+    loss, info = policy(make_batch(tiny_config))
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    assert set(info) == {"mse_loss", "kld_loss"}
+    assert loss.item() == pytest.approx(info["mse_loss"] + tiny_config.kl_weight * info["kld_loss"], rel=1e-5)
+    loss.backward()
+    grads = {n: p.grad for n, p in policy.named_parameters() if p.requires_grad}
+    for prefix in (
+        "model.vision.rgb_backbone",
+        "model.vision.depth_backbone",
+        "model.vision.mfa",
+        "model.vae_encoder",
+        "model.encoder",
+        "model.decoder_layers",
+        "model.proprio_mlp",
+    ):
+        group = [g for n, g in grads.items() if n.startswith(prefix)]
+        assert group, prefix
+        assert any(g is not None and g.abs().sum() > 0 for g in group), f"no gradient reaches {prefix}"
+
+
+def test_padded_actions_do_not_change_the_loss(tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    policy.eval()  # z = 0, no dropout: the loss is a function of the unpadded actions only
+    batch = make_batch(tiny_config)
+    loss_a, _ = policy(batch)
+    batch["action"][0, -3:] += 1000.0  # the padded tail of sample 0
+    loss_b, _ = policy(batch)
+    assert torch.allclose(loss_a, loss_b)
+
+
+def test_l1_reconstruction_option():
+    config = make_config(reconstruction_loss="l1")
+    _, info = FocalCVAEPolicy(config)(make_batch(config))
+    assert "l1_loss" in info
+
+
+def test_select_action_runs_the_model_once_per_chunk(monkeypatch):
+    config = make_config(chunk_size=6, n_action_steps=4)
+    policy = FocalCVAEPolicy(config)
+    calls = []
+    original = policy.model.forward
+    monkeypatch.setattr(policy.model, "forward", lambda *a, **k: calls.append(1) or original(*a, **k))
+    batch = make_batch(config, batch_size=3, with_action=False)
+    actions = [policy.select_action(batch) for _ in range(9)]
+    assert all(a.shape == (3, STATE_DIM) for a in actions)
+    assert len(calls) == 3  # steps 0, 4, 8
+    chunk = policy.predict_action_chunk(batch)
+    assert torch.allclose(actions[0], chunk[:, 0]) and torch.allclose(actions[3], chunk[:, 3])
+
+
+def test_temporal_ensembling_queries_every_step():
+    config = make_config(chunk_size=5, n_action_steps=1, temporal_ensemble_coeff=0.01)
+    policy = FocalCVAEPolicy(config)
+    batch = make_batch(config, with_action=False)
+    first = policy.select_action(batch)
+    chunk = policy.predict_action_chunk(batch)
+    assert torch.allclose(first, chunk[:, 0])  # a single chunk ensembles to itself
+    assert policy.select_action(batch).shape == (2, STATE_DIM)
+
+
+def test_inference_is_deterministic_and_uses_z_zero(tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    batch = make_batch(tiny_config, with_action=False)
+    assert torch.equal(policy.predict_action_chunk(batch), policy.predict_action_chunk(batch))
+
+
+@pytest.mark.parametrize(
+    ("use_depth", "use_mfa", "use_saliency"), list(itertools.product([False, True], repeat=3))
+)
+def test_every_ablation_row_trains_and_predicts(use_depth, use_mfa, use_saliency):
+    config = make_config(use_depth=use_depth, use_mfa=use_mfa, use_saliency=use_saliency)
+    policy = FocalCVAEPolicy(config)
+    has = {n.split(".")[2] for n, _ in policy.named_parameters() if n.startswith("model.vision.")}
+    assert ("depth_backbone" in has) == use_depth
+    assert ("mfa" in has) == use_mfa
+    inner = {type(m).__name__ for m in policy.modules()}
+    assert ("SaliencyAttention" in inner) == use_saliency
+    assert ("DenseAttention" in inner) == (not use_saliency)
+    loss, _ = policy(make_batch(config))
+    loss.backward()
+    assert policy.predict_action_chunk(make_batch(config, with_action=False)).shape == (2, 10, STATE_DIM)
+
+
+def test_modality_share_is_a_distribution_and_leaves_outputs_unchanged(tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    batch = make_batch(tiny_config, with_action=False)
+    tracked = policy.predict_action_chunk(batch)
+    share = policy.last_modality_attention
+    assert share.rgb.shape == share.depth.shape == (2,)
+    assert torch.allclose(share.rgb + share.depth, torch.ones(2))
+    assert ((share.depth > 0) & (share.depth < 1)).all()
+    policy.config.track_modality_attention = False
+    assert torch.allclose(tracked, policy.predict_action_chunk(batch), atol=1e-6)
+    assert policy.last_modality_attention is None
+
+
+def test_modality_share_matches_a_hand_computation(tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    policy.eval()
+    batch = make_batch(tiny_config, with_action=False)
+    captured = []
+    for layer in policy.model.decoder_layers:
+        layer.register_forward_hook(lambda _m, _i, out: captured.append(out.cross_weights))
+    policy.predict_action_chunk(batch)
+    weights = captured[0]  # (B, h, k, 2 + N) with one decoder layer
+    n_rgb, n_depth = 3 * 4, 2 * 2  # 96x128 RGB -> 3x4 map, depth at half resolution -> 2x2
+    assert weights.shape[-1] == 2 + n_rgb + n_depth
+    depth = weights[..., 2 + n_rgb :].sum(-1)
+    rgb = weights[..., 2 : 2 + n_rgb].sum(-1)
+    expected = (depth / (depth + rgb)).mean(dim=(1, 2))
+    assert torch.allclose(policy.last_modality_attention.depth, expected, atol=1e-6)
+
+
+def test_rgb_only_dataset_runs_without_depth_and_says_so(caplog):
+    config = make_config(depth=False)
+    with caplog.at_level(logging.INFO):
+        policy = FocalCVAEPolicy(config)
+    assert "RGB-only" in caplog.text
+    assert not config.depth_enabled
+    assert policy.predict_action_chunk(make_batch(config, with_action=False)).shape == (2, 10, STATE_DIM)
+    assert policy.last_modality_attention is None  # nothing to share between
+
+
+def test_multi_camera_and_no_velocity():
+    config = make_config(cameras=("top", "angle"), velocity=False)
+    policy = FocalCVAEPolicy(config)
+    loss, _ = policy(make_batch(config))
+    assert torch.isfinite(loss)
+
+
+def test_invalid_depth_never_reaches_the_loss_as_nan(tiny_config):
+    from lerobot_focal.policy.processor_focal_cvae import make_focal_cvae_pre_post_processors
+
+    key = "observation.images.top_depth"
+    stats = {}
+    for k, ft in tiny_config.input_features.items():
+        shape = (ft.shape[0], 1, 1) if len(ft.shape) == 3 else ft.shape
+        stats[k] = {"mean": torch.zeros(shape), "std": torch.ones(shape)}
+    stats[key] = {"mean": torch.full((1, 1, 1), 900.0), "std": torch.full((1, 1, 1), 100.0)}
+    stats["action"] = {"mean": torch.zeros(STATE_DIM), "std": torch.ones(STATE_DIM)}
+    pre, _ = make_focal_cvae_pre_post_processors(tiny_config, stats)
+    batch = make_batch(tiny_config)
+    depth = torch.full_like(batch[key], 1000.0)
+    depth[:, :, :10] = 0.0
+    depth[:, :, 10:20] = float("nan")
+    depth[:, :, 20:30] = float("inf")
+    batch[key] = depth
+    processed = pre(batch)
+    assert torch.isfinite(processed[key]).all()
+    assert torch.all(processed[key][:, :, :30] == 0.0)  # imputed with the mean -> normalised to 0
+    assert torch.allclose(processed[key][:, :, 30:], torch.tensor(1.0))
+    loss, _ = FocalCVAEPolicy(tiny_config)(processed)
+    assert torch.isfinite(loss)
+
+
+def test_errors_name_what_was_expected():
+    with pytest.raises(ValueError, match="use_depth=True"):
+        FocalCVAEPolicy(make_config(depth=False, use_depth=True))
+    with pytest.raises(ValueError, match=r"must have shape \(1, H, W\) matching"):
+        FocalCVAEPolicy(make_config(depth_hw=(48, 64)))
+    with pytest.raises(ValueError, match="n_action_steps"):
+        FocalCVAEConfig(chunk_size=10, n_action_steps=20)
+    with pytest.raises(ValueError, match="temporal ensembling"):
+        FocalCVAEConfig(chunk_size=10, n_action_steps=5, temporal_ensemble_coeff=0.01)
+    with pytest.raises(ValueError, match="vision_backbone"):
+        FocalCVAEConfig(vision_backbone="vit")
+    config = make_config()
+    policy = FocalCVAEPolicy(config)
+    batch = make_batch(config)
+    batch["action"] = batch["action"][..., :7]
+    with pytest.raises(ValueError, match=r"`action` must be \(B, chunk_size=10, 14\)\. Got \(2, 10, 7\)"):
+        policy(batch)
+    batch = make_batch(config)
+    batch["observation.images.top_depth"] = batch["observation.images.top_depth"][..., :64]
+    with pytest.raises(ValueError, match="top_depth"):
+        policy(batch)
+
+
+def test_save_load_round_trip_gives_identical_actions(tmp_path, tiny_config):
+    policy = FocalCVAEPolicy(tiny_config)
+    policy.save_pretrained(tmp_path)
+    assert (tmp_path / "config.json").exists() and (tmp_path / "model.safetensors").exists()
+    loaded = FocalCVAEPolicy.from_pretrained(tmp_path)
+    batch = make_batch(tiny_config, with_action=False)
+    assert torch.equal(policy.predict_action_chunk(batch), loaded.predict_action_chunk(batch))
+
+
+def test_loading_another_policy_type_is_refused(tmp_path):
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+
+    config = make_config()
+    act_config = ACTConfig(
+        pretrained_backbone_weights=None,
+        dim_model=32,
+        n_heads=4,
+        dim_feedforward=64,
+        chunk_size=10,
+        n_action_steps=10,
+        n_encoder_layers=1,
+        n_vae_encoder_layers=1,
+        device="cpu",
+    )
+    act_config.input_features = {k: v for k, v in config.input_features.items() if "depth" not in k}
+    act_config.output_features = config.output_features
+    ACTPolicy(act_config).save_pretrained(tmp_path)
+    with pytest.raises(TypeError, match="belongs to another policy"):
+        FocalCVAEPolicy.from_pretrained(tmp_path)
+
+
+def test_model_card_names_focal_cvae_and_cites_the_paper(tiny_config, monkeypatch):
+    from huggingface_hub import ModelCard
+
+    # ModelCard.validate posts the card to the Hub's YAML validator; nothing can reach it here.
+    monkeypatch.setattr(ModelCard, "validate", lambda self, repo_type=None: None)
+    card = FocalCVAEPolicy(tiny_config).generate_model_card("local/demo", "focal_cvae", None, None)
+    assert "focal_cvae" in card.content
+    assert "Focal-CVAE" in card.text and "@article{shen2025focalcvae" in card.text
+    assert "This is a **focal_cvae** policy trained with" not in card.text

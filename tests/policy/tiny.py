@@ -1,0 +1,60 @@
+"""Tiny Focal-CVAE configs and batches shared by the policy tests (CPU, seconds per test)."""
+
+import torch
+from lerobot.configs import FeatureType, PolicyFeature
+
+from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+
+STATE_DIM = 14
+IMAGE_HW = (96, 128)  # ResNet map 3 x 4; depth at half resolution gives 2 x 2
+
+
+def make_features(*, cameras=("top",), depth=True, velocity=True, hw=IMAGE_HW, depth_hw=None):
+    features = {"observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,))}
+    if velocity:
+        features["observation.velocity"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
+    for cam in cameras:
+        features[f"observation.images.{cam}"] = PolicyFeature(FeatureType.VISUAL, (3, *hw))
+        if depth:
+            features[f"observation.images.{cam}_depth"] = PolicyFeature(
+                FeatureType.VISUAL, (1, *(depth_hw or hw))
+            )
+    return features
+
+
+def make_config(
+    *, cameras=("top",), depth=True, velocity=True, depth_hw=None, **overrides
+) -> FocalCVAEConfig:
+    defaults = {
+        "dim_model": 32,
+        "n_heads": 4,
+        "dim_feedforward": 64,
+        "mfa_dim_feedforward": 64,
+        "proprio_hidden_dim": 32,
+        "latent_dim": 8,
+        "n_vae_encoder_layers": 2,
+        "n_encoder_layers": 1,
+        "n_encoder_layers_without_mfa": 2,
+        "chunk_size": 10,
+        "n_action_steps": 10,
+        "rpe_table_size": (3, 4),
+        "device": "cpu",
+    }
+    defaults.update(overrides)
+    config = FocalCVAEConfig(**defaults)
+    config.input_features = make_features(cameras=cameras, depth=depth, velocity=velocity, depth_hw=depth_hw)
+    config.output_features = {"action": PolicyFeature(FeatureType.ACTION, (STATE_DIM,))}
+    return config
+
+
+def make_batch(config: FocalCVAEConfig, batch_size: int = 2, *, seed: int = 0, with_action: bool = True):
+    gen = torch.Generator().manual_seed(seed)
+    batch = {}
+    for key, ft in config.input_features.items():
+        batch[key] = torch.randn(batch_size, *ft.shape, generator=gen)
+    if with_action:
+        batch["action"] = torch.randn(batch_size, config.chunk_size, STATE_DIM, generator=gen)
+        pad = torch.zeros(batch_size, config.chunk_size, dtype=torch.bool)
+        pad[0, -3:] = True  # the end of one episode
+        batch["action_is_pad"] = pad
+    return batch

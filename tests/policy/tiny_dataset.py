@@ -1,0 +1,71 @@
+"""A tiny RGB-D LeRobotDataset written with LeRobot's own writer (for the CLI tests).
+
+Frames are smooth synthetic images and a depth plane with a box on it (uint16 mm, with a few invalid
+zero pixels), so the dataset exercises the same features, encoders and depth quantisation as a real
+recording, only faster.
+"""
+
+from pathlib import Path
+
+import numpy as np
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+JOINTS = [
+    f"{side}_{j}"
+    for side in ("left", "right")
+    for j in ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper")
+]
+
+
+def write_tiny_rgbd_dataset(
+    root: Path,
+    *,
+    repo_id: str = "local/tiny_rgbd",
+    episodes: int = 2,
+    frames: int = 20,
+    hw=(96, 128),
+    depth: bool = True,
+) -> LeRobotDataset:
+    h, w = hw
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (14,), "names": JOINTS},
+        "observation.velocity": {"dtype": "float32", "shape": (14,), "names": JOINTS},
+        "action": {"dtype": "float32", "shape": (14,), "names": JOINTS},
+        "observation.images.top": {
+            "dtype": "video",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
+        },
+    }
+    if depth:
+        features["observation.images.top_depth"] = {
+            "dtype": "video",
+            "shape": (h, w, 1),
+            "names": ["height", "width", "channels"],
+            "info": {"is_depth_map": True, "depth_unit": "mm"},
+        }
+    dataset = LeRobotDataset.create(repo_id, fps=50, features=features, root=root, use_videos=True)
+    rng = np.random.default_rng(0)
+    yy, xx = np.mgrid[0:h, 0:w]
+    for ep in range(episodes):
+        for t in range(frames):
+            cx = int(w * (0.3 + 0.4 * t / frames))
+            box = (np.abs(xx - cx) < w // 8) & (np.abs(yy - h // 2) < h // 8)
+            rgb = np.stack([xx * 255 // w, yy * 255 // h, np.full_like(xx, 40 * ep)], -1).astype(np.uint8)
+            rgb[box] = (200, 30, 30)
+            frame = {
+                "observation.state": rng.normal(size=14).astype(np.float32),
+                "observation.velocity": rng.normal(size=14).astype(np.float32),
+                "action": rng.normal(size=14).astype(np.float32),
+                "observation.images.top": rgb,
+                "task": "transfer the cube",
+            }
+            if depth:
+                d = np.full((h, w, 1), 1000, np.uint16)
+                d[box] = 950
+                d[:2, :2] = 0  # no measurement
+                frame["observation.images.top_depth"] = d
+            dataset.add_frame(frame)
+        dataset.save_episode()
+    dataset.finalize()
+    return dataset
