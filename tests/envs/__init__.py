@@ -1,0 +1,2 @@
+# Choose MuJoCo's EGL backend (on a headless machine) before any test module imports MuJoCo.
+import lerobot_focal.envs  # noqa: F401

@@ -1,0 +1,113 @@
+"""AlohaRGBDEnvConfig through LeRobot's env plumbing: features, vector envs, preprocessors."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from lerobot.configs import FeatureType
+from lerobot.envs import env_to_policy_features
+from lerobot.envs.configs import EnvConfig
+from lerobot.envs.factory import make_env_config
+from lerobot.envs.utils import preprocess_observation
+
+from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+
+
+def make_config(**overrides) -> AlohaRGBDEnvConfig:
+    kwargs = {"observation_height": 48, "observation_width": 64, "episode_length": 5}
+    kwargs.update(overrides)
+    return AlohaRGBDEnvConfig(**kwargs)
+
+
+def test_config_module_does_not_import_mujoco():
+    code = (
+        "import sys, lerobot_focal.envs.configuration_aloha_rgbd\n"
+        "print(sorted(m for m in ('mujoco', 'gym_aloha', 'dm_control') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_registered_and_features_describe_every_camera():
+    assert EnvConfig.get_choice_class("aloha_rgbd") is AlohaRGBDEnvConfig
+    cfg = make_env_config("aloha_rgbd", cameras=("top", "angle"), observation_height=48, observation_width=64)
+    policy_features = env_to_policy_features(cfg)
+    assert {key: (ft.type, ft.shape) for key, ft in policy_features.items()} == {
+        "action": (FeatureType.ACTION, (14,)),
+        "observation.state": (FeatureType.STATE, (14,)),
+        "observation.velocity": (FeatureType.STATE, (14,)),
+        "observation.images.top": (FeatureType.VISUAL, (3, 48, 64)),
+        "observation.images.top_depth": (FeatureType.VISUAL, (1, 48, 64)),
+        "observation.images.angle": (FeatureType.VISUAL, (3, 48, 64)),
+        "observation.images.angle_depth": (FeatureType.VISUAL, (1, 48, 64)),
+    }
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        ({"task": "AlohaPour-v0"}, r"`task` must be one of .*AlohaTransferCube-v0"),
+        ({"scene": "night"}, r"`scene` must be one of .*'dim'"),
+        ({"cameras": ("top", "wrist")}, r"`cameras` must be distinct names of .*'left_wrist'"),
+        ({"cameras": ("top", "top")}, r"`cameras` must be distinct"),
+        ({"cameras": ()}, r"`cameras` must name at least one camera"),
+        ({"fps": 30}, r"`fps` must be gym-aloha's control rate 50"),
+        ({"depth_min_m": 2.0, "depth_max_m": 1.0}, r"`depth_min_m` and `depth_max_m`"),
+        ({"observation_height": 0}, r"`observation_height` and `observation_width` must be positive"),
+        ({"multisampling": -1}, r"`multisampling` must be >= 0"),
+    ],
+)
+def test_invalid_config_values_are_rejected(overrides, match):
+    with pytest.raises(ValueError, match=match):
+        make_config(**overrides)
+
+
+def _policy_batch(cfg, vec, obs):
+    pre, post = cfg.get_env_processors()
+    batch = pre(preprocess_observation(obs))
+    assert post.steps == []
+    return batch
+
+
+def test_sync_vector_env_through_lerobot_preprocessing():
+    cfg = make_config()
+    envs = cfg.create_envs(n_envs=2, use_async_envs=False)
+    vec = envs["aloha_rgbd"][0]
+    try:
+        obs, _ = vec.reset(seed=[0, 1])
+        batch = _policy_batch(cfg, vec, obs)
+        assert batch["observation.images.top"].shape == (2, 3, 48, 64)
+        assert batch["observation.images.top"].dtype == torch.float32
+        assert 0.0 <= batch["observation.images.top"].min() and batch["observation.images.top"].max() <= 1.0
+        depth = batch["observation.images.top_depth"]
+        assert depth.shape == (2, 1, 48, 64) and depth.dtype == torch.float32
+        np.testing.assert_array_equal(depth[:, 0].numpy(), obs["top_depth"][..., 0].astype(np.float32))
+        assert 400 < depth[depth > 0].median() < 1200  # millimetres: table about 0.8 m below the camera
+        assert batch["observation.state"].shape == (2, 14) and batch["observation.velocity"].shape == (2, 14)
+        assert "observation.top_depth" not in batch
+        assert vec.call("_max_episode_steps")[0] == 5
+        assert vec.call("task_description")[0].startswith("Pick up the cube")
+        for _ in range(5):
+            obs, reward, terminated, truncated, info = vec.step(obs["agent_pos"])
+        assert truncated.all() and not terminated.any()
+        assert "is_success" in info["final_info"] and "phase" in info["final_info"]
+    finally:
+        vec.close()
+
+
+@pytest.mark.slow
+def test_async_vector_env_renders_in_forkserver_workers():
+    cfg = make_config(scene="dim")
+    vec = cfg.create_envs(n_envs=2, use_async_envs=True)["aloha_rgbd"][0]
+    try:
+        obs, _ = vec.reset(seed=[0, 1])
+        obs, *_ = vec.step(obs["agent_pos"])
+        batch = _policy_batch(cfg, vec, obs)
+        assert batch["observation.images.top"].shape == (2, 3, 48, 64)
+        assert (batch["observation.images.top_depth"] > 0).any()
+        frames = vec.call("render")
+        assert len(frames) == 2 and frames[0].shape == (48, 64, 3)
+    finally:
+        vec.close()
