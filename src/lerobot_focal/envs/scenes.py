@@ -11,7 +11,7 @@ scene; only `depth_noise` corrupts the depth it reports.
 | `dim`              | every light at about a tenth of its strength: dark, low-contrast, noisy-looking RGB |
 | `overexposed`      | lights 3-4x too strong and a white veiling glare (fog): washed-out colours          |
 | `shadow`           | a strong directional light casting hard stripes through slats above the cameras     |
-| `background_color` | the scene's lights removed (headlight only) and the objects recoloured to the table |
+| `background_color` | the scene's lights removed (ambient light only), objects recoloured to the table  |
 | `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes    |
 
 The slats of `shadow` hang 1.5 m above the table, higher than every camera of the scene, and have no
@@ -44,8 +44,9 @@ DIM_LIGHT_SCALE = 0.1
 DIM_HEADLIGHT = 0.04
 OVEREXPOSED_LIGHT = 1.0  # per light and channel; gym-aloha's are 0.3
 OVEREXPOSED_HEADLIGHT = 0.7
-# White haze from the camera on: at the table (~0.8-1.2 m) about half of each pixel is glare.
-OVEREXPOSED_FOG_START_M, OVEREXPOSED_FOG_END_M = 0.0, 1.8
+# White haze from the camera on: at the table (~0.8-1.2 m) 60-90% of each pixel is glare.
+OVEREXPOSED_FOG_START_M, OVEREXPOSED_FOG_END_M = 0.0, 1.3
+BACKGROUND_AMBIENT = 0.8
 SHADOW_LIGHT = 0.9
 SHADOW_FILL_SCALE = 0.25  # what is left of the other lights, so that shade is clearly darker
 SHADOW_HEADLIGHT = 0.12
@@ -138,6 +139,10 @@ def _edit_shadow(spec: mujoco.MjSpec, task: str) -> None:
 def _edit_background_color(spec: mujoco.MjSpec, task: str) -> None:
     for light in list(spec.lights):
         spec.delete(light)
+    # Ambient light only: shading no longer separates surfaces of one colour (cube faces from the table).
+    spec.visual.headlight.ambient = [BACKGROUND_AMBIENT] * 3
+    spec.visual.headlight.diffuse = [0.0] * 3
+    spec.visual.headlight.specular = [0.0] * 3
     table_rgba = np.asarray(spec.geom(TABLE_GEOM).rgba)
     for name in OBJECT_GEOMS[task]:
         spec.geom(name).rgba = table_rgba

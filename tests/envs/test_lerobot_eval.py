@@ -1,0 +1,54 @@
+"""`lerobot-eval` on `--env.type=aloha_rgbd` with a randomly initialised focal_cvae (RGB + depth inputs)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+TINY_FOCAL_CVAE = [
+    "--policy.type=focal_cvae",
+    "--policy.device=cpu",
+    "--policy.push_to_hub=false",
+    "--policy.use_depth=true",  # fail loudly if the env's depth does not reach the policy
+    "--policy.dim_model=32",
+    "--policy.n_heads=4",
+    "--policy.dim_feedforward=64",
+    "--policy.mfa_dim_feedforward=64",
+    "--policy.proprio_hidden_dim=32",
+    "--policy.latent_dim=8",
+    "--policy.n_vae_encoder_layers=1",
+    "--policy.chunk_size=8",
+    "--policy.n_action_steps=8",
+    "--policy.rpe_table_size=[3,4]",
+]
+
+
+@pytest.mark.slow
+def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
+    out_dir = tmp_path / "eval"
+    cmd = [
+        str(BIN / "lerobot-eval"),
+        "--env.type=aloha_rgbd",
+        "--env.task=AlohaInsertion-v0",
+        "--env.scene=shadow",
+        "--env.observation_height=48",
+        "--env.observation_width=64",
+        "--env.episode_length=10",
+        "--eval.n_episodes=2",
+        "--eval.batch_size=2",
+        "--eval.use_async_envs=true",
+        f"--output_dir={out_dir}",
+        *TINY_FOCAL_CVAE,
+    ]
+    env = dict(os.environ, HF_HUB_OFFLINE="1", WANDB_MODE="disabled")
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    info = json.loads((out_dir / "eval_info.json").read_text())
+    metrics = info["per_task"][0]["metrics"]
+    assert info["overall"]["n_episodes"] == 2
+    assert len(metrics["max_rewards"]) == 2 and all(0 <= r <= 4 for r in metrics["max_rewards"])
+    assert len(list((out_dir / "videos").rglob("*.mp4"))) == 2
