@@ -80,7 +80,7 @@ def test_sync_vector_env_through_lerobot_preprocessing():
         batch = _policy_batch(cfg, vec, obs)
         assert batch["observation.images.top"].shape == (2, 3, 48, 64)
         assert batch["observation.images.top"].dtype == torch.float32
-        assert 0.0 <= batch["observation.images.top"].min() and batch["observation.images.top"].max() <= 1.0
+        assert batch["observation.images.top"].min() >= 0.0 and batch["observation.images.top"].max() <= 1.0
         depth = batch["observation.images.top_depth"]
         assert depth.shape == (2, 1, 48, 64) and depth.dtype == torch.float32
         np.testing.assert_array_equal(depth[:, 0].numpy(), obs["top_depth"][..., 0].astype(np.float32))

@@ -105,7 +105,10 @@ def test_build_model_pins_statistics_and_sets_render_quality():
     shadow, look = build_model(TRANSFER_CUBE, "shadow", height=120, width=160, shadow_map_size=512)
     assert shadow.stat.extent == stock.stat.extent
     assert shadow.vis.quality.shadowsize == 512 and stock.vis.quality.shadowsize == 1024
-    assert stock.vis.quality.offsamples == 0 and (stock.vis.global_.offwidth, stock.vis.global_.offheight) == (160, 120)
+    assert stock.vis.quality.offsamples == 0 and (
+        stock.vis.global_.offwidth,
+        stock.vis.global_.offheight,
+    ) == (160, 120)
     big, _ = build_model(TRANSFER_CUBE, "overexposed", height=480, width=640)
     assert big.vis.quality.shadowsize == 4096 and big.vis.quality.offsamples == 4
     assert not look.fog and build_model(TRANSFER_CUBE, "overexposed", height=8, width=8)[1].fog
