@@ -11,6 +11,7 @@ import torch
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
 BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[2]
 TINY_POLICY_FLAGS = [
     "--policy.type=focal_cvae",
     "--policy.device=cpu",
@@ -19,6 +20,7 @@ TINY_POLICY_FLAGS = [
     "--policy.n_heads=4",
     "--policy.dim_feedforward=64",
     "--policy.mfa_dim_feedforward=64",
+    "--policy.encoder_dim_feedforward=48",
     "--policy.proprio_hidden_dim=32",
     "--policy.latent_dim=8",
     "--policy.n_vae_encoder_layers=1",
@@ -56,6 +58,7 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
     out_dir = tmp_path / "train"
     cmd = [
         str(BIN / "lerobot-train"),
+        f"--config_path={REPO / 'configs' / 'policy' / 'focal_cvae_cpu.yaml'}",  # the CPU preset, shrunk below
         "--dataset.repo_id=local/tiny_rgbd",
         f"--dataset.root={root}",
         f"--output_dir={out_dir}",
@@ -79,6 +82,7 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
 
     config = PreTrainedConfig.from_pretrained(ckpt)
     assert config.type == "focal_cvae" and config.depth_enabled
+    assert config.optimizer_lr == 1e-4 and config.n_encoder_layers_without_mfa == 2  # from the preset
     policy = get_policy_class(config.type).from_pretrained(ckpt, config=config)
     pre, post = make_pre_post_processors(config, pretrained_path=str(ckpt))
     sample = LeRobotDataset("local/tiny_rgbd", root=root)[3]

@@ -30,6 +30,7 @@ def make_config(
         "n_heads": 4,
         "dim_feedforward": 64,
         "mfa_dim_feedforward": 64,
+        "encoder_dim_feedforward": 48,
         "proprio_hidden_dim": 32,
         "latent_dim": 8,
         "n_vae_encoder_layers": 2,

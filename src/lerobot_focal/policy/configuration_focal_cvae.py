@@ -109,6 +109,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # baseline (use_mfa=False) uses ACT's 4 (`n_encoder_layers_without_mfa`).
     n_encoder_layers: int = 1
     n_encoder_layers_without_mfa: int = 4
+    # Feed-forward width of that SCS encoder when MFA is on (its tokens have had two MFA blocks already);
+    # without MFA the encoder is ACT's and uses `dim_feedforward`. 1024 keeps the whole policy at under
+    # half the FLOPs of ACT + depth (benchmarks/efficiency.py).
+    encoder_dim_feedforward: int = 1024
     # ACT's reference code only ever used its first decoder layer; we match it.
     n_decoder_layers: int = 1
     # Width of the proprioception MLP that maps [joint positions, joint velocities] to F_p.
@@ -195,6 +199,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     @property
     def num_encoder_layers(self) -> int:
         return self.n_encoder_layers if self.use_mfa else self.n_encoder_layers_without_mfa
+
+    @property
+    def encoder_feedforward_width(self) -> int:
+        return self.encoder_dim_feedforward if self.use_mfa else self.dim_feedforward
 
     def validate_features(self) -> None:
         """Check the input/output features against the switches; raises ValueError naming what is wrong."""

@@ -277,13 +277,13 @@ class FocalCVAE(nn.Module):
         action_dim = config.action_feature.shape[0]
         proprio_dim = state_dim + (config.velocity_feature.shape[0] if self.use_velocity else 0)
 
-        def encoder(num_layers: int) -> Encoder:
+        def encoder(num_layers: int, dim_feedforward: int) -> Encoder:
             layers = [
                 EncoderLayer(
                     dim,
                     attention=_inner_attention(config),
                     heads=config.n_heads,
-                    dim_feedforward=config.dim_feedforward,
+                    dim_feedforward=dim_feedforward,
                     activation=config.feedforward_activation,
                     dropout=config.dropout,
                     pre_norm=config.pre_norm,
@@ -294,7 +294,7 @@ class FocalCVAE(nn.Module):
 
         # CVAE posterior over [CLS, state, action chunk].
         if config.use_vae:
-            self.vae_encoder = encoder(config.n_vae_encoder_layers)
+            self.vae_encoder = encoder(config.n_vae_encoder_layers, config.dim_feedforward)
             self.vae_cls_embed = nn.Parameter(torch.zeros(1, 1, dim))
             self.vae_state_proj = nn.Linear(state_dim, dim)
             self.vae_action_proj = nn.Linear(action_dim, dim)
@@ -311,7 +311,7 @@ class FocalCVAE(nn.Module):
         )
         self.latent_proj = nn.Linear(config.latent_dim, dim)
         self.memory_1d_pos = nn.Parameter(torch.zeros(1, 2, dim))  # positions of [z, F_p]
-        self.encoder = encoder(config.num_encoder_layers)
+        self.encoder = encoder(config.num_encoder_layers, config.encoder_feedforward_width)
         self.decoder_layers = nn.ModuleList(
             DecoderLayer(
                 dim,

@@ -1,0 +1,33 @@
+# CPU-scale Focal-CVAE for 120x160 RGB-D on a few cores (a reduced ACT-sized transformer, chunk 50).
+#   lerobot-train --config_path=configs/policy/focal_cvae_cpu.yaml \
+#     --dataset.repo_id=local/transfer_cube_rgbd --dataset.root=data/transfer_cube_rgbd
+policy:
+  type: focal_cvae
+  device: cpu
+  push_to_hub: false
+  chunk_size: 50
+  n_action_steps: 50
+  vision_backbone: resnet18
+  depth_backbone: resnet18
+  pretrained_backbone_weights: null
+  depth_downsample: 2
+  dim_model: 256
+  n_heads: 8
+  dim_feedforward: 1024
+  mfa_dim_feedforward: 512
+  encoder_dim_feedforward: 512
+  rpe_table_size: [4, 5]
+  focal_downsample_factor: 2
+  saliency_factor: 5.0
+  n_vae_encoder_layers: 2
+  n_encoder_layers: 1
+  n_encoder_layers_without_mfa: 2
+  n_decoder_layers: 1
+  kl_weight: 10.0
+  reconstruction_loss: mse
+  optimizer_lr: 1.0e-4
+  optimizer_lr_backbone: 1.0e-4
+batch_size: 8
+steps: 5000
+save_freq: 5000
+num_workers: 1
