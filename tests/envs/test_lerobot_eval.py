@@ -29,7 +29,8 @@ TINY_FOCAL_CVAE = [
 
 @pytest.mark.slow
 def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
-    out_dir = tmp_path / "eval"
+    # The <policy>/<task>/<scene> layout that lerobot-focal-report reads.
+    out_dir = tmp_path / "focal_cvae" / "AlohaInsertion-v0" / "shadow"
     cmd = [
         str(BIN / "lerobot-eval"),
         "--env.type=aloha_rgbd",
@@ -52,3 +53,9 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
     assert info["overall"]["n_episodes"] == 2
     assert len(metrics["max_rewards"]) == 2 and all(0 <= r <= 4 for r in metrics["max_rewards"])
     assert len(list((out_dir / "videos").rglob("*.mp4"))) == 2
+
+    report = subprocess.run(
+        [str(BIN / "lerobot-focal-report"), str(tmp_path)], capture_output=True, text=True, check=True
+    )
+    row = next(line for line in report.stdout.splitlines() if line.startswith("| focal_cvae | shadow |"))
+    assert row.rstrip(" |").endswith("| 2")  # the insertion episode count
