@@ -55,7 +55,7 @@ from lerobot_focal.envs.configuration_aloha_rgbd import (
     depth_key,
 )
 from lerobot_focal.envs.phases import INSERTION, SUCCESS_REWARD, TRANSFER_CUBE, check_task, highest_phase
-from lerobot_focal.envs.rendering import RGBDRenderer, depth_to_millimetres
+from lerobot_focal.envs.rendering import RGBDRenderer, depth_to_millimetres, mask_depth_range
 from lerobot_focal.envs.scenes import build_model, corrupt_depth
 
 # qpos[:16] are the arms (8 each: 6 joints and 2 fingers); the objects' free joints follow.
@@ -266,12 +266,11 @@ class AlohaRGBDEnv(gym.Env):
         pixels, out = {}, {}
         for cam in self.cameras:
             rgb, depth_m = self._renderer.render_rgbd(self.data, cam)
-            if self.look.depth_noise:
-                depth_m = corrupt_depth(depth_m, self._depth_rng)
+            min_m, max_m = self.depth_range_m
+            if self.look.depth_noise:  # the sensor model acts on what lies within the working range
+                depth_m = corrupt_depth(mask_depth_range(depth_m, min_m=min_m, max_m=max_m), self._depth_rng)
             pixels[cam] = rgb
-            out[depth_key(cam)] = depth_to_millimetres(
-                depth_m, min_m=self.depth_range_m[0], max_m=self.depth_range_m[1]
-            )
+            out[depth_key(cam)] = depth_to_millimetres(depth_m, min_m=min_m, max_m=max_m)
         self._last_rgb = pixels[self.cameras[0]]
         return {PIXELS_KEY: pixels, **out}
 

@@ -106,6 +106,12 @@ def _close_if_alive(ref: weakref.ref) -> None:
         renderer.close()
 
 
+def mask_depth_range(depth_m: np.ndarray, *, min_m: float, max_m: float) -> np.ndarray:
+    """(H, W) metres with 0 wherever the value is non-finite or outside [min_m, max_m] (e.g. the far plane)."""
+    valid = np.isfinite(depth_m) & (depth_m >= min_m) & (depth_m <= max_m)
+    return np.where(valid, depth_m, 0.0).astype(np.float32)
+
+
 def depth_to_millimetres(depth_m: np.ndarray, *, min_m: float, max_m: float) -> np.ndarray:
     """Encode metric depth like a real depth camera.
 
@@ -116,6 +122,5 @@ def depth_to_millimetres(depth_m: np.ndarray, *, min_m: float, max_m: float) -> 
     Returns:
         uint16 (H, W, 1) millimetres, 0 = no measurement.
     """
-    valid = np.isfinite(depth_m) & (depth_m >= min_m) & (depth_m <= max_m) & (depth_m > 0)
-    mm = np.where(valid, np.rint(np.where(valid, depth_m, 0.0) * MM_PER_M), 0)
+    mm = np.rint(mask_depth_range(depth_m, min_m=min_m, max_m=max_m) * MM_PER_M)
     return np.clip(mm, 0, UINT16_MAX).astype(np.uint16)[..., None]

@@ -7,12 +7,12 @@ scene; only `depth_noise` corrupts the depth it reports.
 
 | scene              | what changes                                                                       |
 | ------------------ | ---------------------------------------------------------------------------------- |
-| `normal`           | nothing (gym-aloha's three directional lights and headlight)                        |
-| `dim`              | every light at about a tenth of its strength: dark, low-contrast, noisy-looking RGB |
-| `overexposed`      | lights 3-4x too strong and a white veiling glare (fog): washed-out colours          |
-| `shadow`           | a strong directional light casting hard stripes through slats above the cameras     |
-| `background_color` | the scene's lights removed (ambient light only), objects recoloured to the table  |
-| `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes    |
+| `normal`           | nothing (gym-aloha's three directional lights and headlight)                       |
+| `dim`              | every light at a fifth of its strength or less: dark, low-contrast RGB             |
+| `overexposed`      | lights 3x too strong and a white veiling glare (fog): washed-out colours           |
+| `shadow`           | a strong spotlight casting hard stripes through slats above the cameras            |
+| `background_color` | the scene's lights removed (ambient light only), objects recoloured to the table   |
+| `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes   |
 
 The slats of `shadow` hang 1.5 m above the table, higher than every camera of the scene, and have no
 contacts; the model's statistics (extent, centre) are pinned to gym-aloha's so the clipping planes and
@@ -40,8 +40,8 @@ OBJECT_GEOMS = {
 }
 TABLE_GEOM = "table"
 
-DIM_LIGHT_SCALE = 0.1
-DIM_HEADLIGHT = 0.04
+DIM_LIGHT_SCALE = 0.2
+DIM_HEADLIGHT = 0.08
 OVEREXPOSED_LIGHT = 1.0  # per light and channel; gym-aloha's are 0.3
 OVEREXPOSED_HEADLIGHT = 0.7
 # White haze from the camera on: at the table (~0.8-1.2 m) 60-90% of each pixel is glare.
@@ -220,16 +220,15 @@ def corrupt_depth(depth_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Apply `depth_noise`'s sensor model to a clean depth map.
 
     Args:
-        depth_m: (H, W) metres.
+        depth_m: (H, W) metres, 0 = no measurement (stays 0).
         rng: the episode's generator (seeded by `reset`).
 
     Returns:
         (H, W) float32 metres with noise; 0 where the sensor gives no measurement.
     """
     height, width = depth_m.shape
-    noisy = depth_m + rng.standard_normal(depth_m.shape) * (
-        NOISE_STD_M_AT_0 + NOISE_STD_M_PER_M2 * depth_m**2
-    )
+    noise = rng.standard_normal(depth_m.shape) * (NOISE_STD_M_AT_0 + NOISE_STD_M_PER_M2 * depth_m**2)
+    noisy = np.where(depth_m > 0, depth_m + noise, 0.0)
     jump = np.zeros(depth_m.shape, dtype=bool)
     jump[:, 1:] |= np.abs(np.diff(depth_m, axis=1)) > EDGE_JUMP_M
     jump[1:, :] |= np.abs(np.diff(depth_m, axis=0)) > EDGE_JUMP_M
