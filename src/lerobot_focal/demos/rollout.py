@@ -35,7 +35,7 @@ from gym_aloha.tasks.sim_end_effector import InsertionEndEffectorTask, TransferC
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 
 from lerobot_focal.demos.scripted_policy import insertion_waypoints, transfer_cube_waypoints
-from lerobot_focal.demos.waypoints import Waypoint, interpolate
+from lerobot_focal.demos.waypoints import Waypoint, interpolate, validate_trajectory
 
 TaskName = Literal["transfer_cube", "insertion"]
 
@@ -175,6 +175,8 @@ class EndEffectorSim:
         """
         init_left, init_right = self.reset(object_poses)
         left, right = self.spec.waypoints(init_left, init_right, object_poses)
+        validate_trajectory(left)
+        validate_trajectory(right)
         actions = np.empty((episode_length, 14))
         for t in range(episode_length):
             command_left, command_right = interpolate(left, t), interpolate(right, t)
