@@ -87,6 +87,10 @@ class AlohaRGBDEnvConfig(EnvConfig):
     # as a real sensor's working range; the far plane (nothing hit) is always outside it.
     depth_min_m: float = 0.1
     depth_max_m: float = 3.0
+    # Deliver each depth map as an 8-bit 3-channel image in [0, 1] (`envs.depth_codec`) instead of
+    # millimetres: how LeRobot's ACT, which reads only 3-channel images, gets depth in the "ACT + depth"
+    # baseline. The benchmark's depth-as-RGB dataset view uses the same encoding.
+    depth_as_rgb: bool = False
     # Render quality. Shadow-map side in texels; None = fitted to the image (next power of two of
     # 4 x the longer side, within 512-4096: 1024 at 120x160, gym-aloha's 4096 at 480x640).
     shadow_map_size: int | None = None
@@ -142,7 +146,8 @@ class AlohaRGBDEnvConfig(EnvConfig):
         features_map = {ACTION: ACTION, STATE_KEY: OBS_STATE, VELOCITY_KEY: OBS_VELOCITY}
         for cam in self.cameras:
             features[f"{PIXELS_KEY}/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(*hw, 3))
-            features[depth_key(cam)] = PolicyFeature(type=FeatureType.VISUAL, shape=(*hw, 1))
+            depth_channels = 3 if self.depth_as_rgb else 1
+            features[depth_key(cam)] = PolicyFeature(type=FeatureType.VISUAL, shape=(*hw, depth_channels))
             features_map[f"{PIXELS_KEY}/{cam}"] = f"{OBS_IMAGES}.{cam}"
             features_map[depth_key(cam)] = f"{OBS_IMAGES}.{depth_key(cam)}"
         return features, features_map
@@ -194,7 +199,8 @@ class AlohaRGBDEnvConfig(EnvConfig):
 
         from lerobot_focal.envs.processor_aloha_rgbd import AlohaRGBDDepthToImageStep
 
-        pre = PolicyProcessorPipeline(steps=[AlohaRGBDDepthToImageStep(cameras=list(self.cameras))])
+        depth_step = AlohaRGBDDepthToImageStep(cameras=list(self.cameras), as_rgb=self.depth_as_rgb)
+        pre = PolicyProcessorPipeline(steps=[depth_step])
         return pre, PolicyProcessorPipeline(steps=[])
 
 

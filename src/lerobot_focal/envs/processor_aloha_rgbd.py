@@ -15,6 +15,7 @@ from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
 from lerobot.utils.constants import OBS_IMAGES, OBS_PREFIX
 
 from lerobot_focal.envs.configuration_aloha_rgbd import depth_key
+from lerobot_focal.envs.depth_codec import depth_to_rgb8
 
 
 @ProcessorStepRegistry.register(name="aloha_rgbd_depth_to_image")
@@ -23,6 +24,8 @@ class AlohaRGBDDepthToImageStep(ObservationProcessorStep):
     """Move `observation.<cam>_depth` (B, H, W, 1) to `observation.images.<cam>_depth` (B, 1, H, W)."""
 
     cameras: list[str] = field(default_factory=lambda: ["top"])
+    # Encode depth as a 3-channel image in [0, 1] (`depth_codec.depth_to_rgb8` / 255) for RGB-only policies.
+    as_rgb: bool = False
 
     def observation(self, observation: dict) -> dict:
         for cam in self.cameras:
@@ -36,6 +39,8 @@ class AlohaRGBDDepthToImageStep(ObservationProcessorStep):
                 depth = depth.unsqueeze(0)
             if depth.ndim != 4 or depth.shape[-1] != 1:
                 raise ValueError(f"{source!r} must have shape (B, H, W, 1). Got {tuple(depth.shape)}.")
+            if self.as_rgb:
+                depth = torch.from_numpy(depth_to_rgb8(depth.cpu().numpy())).to(depth.device) / 255.0
             observation[f"{OBS_IMAGES}.{depth_key(cam)}"] = depth.permute(0, 3, 1, 2).to(torch.float32)
         return observation
 
