@@ -7,15 +7,13 @@ against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per ca
     python benchmarks/efficiency.py                          # 480x640, 1 and 3 RGB-D cameras
     python benchmarks/efficiency.py --height 120 --width 160 --cameras 1 --repeats 5
 
-FLOPs come from torch.utils.flop_counter (matmuls and convolutions; grid_sample and elementwise ops are
-not counted, which favours no contender noticeably). Latency is the median wall time of
-`predict_action_chunk` at batch 1 on the CPU, after one warm-up call.
+How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter, median
+latency of `predict_action_chunk` at batch 1 on the CPU after a warm-up call). Inputs are random tensors
+of the policies' feature shapes; the cost does not depend on their values.
 """
 
 import argparse
 import json
-import statistics
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,8 +22,8 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
-from torch.utils.flop_counter import FlopCounterMode
 
+from lerobot_focal.bench.efficiency import inference_cost
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 
@@ -37,7 +35,6 @@ STATE_DIM = 14
 class Contender:
     name: str
     policy: torch.nn.Module
-    batch: dict[str, torch.Tensor]
 
 
 def _features(cameras: int, height: int, width: int, depth: Callable[[str], dict[str, PolicyFeature]]):
@@ -52,7 +49,6 @@ def _features(cameras: int, height: int, width: int, depth: Callable[[str], dict
 
 def build_contenders(cameras: int, height: int, width: int, focal_overrides: dict) -> list[Contender]:
     """ACT (RGB), ACT + depth (depth as a 3-channel stream) and focal_cvae on the same frames."""
-    gen = torch.Generator().manual_seed(0)
     output = {"action": PolicyFeature(FeatureType.ACTION, (STATE_DIM,))}
 
     def depth_3ch(cam):
@@ -66,35 +62,18 @@ def build_contenders(cameras: int, height: int, width: int, focal_overrides: dic
         config = ACTConfig(pretrained_backbone_weights=None, device="cpu")
         config.input_features = _features(cameras, height, width, depth)
         config.output_features = output
-        contenders.append(Contender(name, ACTPolicy(config).eval(), {}))
+        contenders.append(Contender(name, ACTPolicy(config).eval()))
 
     focal = FocalCVAEConfig(device="cpu", **focal_overrides)
     focal.input_features = _features(cameras, height, width, depth_1ch)
     focal.input_features["observation.velocity"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
     focal.output_features = output
-    contenders.append(Contender("focal_cvae", FocalCVAEPolicy(focal).eval(), {}))
-
-    for contender in contenders:
-        for key, ft in contender.policy.config.input_features.items():
-            contender.batch[key] = torch.randn(1, *ft.shape, generator=gen)
+    contenders.append(Contender("focal_cvae", FocalCVAEPolicy(focal).eval()))
     return contenders
 
 
 def measure(contender: Contender, repeats: int) -> dict[str, float]:
-    policy, batch = contender.policy, contender.batch
-    params = sum(p.numel() for p in policy.parameters())
-    with torch.no_grad():
-        counter = FlopCounterMode(display=False)
-        with counter:
-            policy.predict_action_chunk(batch)
-        flops = counter.get_total_flops()
-        policy.predict_action_chunk(batch)  # warm-up
-        times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            policy.predict_action_chunk(batch)
-            times.append(time.perf_counter() - start)
-    return {"params_m": params / 1e6, "gflops": flops / 1e9, "latency_ms": 1e3 * statistics.median(times)}
+    return inference_cost(contender.policy, repeats)
 
 
 def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) -> str:

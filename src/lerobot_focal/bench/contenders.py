@@ -1,0 +1,98 @@
+"""The benchmark's contenders as `lerobot-train` flags.
+
+| contender        | paper row          | policy                                       | dataset view it trains on |
+| ---------------- | ------------------ | -------------------------------------------- | ------------------------- |
+| `act`            | ACT                | LeRobot `act`                                | RGB only                  |
+| `act_depth`      | baseline + depth   | LeRobot `act`, depth as a 2nd 3-channel cam  | RGB + depth-as-RGB        |
+| `baseline`       | baseline           | `focal_cvae`, no depth, no MFA, no saliency  | RGB-D (depth unused)      |
+| `baseline_mfa`   | baseline + MFA     | `focal_cvae`, no depth, MFA                  | RGB-D (depth unused)      |
+| `baseline_sat`   | baseline + SAT     | `focal_cvae`, no depth, saliency attention   | RGB-D (depth unused)      |
+| `baseline_depth` | baseline + depth   | `focal_cvae`, depth, no MFA, no saliency     | RGB-D                     |
+| `focal_cvae`     | Focal-CVAE (ours)  | `focal_cvae`, everything on                  | RGB-D                     |
+
+How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
+[DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
+(`lerobot_focal.envs.depth_codec`); invalid pixels are 0. The dataset view stores it as an ordinary colour
+video under the depth key, the env renders it the same way (`--env.depth_as_rgb=true`), and ACT
+normalises it with the dataset's mean/std like any camera.
+"""
+
+from dataclasses import dataclass
+from typing import Literal
+
+from lerobot_focal.bench.presets import BenchPreset
+
+DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
+
+
+@dataclass(frozen=True)
+class Contender:
+    name: str
+    paper_row: str
+    policy_type: Literal["act", "focal_cvae"]
+    view: DatasetView
+    # focal_cvae switches (ignored for ACT).
+    use_depth: bool = True
+    use_mfa: bool = True
+    use_saliency: bool = True
+
+    def train_flags(self, preset: BenchPreset) -> list[str]:
+        """`--policy.*` flags: same widths, chunk, learning rate and device for every contender."""
+        size = preset.size
+        flags = [
+            f"--policy.type={self.policy_type}",
+            f"--policy.device={preset.device}",
+            "--policy.push_to_hub=false",
+            "--policy.pretrained_backbone_weights=null",
+            f"--policy.dim_model={size.dim_model}",
+            f"--policy.n_heads={size.n_heads}",
+            f"--policy.dim_feedforward={size.dim_feedforward}",
+            f"--policy.n_vae_encoder_layers={size.n_vae_encoder_layers}",
+            f"--policy.latent_dim={size.latent_dim}",
+            f"--policy.chunk_size={size.chunk_size}",
+            f"--policy.n_action_steps={size.chunk_size}",
+            f"--policy.optimizer_lr={preset.lr}",
+            f"--policy.optimizer_lr_backbone={preset.lr}",
+            f"--policy.vision_backbone={size.backbone}",
+        ]
+        if self.policy_type == "act":
+            return [*flags, f"--policy.n_encoder_layers={size.n_encoder_layers}"]
+        map_hw = (-(-preset.height // 32), -(-preset.width // 32))  # ResNet stride 32, ceil
+        return [
+            *flags,
+            f"--policy.depth_backbone={size.backbone}",
+            f"--policy.use_depth={str(self.use_depth).lower()}",
+            f"--policy.use_mfa={str(self.use_mfa).lower()}",
+            f"--policy.use_saliency={str(self.use_saliency).lower()}",
+            # Without MFA the encoder is ACT's, with ACT's layer count; with MFA one SCS layer.
+            f"--policy.n_encoder_layers_without_mfa={size.n_encoder_layers}",
+            f"--policy.mfa_dim_feedforward={size.mfa_dim_feedforward}",
+            f"--policy.encoder_dim_feedforward={size.encoder_dim_feedforward}",
+            f"--policy.rpe_table_size=[{map_hw[0]},{map_hw[1]}]",
+        ]
+
+
+CONTENDERS = {
+    c.name: c
+    for c in (
+        Contender("act", "ACT", "act", "rgb"),
+        Contender("act_depth", "ACT + depth (baseline + depth)", "act", "depth_rgb"),
+        Contender(
+            "baseline", "baseline", "focal_cvae", "rgbd", use_depth=False, use_mfa=False, use_saliency=False
+        ),
+        Contender(
+            "baseline_mfa", "baseline + MFA", "focal_cvae", "rgbd", use_depth=False, use_saliency=False
+        ),
+        Contender("baseline_sat", "baseline + SAT", "focal_cvae", "rgbd", use_depth=False, use_mfa=False),
+        Contender(
+            "baseline_depth", "baseline + depth", "focal_cvae", "rgbd", use_mfa=False, use_saliency=False
+        ),
+        Contender("focal_cvae", "Focal-CVAE (ours)", "focal_cvae", "rgbd"),
+    )
+}
+
+
+def get_contender(name: str) -> Contender:
+    if name not in CONTENDERS:
+        raise ValueError(f"Unknown contender {name!r}. Valid choices: {list(CONTENDERS)}.")
+    return CONTENDERS[name]

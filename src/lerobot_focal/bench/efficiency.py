@@ -1,0 +1,66 @@
+"""Cost of a policy on fixed inputs (paper Table 7): parameters, inference FLOPs, latency, train step time.
+
+FLOPs come from `torch.utils.flop_counter` (matmuls and convolutions; grid_sample and elementwise ops are
+not counted). Latency is the median wall time of `predict_action_chunk` at batch 1 after one warm-up call;
+the train step is forward + backward + AdamW step at the training batch size.
+"""
+
+import statistics
+import time
+
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.pretrained import PreTrainedPolicy
+from torch.utils.flop_counter import FlopCounterMode
+
+
+def synthetic_batch(
+    config: PreTrainedConfig, batch_size: int, *, with_action: bool, seed: int = 0
+) -> dict[str, torch.Tensor]:
+    """Random normalised inputs with the shapes of the policy's features (and an action chunk)."""
+    gen = torch.Generator().manual_seed(seed)
+    batch = {k: torch.randn(batch_size, *ft.shape, generator=gen) for k, ft in config.input_features.items()}
+    if with_action:
+        chunk = config.chunk_size
+        batch["action"] = torch.randn(batch_size, chunk, *config.action_feature.shape, generator=gen)
+        batch["action_is_pad"] = torch.zeros(batch_size, chunk, dtype=torch.bool)
+    return batch
+
+
+def inference_cost(policy: PreTrainedPolicy, repeats: int = 5) -> dict[str, float]:
+    """Parameters (M), GFLOPs and median latency (ms) of one `predict_action_chunk` at batch 1."""
+    policy.eval()
+    batch = synthetic_batch(policy.config, 1, with_action=False)
+    with torch.no_grad():
+        counter = FlopCounterMode(display=False)
+        with counter:
+            policy.predict_action_chunk(batch)
+        policy.predict_action_chunk(batch)  # warm-up
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            policy.predict_action_chunk(batch)
+            times.append(time.perf_counter() - start)
+    return {
+        "params_m": sum(p.numel() for p in policy.parameters()) / 1e6,
+        "gflops": counter.get_total_flops() / 1e9,
+        "latency_ms": 1e3 * statistics.median(times),
+    }
+
+
+def train_step_time(policy: PreTrainedPolicy, batch_size: int, repeats: int = 3) -> float:
+    """Median seconds of forward + backward + optimiser step at `batch_size` (after one warm-up)."""
+    policy.train()
+    batch = synthetic_batch(policy.config, batch_size, with_action=True)
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=1e-5)
+    times = []
+    for i in range(repeats + 1):
+        start = time.perf_counter()
+        loss, _ = policy.forward(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if i:
+            times.append(time.perf_counter() - start)
+    policy.eval()
+    return statistics.median(times)

@@ -1,0 +1,84 @@
+"""In-process measurements of the trained checkpoints: cost (Table 7) and modality attention (Fig. 5).
+
+Both load checkpoints exactly as `lerobot-eval --policy.path` does; the attention episode runs through
+LeRobot's own `rollout` with its per-step policy callback, so observations reach the policy through the
+same env and policy processors as in the evaluation.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lerobot_focal.bench.efficiency import inference_cost, train_step_time
+
+
+def load_checkpoint(path: Path):
+    """(policy, preprocessor, postprocessor) from a `pretrained_model` folder."""
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    config = PreTrainedConfig.from_pretrained(path)
+    config.device = "cpu"
+    policy = get_policy_class(config.type).from_pretrained(path, config=config)
+    pre, post = make_pre_post_processors(
+        config, pretrained_path=str(path), preprocessor_overrides={"device_processor": {"device": "cpu"}}
+    )
+    return policy, pre, post
+
+
+def measure_cost(checkpoint: Path, batch_size: int, repeats: int = 5) -> dict[str, float]:
+    """Params, GFLOPs, median latency at batch 1 and median train step at `batch_size`, on the CPU."""
+    policy, _, _ = load_checkpoint(checkpoint)
+    cost = inference_cost(policy, repeats)
+    cost["train_step_s"] = train_step_time(policy, batch_size)
+    return cost
+
+
+def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
+    """One episode of a focal_cvae checkpoint, the model queried every step (n_action_steps = 1).
+
+    Returns per step the depth share of the decoder's cross-attention and the env reward.
+    """
+    from collections import deque
+
+    from lerobot.scripts.lerobot_eval import rollout
+
+    policy, pre, post = load_checkpoint(checkpoint)
+    if policy.config.type != "focal_cvae" or not policy.config.depth_enabled:
+        raise ValueError(f"The attention episode needs an RGB-D focal_cvae checkpoint. Got {checkpoint}.")
+    # Query the model at every step so the share is known per step; one action of each chunk is used.
+    policy.config.n_action_steps = 1
+    policy._action_queue = deque([], maxlen=1)
+    env = env_config.create_envs(1, use_async_envs=False)["aloha_rgbd"][0]
+    env_pre, env_post = env_config.get_env_processors()
+    shares: list[float] = []
+
+    def record(p) -> None:
+        if p.last_modality_attention is not None:
+            shares.append(float(p.last_modality_attention.depth[0]))
+
+    try:
+        with torch.no_grad():
+            out = rollout(
+                env, policy, env_pre, env_post, pre, post, seeds=[seed], predicted_latents_callback=record
+            )
+    finally:
+        env.close()
+    done = out["done"][0].numpy()
+    steps = int(np.argmax(done)) + 1 if done.any() else len(done)
+    rewards = out["reward"][0].numpy()[:steps]
+    return {
+        "scene": env_config.scene,
+        "depth_share": shares[:steps],
+        "reward": rewards.tolist(),
+        "max_reward": float(rewards.max()) if steps else 0.0,
+    }
+
+
+def write_json(path: Path, payload: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(payload, indent=2))
+    tmp.replace(path)

@@ -1,0 +1,198 @@
+"""Benchmark presets: what is recorded, trained and evaluated, at which size and budget.
+
+Every contender of a preset gets the same demonstrations, steps, batch size, image size and transformer
+widths; only the architecture differs. A run is one (task, training scene, contender); it is evaluated in
+each of its evaluation scenes.
+"""
+
+from dataclasses import dataclass, field, replace
+
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import INSERTION, TRANSFER_CUBE
+
+# Recorder task names (lerobot-focal-record-sim --task) -> gym-aloha task ids (--env.task).
+TASK_IDS = {"transfer_cube": TRANSFER_CUBE, "insertion": INSERTION}
+PAPER_CONTENDERS = ("act", "act_depth", "focal_cvae")
+ABLATIONS = ("baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "focal_cvae")
+PERCEPTION_SCENES = ("normal", "dim", "shadow", "background_color")
+
+
+@dataclass(frozen=True)
+class Run:
+    """One trained checkpoint: `contender` trained on demos of `task` recorded in `train_scene`."""
+
+    task: str
+    train_scene: str
+    contender: str
+    eval_scenes: tuple[str, ...]
+
+    @property
+    def label(self) -> str:
+        """Row name in the tables: the contender, tagged with its training scene when not normal."""
+        return self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
+
+
+@dataclass(frozen=True)
+class ModelSize:
+    """Transformer widths shared by ACT and focal_cvae (LeRobot ACT's field names)."""
+
+    dim_model: int = 512
+    n_heads: int = 8
+    dim_feedforward: int = 3200
+    n_encoder_layers: int = 4
+    n_vae_encoder_layers: int = 4
+    latent_dim: int = 32
+    chunk_size: int = 100
+    # focal_cvae only: widths of the MFA blocks and of its SCS encoder when MFA is on.
+    mfa_dim_feedforward: int = 1024
+    encoder_dim_feedforward: int = 1024
+    backbone: str = "resnet18"
+
+
+@dataclass(frozen=True)
+class BenchPreset:
+    name: str
+    description: str
+    tasks: tuple[str, ...]
+    contenders: tuple[str, ...]
+    eval_scenes: tuple[str, ...]
+    # Extra runs trained on demos of another scene (paper Table 3): contender -> training scenes.
+    extra_train_scenes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    num_demos: int = 50
+    height: int = 120
+    width: int = 160
+    steps: int = 5000
+    batch_size: int = 8
+    lr: float = 1e-4
+    eval_episodes: int = 20
+    eval_batch_size: int = 1
+    # Steps per evaluation episode (gym-aloha's 400 unless a preset shortens it).
+    episode_length: int = 400
+    num_workers: int = 1
+    device: str = "cpu"
+    size: ModelSize = field(default_factory=ModelSize)
+    # Scenes of the Fig. 5 modality-attention episode (focal_cvae trained on normal demos).
+    attention_scenes: tuple[str, ...] = ("normal", "background_color")
+    # Processes that record demonstrations in parallel (lerobot-focal-record-sim --num-workers).
+    record_workers: int = 1
+
+    def runs(
+        self,
+        tasks: tuple[str, ...] | None = None,
+        contenders: tuple[str, ...] | None = None,
+        scenes: tuple[str, ...] | None = None,
+    ) -> list[Run]:
+        """The preset's runs, optionally restricted to some tasks, contenders or evaluation scenes."""
+        tasks = tasks or self.tasks
+        contenders = contenders or self.contenders
+        eval_scenes = tuple(s for s in self.eval_scenes if scenes is None or s in scenes)
+        runs = []
+        for task in tasks:
+            for contender in contenders:
+                runs.append(Run(task, "normal", contender, eval_scenes))
+                for train_scene in self.extra_train_scenes.get(contender, ()):
+                    extra = tuple(s for s in (train_scene,) if scenes is None or s in scenes)
+                    runs.append(Run(task, train_scene, contender, extra))
+        return [run for run in runs if run.eval_scenes]
+
+
+SMOKE = BenchPreset(
+    name="smoke",
+    description="proves the pipeline end to end in a few minutes on CPU; its numbers mean nothing",
+    tasks=("transfer_cube",),
+    contenders=PAPER_CONTENDERS,
+    eval_scenes=("normal", "background_color"),
+    num_demos=2,
+    height=48,
+    width=64,
+    steps=4,
+    batch_size=2,
+    eval_episodes=1,
+    episode_length=40,
+    num_workers=0,
+    size=ModelSize(
+        dim_model=32,
+        n_heads=4,
+        dim_feedforward=64,
+        n_encoder_layers=1,
+        n_vae_encoder_layers=1,
+        latent_dim=8,
+        chunk_size=10,
+        mfa_dim_feedforward=64,
+        encoder_dim_feedforward=64,
+    ),
+    attention_scenes=("normal", "background_color"),
+)
+
+CPU = BenchPreset(
+    name="cpu",
+    description="transfer cube at 120x160 on 2 CPU cores (about four hours, resumable)",
+    tasks=("transfer_cube",),
+    contenders=PAPER_CONTENDERS,
+    eval_scenes=PERCEPTION_SCENES,
+    extra_train_scenes={"focal_cvae": ("background_color",), "act": ("background_color",)},
+    num_demos=50,
+    height=120,
+    width=160,
+    steps=4000,
+    batch_size=8,
+    lr=1e-4,
+    eval_episodes=20,
+    size=ModelSize(
+        dim_model=256,
+        n_heads=8,
+        dim_feedforward=1024,
+        n_encoder_layers=2,
+        n_vae_encoder_layers=2,
+        chunk_size=50,
+        mfa_dim_feedforward=512,
+        encoder_dim_feedforward=512,
+    ),
+    record_workers=2,
+)
+
+GPU = BenchPreset(
+    name="gpu",
+    description="the paper's grid: both tasks, all contenders and ablations, 480x640, 50 demos, ACT's steps",
+    tasks=("transfer_cube", "insertion"),
+    contenders=(
+        "act",
+        "act_depth",
+        "baseline",
+        "baseline_mfa",
+        "baseline_sat",
+        "baseline_depth",
+        "focal_cvae",
+    ),
+    eval_scenes=SCENES,
+    extra_train_scenes=dict.fromkeys(("act", *ABLATIONS), ("background_color",)),
+    num_demos=50,
+    height=480,
+    width=640,
+    steps=100_000,
+    batch_size=8,
+    lr=1e-5,
+    eval_episodes=50,
+    eval_batch_size=10,
+    num_workers=4,
+    device="cuda",
+    record_workers=8,
+)
+
+# The ablation rows of Tables 5-6 on CPU: the cpu preset's budget, RGB ablations included.
+CPU_ABLATION = replace(
+    CPU,
+    name="cpu_ablation",
+    description="the ablation rows of Tables 5-6 at the cpu preset's budget (about seven hours)",
+    contenders=ABLATIONS,
+    eval_scenes=("normal", "background_color"),
+    extra_train_scenes=dict.fromkeys(ABLATIONS, ("background_color",)),
+)
+
+PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_ABLATION, GPU)}
+
+
+def get_preset(name: str) -> BenchPreset:
+    if name not in PRESETS:
+        raise ValueError(f"`--preset` must be one of {list(PRESETS)}. Got {name!r}.")
+    return PRESETS[name]

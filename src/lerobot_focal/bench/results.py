@@ -1,0 +1,179 @@
+"""`results.md`, `results.json` and plots of a benchmark, in the layout of the paper's tables.
+
+Phase success tables reuse `lerobot-focal-report` (same rows, Wilson intervals); the ablation table is
+the same report restricted to the ablation rows; efficiency and the attention episode come from
+`measurements.json` written by the measurement stages.
+"""
+
+import json
+import platform
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset  # noqa: E402
+from lerobot_focal.envs.phases import TASKS, phase_names  # noqa: E402
+from lerobot_focal.scripts.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
+
+
+def _contender_of(label: str) -> str:
+    return label.split("@", 1)[0]
+
+
+def machine_description() -> str:
+    import torch
+
+    return (
+        f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch CPU threads, "
+        f"{platform.system()} {platform.release()}, Python {platform.python_version()}, torch {torch.__version__}"
+    )
+
+
+def efficiency_table(costs: dict[str, dict]) -> str:
+    if not costs:
+        return "_No checkpoint was measured._\n"
+    ref = costs.get("act_depth")
+    lines = [
+        "| contender | paper row | params (M) | GFLOPs | latency (ms, batch 1) | train step (s) | FLOPs vs ACT + depth "
+        "| latency vs ACT + depth |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, c in costs.items():
+        ratio_f = f"{c['gflops'] / ref['gflops']:.2f}x" if ref else "-"
+        ratio_l = f"{c['latency_ms'] / ref['latency_ms']:.2f}x" if ref else "-"
+        lines.append(
+            f"| {name} | {CONTENDERS[name].paper_row} | {c['params_m']:.1f} | {c['gflops']:.2f} | "
+            f"{c['latency_ms']:.0f} | {c['train_step_s']:.2f} | {ratio_f} | {ratio_l} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot_phase_success(rows: list[dict], path: Path) -> None:
+    """Grouped bars: final-phase success (with 95% interval) per scene and policy, one panel per task."""
+    tasks = [t for t in TASKS if any(r["tasks"].get(t) for r in rows)]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 3.6), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        final = phase_names(task)[-1]
+        task_rows = [r for r in rows if r["tasks"].get(task)]
+        scenes = list(dict.fromkeys(r["scene"] for r in task_rows))
+        policies = list(dict.fromkeys(r["policy"] for r in task_rows))
+        width = 0.8 / max(1, len(policies))
+        for i, policy in enumerate(policies):
+            xs, ys, errs = [], [], [[], []]
+            for j, scene in enumerate(scenes):
+                row = next((r for r in task_rows if r["policy"] == policy and r["scene"] == scene), None)
+                if row is None:
+                    continue
+                rate = row["tasks"][task][final]
+                xs.append(j + (i - (len(policies) - 1) / 2) * width)
+                ys.append(rate["percent"])
+                errs[0].append(rate["percent"] - rate["ci_low"])
+                errs[1].append(rate["ci_high"] - rate["percent"])
+            ax.bar(xs, ys, width, yerr=errs, capsize=2, label=policy)
+        ax.set_xticks(range(len(scenes)), scenes, rotation=15)
+        ax.set_ylim(0, 100)
+        ax.set_ylabel(f"{final} (%)")
+        ax.set_title(f"{TASK_LABELS[task]}: {final}, 95% Wilson interval")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_attention(episodes: list[dict], path: Path) -> None:
+    """Fig. 5: depth vs RGB share of the decoder's cross-attention over one episode per scene."""
+    fig, axes = plt.subplots(1, len(episodes), figsize=(5 * len(episodes), 3.2), squeeze=False)
+    for ax, ep in zip(axes[0], episodes, strict=True):
+        depth = ep["depth_share"]
+        steps = range(len(depth))
+        ax.plot(steps, [100 * d for d in depth], label="depth")
+        ax.plot(steps, [100 * (1 - d) for d in depth], label="RGB")
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("step")
+        ax.set_ylabel("attention share (%)")
+        ax.set_title(f"{ep['scene']} (episode max reward {ep['max_reward']:.0f})")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_results(
+    preset: BenchPreset, work: Path, out: Path, *, command: str, status: dict, measurements: dict
+) -> Path:
+    """Write results.md, results.json and the plots to `out`; returns the Markdown path."""
+    out.mkdir(parents=True, exist_ok=True)
+    eval_root = work / "eval"
+    rows = build_report([eval_root]) if any(eval_root.rglob("eval_info.json")) else []
+    wall_s = sum(s.get("seconds", 0) for s in status.values())
+    failed = {n: s for n, s in status.items() if s.get("status") in ("failed", "skipped")}
+    md = [
+        f"# Benchmark `{preset.name}`",
+        "",
+        f"{preset.description}.",
+        "",
+        f"- command: `{command}`",
+        f"- machine: {machine_description()}",
+        f"- stage time (sum of all stages, across sittings): {wall_s / 60:.1f} min",
+        f"- data: {preset.num_demos} scripted demos per task and training scene, {preset.height}x{preset.width} top "
+        f"camera RGB-D; {preset.steps} training steps at batch {preset.batch_size} for every contender; "
+        f"{preset.eval_episodes} evaluation episodes per cell (seeds from 100000), episodes of "
+        f"{preset.episode_length} steps",
+        "",
+        "Rows are `contender` (trained on normal-scene demos) or `contender@scene` (trained on that scene's "
+        "demos, as in the paper's Table 3). Cells: success % [95% Wilson interval].",
+        "",
+        "## Phase success per scene (paper Tables 2-4)",
+        "",
+        to_markdown(rows) if rows else "_No evaluation finished._\n",
+    ]
+    ablation_rows = [r for r in rows if _contender_of(r["policy"]) in ABLATIONS]
+    if len({_contender_of(r["policy"]) for r in ablation_rows}) > 1:
+        md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
+    md += [
+        "## Efficiency (paper Table 7)",
+        "",
+        "Measured in this run on the trained checkpoints, CPU, at the benchmark's image size.",
+        "",
+        efficiency_table(measurements.get("cost", {})),
+    ]
+    if rows:
+        plot_phase_success(rows, out / "phase_success.png")
+        md += ["![phase success](phase_success.png)", ""]
+    episodes = measurements.get("attention", [])
+    if episodes:
+        plot_attention(episodes, out / "attention_share.png")
+        md += [
+            "## Modality attention over one episode (paper Fig. 5)",
+            "",
+            "focal_cvae trained on normal-scene demos, queried every step; share of the decoder's "
+            "cross-attention on depth vs RGB tokens, averaged over heads, layers and action queries.",
+            "",
+            "![attention share](attention_share.png)",
+            "",
+        ]
+    if failed:
+        md += ["## Failed or skipped stages", "", "| stage | status | log / reason |", "|---|---|---|"]
+        md += [f"| {n} | {s['status']} | {s.get('log') or s.get('reason', '')} |" for n, s in failed.items()]
+        md.append("")
+    path = out / "results.md"
+    path.write_text("\n".join(md))
+    (out / "results.json").write_text(
+        json.dumps(
+            {
+                "preset": preset.name,
+                "command": command,
+                "machine": machine_description(),
+                "stage_seconds": wall_s,
+                "phase_success": rows,
+                "measurements": measurements,
+                "status": status,
+            },
+            indent=2,
+        )
+    )
+    return path

@@ -1,0 +1,272 @@
+"""Resumable stages of a benchmark: record -> views -> lerobot-train -> lerobot-eval -> measurements.
+
+Every stage knows whether it is done from what it left on disk (a finished dataset, a checkpoint at the
+preset's step count, an `eval_info.json`), so a killed benchmark started again with the same arguments
+skips finished stages, resumes an interrupted `lerobot-train` from its last checkpoint, and re-runs only the
+stage that was cut. A stage that fails is recorded with its log and the benchmark goes on with the stages
+that do not depend on it.
+"""
+
+import json
+import logging
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from lerobot_focal.bench.contenders import get_contender
+from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
+from lerobot_focal.bench.presets import TASK_IDS, BenchPreset, Run
+
+logger = logging.getLogger(__name__)
+BIN = Path(sys.executable).parent
+
+
+@dataclass
+class Stage:
+    name: str
+    kind: str  # record | view | train | eval | measure
+    done: Callable[[], bool]
+    run: Callable[[Path], None]  # gets its log path
+    needs: list[str] = field(default_factory=list)
+
+
+class StageError(RuntimeError):
+    """A stage ended without producing what it should (its message names the log)."""
+
+
+def run_logged(cmd: list[str], log: Path) -> None:
+    """Run `cmd` with its output appended to `log`; raise StageError naming the log on failure."""
+    log.parent.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, WANDB_MODE="disabled", HF_HUB_OFFLINE=os.environ.get("HF_HUB_OFFLINE", "1"))
+    env.setdefault("MUJOCO_GL", "egl")
+    with log.open("a") as out:
+        out.write(f"\n$ {' '.join(cmd)}\n")
+        out.flush()
+        code = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env).returncode
+    if code:
+        tail = "".join(log.read_text().splitlines(keepends=True)[-15:])
+        raise StageError(f"exit code {code}; log {log}\n{tail}")
+
+
+class Benchmark:
+    """Plans and runs the stages of `preset` under `work_dir` (datasets, checkpoints, eval folders)."""
+
+    def __init__(self, preset: BenchPreset, runs: list[Run], work_dir: Path):
+        self.preset = preset
+        self.runs = runs
+        self.work = work_dir
+        self.status_file = work_dir / "status.json"
+        self.status: dict[str, dict] = (
+            json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
+        )
+
+    # Paths -------------------------------------------------------------------------------------------
+    def recording(self, task: str, scene: str) -> Path:
+        p = self.preset
+        return self.work / "datasets" / f"aloha_{task}_{scene}_{p.num_demos}ep_{p.height}x{p.width}"
+
+    def train_dir(self, run: Run) -> Path:
+        return self.work / "train" / run.label / TASK_IDS[run.task]
+
+    def checkpoint(self, run: Run) -> Path:
+        return self.train_dir(run) / "checkpoints" / "last" / "pretrained_model"
+
+    def eval_dir(self, run: Run, scene: str) -> Path:
+        # <policy>/<task>/<scene>: the layout lerobot-focal-report reads.
+        return self.work / "eval" / run.label / TASK_IDS[run.task] / scene
+
+    def log(self, name: str) -> Path:
+        return self.work / "logs" / f"{name.replace('/', '_')}.log"
+
+    # Stages ------------------------------------------------------------------------------------------
+    def plan(self) -> list[Stage]:
+        stages: list[Stage] = []
+        recordings = sorted({(r.task, r.train_scene) for r in self.runs})
+        for task, scene in recordings:
+            stages.append(self._record_stage(task, scene))
+            views = sorted(
+                {
+                    get_contender(r.contender).view
+                    for r in self.runs
+                    if (r.task, r.train_scene) == (task, scene)
+                }
+            )
+            stages += [self._view_stage(task, scene, v) for v in views if v != "rgbd"]
+        for run in self.runs:
+            stages.append(self._train_stage(run))
+            stages += [self._eval_stage(run, scene) for scene in run.eval_scenes]
+        return stages
+
+    def _record_stage(self, task: str, scene: str) -> Stage:
+        root = self.recording(task, scene)
+        marker = root / "meta" / "info.json"
+        p = self.preset
+
+        def done() -> bool:
+            if not marker.exists():
+                return False
+            return json.loads(marker.read_text()).get("total_episodes", 0) >= p.num_demos
+
+        def run(log: Path) -> None:
+            run_logged(
+                [
+                    str(BIN / "lerobot-focal-record-sim"),
+                    "--task",
+                    task,
+                    "--scene",
+                    scene,
+                    "--num-episodes",
+                    str(p.num_demos),
+                    "--cameras",
+                    "top",
+                    "--height",
+                    str(p.height),
+                    "--width",
+                    str(p.width),
+                    "--root",
+                    str(root),
+                    "--num-workers",
+                    str(p.record_workers),
+                ],
+                log,
+            )
+
+        return Stage(f"record/{task}/{scene}", "record", done, run)
+
+    def _view_stage(self, task: str, scene: str, view: str) -> Stage:
+        root = self.recording(task, scene)
+        return Stage(
+            f"view/{task}/{scene}/{view}",
+            "view",
+            lambda: (view_root(root, view) / "meta" / "info.json").exists(),
+            lambda log: ensure_view(root, view),
+            needs=[f"record/{task}/{scene}"],
+        )
+
+    def _train_stage(self, run: Run) -> Stage:
+        contender = get_contender(run.contender)
+        p = self.preset
+        out = self.train_dir(run)
+        step_file = out / "checkpoints" / "last" / "training_state" / "training_step.json"
+        dataset = view_root(self.recording(run.task, run.train_scene), contender.view)
+        needs = [f"record/{run.task}/{run.train_scene}"]
+        if contender.view != "rgbd":
+            needs.append(f"view/{run.task}/{run.train_scene}/{contender.view}")
+
+        def trained_steps() -> int:
+            return json.loads(step_file.read_text())["step"] if step_file.exists() else 0
+
+        def run_train(log: Path) -> None:
+            if out.exists() and trained_steps() > 0:
+                config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+                cmd = [str(BIN / "lerobot-train"), f"--config_path={config}", "--resume=true"]
+            else:
+                if out.exists():  # an attempt that died before its first checkpoint: keep it for its log
+                    out.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
+                cmd = [
+                    str(BIN / "lerobot-train"),
+                    f"--dataset.repo_id={repo_id_for(dataset)}",
+                    f"--dataset.root={dataset}",
+                    f"--output_dir={out}",
+                    f"--steps={p.steps}",
+                    f"--batch_size={p.batch_size}",
+                    f"--num_workers={p.num_workers}",
+                    f"--save_freq={max(1, p.steps // 4)}",
+                    f"--log_freq={max(1, min(200, p.steps // 20))}",
+                    "--seed=1000",
+                    "--wandb.enable=false",
+                    *contender.train_flags(p),
+                ]
+            run_logged(cmd, log)
+            if trained_steps() < p.steps:
+                raise StageError(f"lerobot-train stopped at step {trained_steps()} of {p.steps}; log {log}")
+
+        return Stage(
+            f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= p.steps, run_train, needs
+        )
+
+    def _eval_stage(self, run: Run, scene: str) -> Stage:
+        p = self.preset
+        out = self.eval_dir(run, scene)
+        contender = get_contender(run.contender)
+
+        def run_eval(log: Path) -> None:
+            partial = out.with_name(f"{out.name}.partial")
+            if partial.exists():
+                partial.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
+            cmd = [
+                str(BIN / "lerobot-eval"),
+                f"--policy.path={self.checkpoint(run)}",
+                f"--policy.device={p.device}",
+                "--env.type=aloha_rgbd",
+                f"--env.task={TASK_IDS[run.task]}",
+                f"--env.scene={scene}",
+                f"--env.observation_height={p.height}",
+                f"--env.observation_width={p.width}",
+                f"--env.episode_length={p.episode_length}",
+                f"--env.depth_as_rgb={str(contender.view == 'depth_rgb').lower()}",
+                f"--eval.n_episodes={p.eval_episodes}",
+                f"--eval.batch_size={min(p.eval_batch_size, p.eval_episodes)}",
+                f"--output_dir={partial}",
+                "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
+            ]
+            run_logged(cmd, log)
+            if not (partial / "eval_info.json").exists():
+                raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
+            partial.rename(out)
+
+        return Stage(
+            f"eval/{run.label}/{run.task}/{scene}",
+            "eval",
+            lambda: (out / "eval_info.json").exists(),
+            run_eval,
+            needs=[f"train/{run.label}/{run.task}"],
+        )
+
+    # Execution ---------------------------------------------------------------------------------------
+    def execute(self, stages: list[Stage]) -> None:
+        """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal."""
+        failed: set[str] = {n for n, s in self.status.items() if s.get("status") == "failed"}
+        pending = [s for s in stages if not s.done()]
+        for s in stages:
+            if s.done():
+                self.status.setdefault(s.name, {"status": "done"})["status"] = "done"
+        bar = tqdm(pending, desc=f"bench {self.preset.name}", unit="stage", dynamic_ncols=True)
+        for stage in bar:
+            bar.set_postfix_str(stage.name)
+            blocked = [n for n in stage.needs if n in failed]
+            if blocked:
+                self._set(stage.name, status="skipped", reason=f"needs failed stage(s) {blocked}")
+                failed.add(stage.name)
+                continue
+            log = self.log(stage.name)
+            start = time.time()
+            try:
+                stage.run(log)
+            except Exception as err:  # a failed contender is reported, not silently dropped
+                logger.error("stage %s failed: %s", stage.name, err)
+                self._set(
+                    stage.name,
+                    status="failed",
+                    log=str(log),
+                    error=str(err)[-2000:],
+                    seconds=round(time.time() - start, 1),
+                )
+                failed.add(stage.name)
+                continue
+            failed.discard(stage.name)
+            self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1))
+            tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s")
+
+    def _set(self, name: str, **fields) -> None:
+        self.status[name] = fields
+        self.status_file.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.status_file.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.status, indent=2))
+        tmp.replace(self.status_file)

@@ -1,0 +1,157 @@
+"""`lerobot-focal-bench`: Focal-CVAE against LeRobot's ACT on the same demonstrations, in the scenes where
+colour vision fails - the paper's Tables 2-7 and Fig. 5 from one command.
+
+    lerobot-focal-bench --preset smoke                 # minutes: proves the pipeline, not the numbers
+    lerobot-focal-bench --preset cpu                   # hours on 2 cores, in resumable stages
+    lerobot-focal-bench --preset gpu                   # the paper's full grid, for a machine with a GPU
+    lerobot-focal-bench --preset cpu --contenders act focal_cvae --scenes normal dim
+
+It records (or reuses) scripted RGB-D demonstrations with `lerobot-focal-record-sim`, trains every
+contender with `lerobot-train`, evaluates each checkpoint with `lerobot-eval` on `aloha_rgbd` in every
+requested scene, measures cost and the modality attention share, and writes `results.md`,
+`results.json` and plots to `--output` (default `docs/benchmarks/<preset>`). Work files (datasets,
+checkpoints, eval folders, logs, status.json) live in `--work-dir` (default `outputs/bench/<preset>`);
+started again with the same arguments it resumes from what is finished.
+"""
+
+import argparse
+import json
+import logging
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
+from lerobot_focal.bench.presets import PRESETS, TASK_IDS, get_preset
+from lerobot_focal.bench.results import write_results
+from lerobot_focal.bench.runner import Benchmark, Stage
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+
+logger = logging.getLogger("lerobot_focal.bench")
+
+
+def _subset(flag: str, values: list[str] | None, valid: tuple[str, ...]) -> tuple[str, ...] | None:
+    if values is None:
+        return None
+    unknown = [v for v in values if v not in valid]
+    if unknown:
+        raise SystemExit(f"{flag} must be among {list(valid)}. Got unknown {unknown}.")
+    return tuple(values)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lerobot-focal-bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--preset", required=True, choices=list(PRESETS))
+    parser.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_IDS)}")
+    parser.add_argument(
+        "--scenes", nargs="+", default=None, help=f"evaluation scenes, subset of {list(SCENES)}"
+    )
+    parser.add_argument("--contenders", nargs="+", default=None, help=f"subset of {list(CONTENDERS)}")
+    parser.add_argument(
+        "--output", type=Path, default=None, help="results folder (default docs/benchmarks/<preset>)"
+    )
+    parser.add_argument(
+        "--work-dir", type=Path, default=None, help="work folder (default outputs/bench/<preset>)"
+    )
+    parser.add_argument(
+        "--skip-measurements", action="store_true", help="only record, train and evaluate (no cost/attention)"
+    )
+    return parser
+
+
+def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]:
+    """Cost of each contender's normal-scene checkpoint (first task) and the Fig. 5 episodes."""
+
+    def load() -> dict:
+        return json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
+
+    def set_cost(contender: str, cost: dict) -> None:
+        data = load()
+        data.setdefault("cost", {})[contender] = cost
+        write_json(measurements_file, data)
+
+    def add_attention(episode: dict) -> None:
+        data = load()
+        data["attention"] = [e for e in data.get("attention", []) if e["scene"] != episode["scene"]] + [
+            episode
+        ]
+        write_json(measurements_file, data)
+
+    stages = []
+    first_task = bench.runs[0].task if bench.runs else None
+    for run in [r for r in bench.runs if r.task == first_task and r.train_scene == "normal"]:
+        stages.append(
+            Stage(
+                f"measure/cost/{run.contender}",
+                "measure",
+                lambda run=run: run.contender in load().get("cost", {}),
+                lambda log, run=run: set_cost(
+                    run.contender, measure_cost(bench.checkpoint(run), bench.preset.batch_size)
+                ),
+                needs=[f"train/{run.label}/{run.task}"],
+            )
+        )
+    focal = next((r for r in bench.runs if r.contender == "focal_cvae" and r.train_scene == "normal"), None)
+    if focal is not None:
+        from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+
+        p = bench.preset
+        for scene in p.attention_scenes:
+            env_config = AlohaRGBDEnvConfig(
+                task=TASK_IDS[focal.task],
+                scene=scene,
+                observation_height=p.height,
+                observation_width=p.width,
+                episode_length=p.episode_length,
+            )
+            stages.append(
+                Stage(
+                    f"measure/attention/{scene}",
+                    "measure",
+                    lambda scene=scene: any(e.get("scene") == scene for e in load().get("attention", [])),
+                    lambda log, cfg=env_config: add_attention(
+                        attention_episode(bench.checkpoint(focal), cfg)
+                    ),
+                    needs=[f"train/{focal.label}/{focal.task}"],
+                )
+            )
+    return stages
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    args = build_parser().parse_args(argv)
+    preset = get_preset(args.preset)
+    tasks = _subset("--tasks", args.tasks, tuple(TASK_IDS))
+    scenes = _subset("--scenes", args.scenes, SCENES)
+    contenders = _subset("--contenders", args.contenders, tuple(CONTENDERS))
+    runs = preset.runs(tasks=tasks, contenders=contenders, scenes=scenes)
+    if not runs:
+        raise SystemExit("Nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
+    work = args.work_dir or Path("outputs/bench") / preset.name
+    out = args.output or Path("docs/benchmarks") / preset.name
+    bench = Benchmark(preset, runs, work)
+    measurements_file = work / "measurements.json"
+    stages = bench.plan()
+    if not args.skip_measurements:
+        stages += measurement_stages(bench, measurements_file)
+    start = time.time()
+    logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
+    bench.execute(stages)
+    measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
+    command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
+    path = write_results(preset, work, out, command=command, status=bench.status, measurements=measurements)
+    failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
+    logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)
+    if failed:
+        logger.error("%d stage(s) failed or were skipped: %s (see %s)", len(failed), failed, path)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
