@@ -1,11 +1,15 @@
 """AlohaRGBDEnvConfig through LeRobot's env plumbing: features, vector envs, preprocessors."""
 
+import re
 import subprocess
 import sys
+from pathlib import Path
 
+import draccus
 import numpy as np
 import pytest
 import torch
+import yaml
 from lerobot.configs import FeatureType
 from lerobot.envs import env_to_policy_features
 from lerobot.envs.configs import EnvConfig
@@ -13,6 +17,8 @@ from lerobot.envs.factory import make_env_config
 from lerobot.envs.utils import preprocess_observation
 
 from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def make_config(**overrides) -> AlohaRGBDEnvConfig:
@@ -62,6 +68,16 @@ def test_registered_and_features_describe_every_camera():
 def test_invalid_config_values_are_rejected(overrides, match):
     with pytest.raises(ValueError, match=match):
         make_config(**overrides)
+
+
+@pytest.mark.parametrize("preset", sorted((REPO / "configs" / "env").glob("*.yaml")), ids=lambda p: p.stem)
+def test_presets_decode_to_valid_configs(preset):
+    """Presets are named <task>_<H>x<W>_<scene>.yaml and say what their name says."""
+    cfg = draccus.decode(EnvConfig, yaml.safe_load(preset.read_text())["env"])
+    task, size, scene = re.fullmatch(r"(transfer_cube|insertion)_(\d+x\d+)_(\w+)", preset.stem).groups()
+    assert isinstance(cfg, AlohaRGBDEnvConfig)
+    assert cfg.task == {"transfer_cube": "AlohaTransferCube-v0", "insertion": "AlohaInsertion-v0"}[task]
+    assert cfg.scene == scene and f"{cfg.observation_height}x{cfg.observation_width}" == size
 
 
 def _policy_batch(cfg, vec, obs):

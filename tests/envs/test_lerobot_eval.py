@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[2]
 TINY_FOCAL_CVAE = [
     "--policy.type=focal_cvae",
     "--policy.device=cpu",
@@ -33,9 +34,7 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
     out_dir = tmp_path / "focal_cvae" / "AlohaInsertion-v0" / "shadow"
     cmd = [
         str(BIN / "lerobot-eval"),
-        "--env.type=aloha_rgbd",
-        "--env.task=AlohaInsertion-v0",
-        "--env.scene=shadow",
+        f"--config_path={REPO / 'configs' / 'env' / 'insertion_120x160_shadow.yaml'}",
         "--env.observation_height=48",
         "--env.observation_width=64",
         "--env.episode_length=10",
@@ -53,6 +52,7 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
     assert info["overall"]["n_episodes"] == 2
     assert len(metrics["max_rewards"]) == 2 and all(0 <= r <= 4 for r in metrics["max_rewards"])
     assert len(list((out_dir / "videos").rglob("*.mp4"))) == 2
+    assert "'scene': 'shadow'" in proc.stdout + proc.stderr  # the preset's scene, as lerobot-eval logs it
 
     report = subprocess.run(
         [str(BIN / "lerobot-focal-report"), str(tmp_path)], capture_output=True, text=True, check=True

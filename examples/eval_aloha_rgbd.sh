@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Evaluate one trained policy on every aloha_rgbd scene of one or both tasks, then tabulate the paper's
+# phase success rates (Tables 2-6 layout) with lerobot-focal-report.
+#
+#   examples/eval_aloha_rgbd.sh outputs/train/focal_cvae/checkpoints/last/pretrained_model focal_cvae
+#   examples/eval_aloha_rgbd.sh <checkpoint> act --env.episode_length=100   # extra args go to lerobot-eval
+#
+# Environment variables (all optional):
+#   TASKS="transfer_cube insertion"   presets to use (configs/env/<task>_<SIZE>_<scene>.yaml)
+#   SCENES="normal dim overexposed shadow background_color depth_noise"
+#   SIZE=120x160                      image size the policy was trained at (120x160 or 480x640)
+#   N_EPISODES=50 BATCH_SIZE=2        episodes per scene; BATCH_SIZE > 1 runs async vector envs
+#   OUT=outputs/eval_aloha_rgbd       results go to $OUT/<name>/<task id>/<scene>/eval_info.json
+# Headless machines: the plugin picks MUJOCO_GL=egl when MUJOCO_GL is unset and there is no display.
+set -euo pipefail
+
+if [[ $# -lt 2 ]]; then
+  echo "usage: $0 <pretrained_model dir> <name for the report> [extra lerobot-eval args]" >&2
+  exit 2
+fi
+POLICY_PATH=$1
+NAME=$2
+shift 2
+TASKS=${TASKS:-"transfer_cube insertion"}
+SCENES=${SCENES:-"normal dim overexposed shadow background_color depth_noise"}
+SIZE=${SIZE:-120x160}
+N_EPISODES=${N_EPISODES:-50}
+BATCH_SIZE=${BATCH_SIZE:-2}
+OUT=${OUT:-outputs/eval_aloha_rgbd}
+CONFIGS="$(cd "$(dirname "$0")/.." && pwd)/configs/env"
+
+declare -A TASK_IDS=([transfer_cube]=AlohaTransferCube-v0 [insertion]=AlohaInsertion-v0)
+
+for task in $TASKS; do
+  task_id=${TASK_IDS[$task]:?unknown task $task, valid: ${!TASK_IDS[*]}}
+  for scene in $SCENES; do
+    preset="$CONFIGS/${task}_${SIZE}_${scene}.yaml"
+    [[ -f $preset ]] || { echo "no preset $preset" >&2; exit 2; }
+    run_dir="$OUT/$NAME/$task_id/$scene"
+    echo "== $NAME on $task_id / $scene -> $run_dir"
+    rm -rf "$run_dir"
+    lerobot-eval \
+      --config_path="$preset" \
+      --policy.path="$POLICY_PATH" \
+      --eval.n_episodes="$N_EPISODES" \
+      --eval.batch_size="$BATCH_SIZE" \
+      --eval.use_async_envs=$([[ $BATCH_SIZE -gt 1 ]] && echo true || echo false) \
+      --output_dir="$run_dir" \
+      "$@"
+  done
+done
+
+lerobot-focal-report "$OUT" --markdown "$OUT/report.md" --json "$OUT/report.json"
+cat "$OUT/report.md"
