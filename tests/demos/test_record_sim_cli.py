@@ -113,3 +113,22 @@ def test_resume_after_sigkill_mid_episode(tmp_path):
     last = dataset[len(dataset) - 1]
     assert last["observation.images.top_depth"].shape == (1, 48, 64)
     assert not any(shards.iterdir())
+
+
+@pytest.mark.slow
+def test_push_to_hub_goes_through_lerobot_after_recording(tiny_recording):
+    # No network here: with the Hub offline, LeRobotDataset.push_to_hub fails in its first Hub call,
+    # which shows the finished recording reaches the real upload path (and nothing is re-recorded).
+    args = [*TINY_ARGS, "--num-episodes", "2", "--root", str(tiny_recording.root)]
+    args += ["--repo-id", "someone/tiny_transfer_cube", "--push-to-hub"]
+    result = subprocess.run(
+        [sys.executable, "-m", "lerobot_focal.scripts.record_sim", *args],
+        env={**os.environ, "HF_HUB_OFFLINE": "1"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 1, result.stderr[-3000:]
+    assert "(0 recorded now" in result.stderr
+    assert "the dataset is complete in" in result.stderr and "OfflineModeIsEnabled" in result.stderr

@@ -144,3 +144,29 @@ def test_finished_recording_is_not_redone(tiny_recording):
     }
     spec = json.loads((tiny_recording.root / ".record_sim" / "spec.json").read_text())
     assert RecordingSpec.from_json(spec) == make_spec()
+
+
+def test_swap_interrupted_after_one_part_is_rolled_forward(tiny_recording, tmp_path):
+    """The state a kill leaves between two renames of the final swap is completed on the next start."""
+    import os
+    import shutil
+
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    root = tmp_path / "rec"
+    shutil.copytree(tiny_recording.root, root)
+    store = RecordingStore(root, make_spec())
+    aggregate_datasets(repo_ids=[REPO_ID], aggr_repo_id=REPO_ID, roots=[root], aggr_root=store.merge_dir)
+    store.journal.write_text(json.dumps({"merged_seeds": []}))
+    # Killed right after the first part ("meta") was swapped: data/ and videos/ are still the old ones.
+    (store.staging / "replaced").mkdir()
+    os.rename(root / "meta", store.staging / "replaced" / "meta")
+    os.rename(store.merge_dir / "meta", root / "meta")
+
+    with store.open():
+        pass
+    assert not store.journal.exists() and not store.merge_dir.exists()
+    assert not (store.staging / "replaced").exists()
+    dataset = LeRobotDataset(REPO_ID, root=root)
+    assert dataset.num_episodes == 2 and len(dataset) == 2 * EPISODE_LENGTH
+    assert dataset[len(dataset) - 1]["observation.images.top_depth"].shape == (1, 48, 64)

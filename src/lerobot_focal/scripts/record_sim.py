@@ -25,6 +25,8 @@ from pathlib import Path
 
 # SVT-AV1 logs its whole configuration for every video it starts; keep its errors (before it loads).
 os.environ.setdefault("SVT_LOG", "1")
+# LeRobot's per-episode "Map" bars of `datasets` would break ours, in this process and the workers.
+os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
 
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
 
@@ -110,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     from lerobot_focal.demos.recorder import RecordingSpec
     from lerobot_focal.demos.session import Progress, record_dataset
 
-    datasets.disable_progress_bars()  # LeRobot's per-episode "Map" bars would break ours
+    datasets.disable_progress_bars()  # in case `datasets` was imported before the variable was set
     spec = RecordingSpec(
         task=args.task,
         scene=args.scene,
@@ -173,7 +175,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.push_to_hub:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        LeRobotDataset(repo_id, root=args.root).push_to_hub(allow_patterns=HUB_PATTERNS)
+        try:
+            LeRobotDataset(repo_id, root=args.root).push_to_hub(allow_patterns=HUB_PATTERNS)
+        except OSError as error:  # network and Hub errors (requests' and huggingface_hub's are OSErrors)
+            parser.exit(
+                1,
+                f"{parser.prog}: error: the dataset is complete in {args.root}, but pushing it to "
+                f"{repo_id!r} failed: {error!r}. Run the same command again to retry the upload.\n",
+            )
         logger.info("Pushed to https://huggingface.co/datasets/%s", repo_id)
     return 0
 
