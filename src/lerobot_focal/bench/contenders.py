@@ -69,6 +69,7 @@ class Contender:
             f"--policy.mfa_dim_feedforward={size.mfa_dim_feedforward}",
             f"--policy.encoder_dim_feedforward={size.encoder_dim_feedforward}",
             f"--policy.rpe_table_size=[{map_hw[0]},{map_hw[1]}]",
+            f"--policy.depth_downsample={size.depth_downsample}",
         ]
 
 

@@ -46,6 +46,8 @@ class ModelSize:
     # focal_cvae only: widths of the MFA blocks and of its SCS encoder when MFA is on.
     mfa_dim_feedforward: int = 1024
     encoder_dim_feedforward: int = 1024
+    # focal_cvae only: depth area-downsampling before its ResNet (see FocalCVAEConfig.depth_downsample).
+    depth_downsample: int = 2
     backbone: str = "resnet18"
 
 
@@ -134,7 +136,7 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    steps=4000,
+    steps=3000,
     batch_size=8,
     lr=1e-4,
     eval_episodes=20,

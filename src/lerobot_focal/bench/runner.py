@@ -86,21 +86,24 @@ class Benchmark:
 
     # Stages ------------------------------------------------------------------------------------------
     def plan(self) -> list[Stage]:
+        """Stages in run order; a recording and its views come just before the first run that needs them,
+        and runs on normal-scene demos come first, so the headline rows finish earliest."""
         stages: list[Stage] = []
-        recordings = sorted({(r.task, r.train_scene) for r in self.runs})
-        for task, scene in recordings:
-            stages.append(self._record_stage(task, scene))
-            views = sorted(
-                {
-                    get_contender(r.contender).view
-                    for r in self.runs
-                    if (r.task, r.train_scene) == (task, scene)
-                }
-            )
-            stages += [self._view_stage(task, scene, v) for v in views if v != "rgbd"]
-        for run in self.runs:
-            stages.append(self._train_stage(run))
-            stages += [self._eval_stage(run, scene) for scene in run.eval_scenes]
+        planned: set[str] = set()
+
+        def add(stage: Stage) -> None:
+            if stage.name not in planned:
+                planned.add(stage.name)
+                stages.append(stage)
+
+        for run in sorted(self.runs, key=lambda r: r.train_scene != "normal"):
+            add(self._record_stage(run.task, run.train_scene))
+            view = get_contender(run.contender).view
+            if view != "rgbd":
+                add(self._view_stage(run.task, run.train_scene, view))
+            add(self._train_stage(run))
+            for scene in run.eval_scenes:
+                add(self._eval_stage(run, scene))
         return stages
 
     def _record_stage(self, task: str, scene: str) -> Stage:

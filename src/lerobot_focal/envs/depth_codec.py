@@ -2,15 +2,16 @@
 
 LeRobot's ACT only reads 3-channel images. The paper's "baseline + depth" gives ACT the depth map as a
 second camera; we encode it linearly over the ALOHA workspace range (the top camera sees the table at
-about 0.8-1.3 m) and repeat it over three channels. The dataset view and the env use this one function,
-so training and evaluation see identical values. Invalid pixels (no measurement) become 0: readings at or
-below 10 mm, because LeRobot's depth-video quantiser stores a sensor's 0 as its depth_min of 0.01 m.
+about 0.8 m, the arms nearer) and repeat it over three channels. The dataset view and the env use this
+one function, so training and evaluation see identical values. Invalid pixels (no measurement) become 0:
+readings at or below 10 mm, because LeRobot's depth-video quantiser stores a sensor's 0 as its depth_min
+of 0.01 m.
 """
 
 import numpy as np
 
 DEPTH_RGB_NEAR_MM = 300.0
-DEPTH_RGB_FAR_MM = 1800.0
+DEPTH_RGB_FAR_MM = 1500.0
 MIN_VALID_DEPTH_MM = 10.0
 
 

@@ -1,0 +1,57 @@
+"""Contender flags parse into the configs lerobot-train builds, with equal budgets for every contender."""
+
+import draccus
+import lerobot.policies  # noqa: F401  (registers LeRobot's policy configs, as lerobot-train does)
+import pytest
+from lerobot.configs.train import TrainPipelineConfig
+
+from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.presets import CPU, GPU, SMOKE, get_preset
+
+
+def _parse(flags: list[str]) -> TrainPipelineConfig:
+    return draccus.parse(TrainPipelineConfig, args=["--dataset.repo_id=local/x", *flags])
+
+
+@pytest.mark.parametrize("name", list(CONTENDERS))
+def test_flags_build_the_intended_policy(name):
+    contender = CONTENDERS[name]
+    policy = _parse(contender.train_flags(CPU)).policy
+    assert policy.type == contender.policy_type
+    assert policy.dim_model == CPU.size.dim_model and policy.chunk_size == CPU.size.chunk_size
+    assert policy.optimizer_lr == CPU.lr and policy.pretrained_backbone_weights is None
+    if contender.policy_type == "focal_cvae":
+        assert (policy.use_depth, policy.use_mfa, policy.use_saliency) == (
+            contender.use_depth, contender.use_mfa, contender.use_saliency,
+        )
+        # Without MFA the encoder is exactly as deep as ACT's.
+        assert policy.n_encoder_layers_without_mfa == CPU.size.n_encoder_layers
+        assert tuple(policy.rpe_table_size) == (4, 5)  # 120x160 -> ResNet map 4x5
+    else:
+        assert policy.n_encoder_layers == CPU.size.n_encoder_layers
+
+
+def test_runs_of_the_cpu_preset_match_the_issue():
+    runs = CPU.runs()
+    normal = {(r.contender, r.train_scene) for r in runs if r.train_scene == "normal"}
+    assert normal == {("act", "normal"), ("act_depth", "normal"), ("focal_cvae", "normal")}
+    assert all(set(r.eval_scenes) == {"normal", "dim", "shadow", "background_color"} for r in runs
+               if r.train_scene == "normal")
+    extra = {(r.contender, r.train_scene, r.eval_scenes) for r in runs if r.train_scene != "normal"}
+    assert extra == {("act", "background_color", ("background_color",)),
+                     ("focal_cvae", "background_color", ("background_color",))}
+    assert CPU.eval_episodes >= 20
+
+
+def test_gpu_preset_is_the_papers_grid():
+    assert set(GPU.tasks) == {"transfer_cube", "insertion"}
+    assert (GPU.height, GPU.width, GPU.num_demos, GPU.eval_episodes) == (480, 640, 50, 50)
+    assert GPU.steps == 100_000  # LeRobot ACT's default step count
+    assert {"baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "focal_cvae"} <= set(GPU.contenders)
+
+
+def test_selection_and_errors():
+    runs = SMOKE.runs(contenders=("focal_cvae",), scenes=("normal",))
+    assert [(r.contender, r.eval_scenes) for r in runs] == [("focal_cvae", ("normal",))]
+    with pytest.raises(ValueError, match="must be one of"):
+        get_preset("huge")
