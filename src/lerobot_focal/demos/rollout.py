@@ -60,7 +60,6 @@ class TaskSpec:
         sample_object_poses: seed -> initial object poses, (7,) per object, concatenated; gym-aloha's
             own sampler, so seed s gives the same scene as gym-aloha's env reset with seed s.
         waypoints: (init_left, init_right, object_poses) -> (left, right) waypoints.
-        description: the natural-language task string stored with every frame.
     """
 
     name: str
@@ -72,7 +71,6 @@ class TaskSpec:
     waypoints: Callable[
         [np.ndarray, np.ndarray, np.ndarray], tuple[tuple[Waypoint, ...], tuple[Waypoint, ...]]
     ]
-    description: str
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -86,7 +84,6 @@ TASKS: dict[str, TaskSpec] = {
         waypoints=lambda left, right, poses: transfer_cube_waypoints(
             init_left=left, init_right=right, cube_pose=poses[:7]
         ),
-        description="Pick up the red cube with the right arm and hand it over to the left arm.",
     ),
     "insertion": TaskSpec(
         name="insertion",
@@ -98,7 +95,6 @@ TASKS: dict[str, TaskSpec] = {
         waypoints=lambda left, right, poses: insertion_waypoints(
             init_left=left, init_right=right, peg_pose=poses[:7], socket_pose=poses[7:14]
         ),
-        description="Pick up the red peg and the blue socket and insert the peg into the socket in mid-air.",
     ),
 }
 
