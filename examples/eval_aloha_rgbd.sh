@@ -37,8 +37,12 @@ for task in $TASKS; do
     preset="$CONFIGS/${task}_${SIZE}_${scene}.yaml"
     [[ -f $preset ]] || { echo "no preset $preset" >&2; exit 2; }
     run_dir="$OUT/$NAME/$task_id/$scene"
+    if [[ -f $run_dir/eval_info.json ]]; then
+      echo "== $NAME on $task_id / $scene: already evaluated in $run_dir (move it away to re-run)"
+      continue
+    fi
+    [[ -e $run_dir ]] && { echo "$run_dir exists without eval_info.json; move it away first" >&2; exit 2; }
     echo "== $NAME on $task_id / $scene -> $run_dir"
-    rm -rf "$run_dir"
     lerobot-eval \
       --config_path="$preset" \
       --policy.path="$POLICY_PATH" \

@@ -10,7 +10,7 @@ policy:
   vision_backbone: resnet18
   depth_backbone: resnet18
   pretrained_backbone_weights: null
-  depth_downsample: 2
+  depth_downsample: 1  # at 120x160 a half-resolution depth map leaves a 2x3 ResNet map
   dim_model: 256
   n_heads: 8
   dim_feedforward: 1024

@@ -22,7 +22,9 @@ def test_flags_build_the_intended_policy(name):
     assert policy.optimizer_lr == CPU.lr and policy.pretrained_backbone_weights is None
     if contender.policy_type == "focal_cvae":
         assert (policy.use_depth, policy.use_mfa, policy.use_saliency) == (
-            contender.use_depth, contender.use_mfa, contender.use_saliency,
+            contender.use_depth,
+            contender.use_mfa,
+            contender.use_saliency,
         )
         # Without MFA the encoder is exactly as deep as ACT's.
         assert policy.n_encoder_layers_without_mfa == CPU.size.n_encoder_layers
@@ -35,11 +37,16 @@ def test_runs_of_the_cpu_preset_match_the_issue():
     runs = CPU.runs()
     normal = {(r.contender, r.train_scene) for r in runs if r.train_scene == "normal"}
     assert normal == {("act", "normal"), ("act_depth", "normal"), ("focal_cvae", "normal")}
-    assert all(set(r.eval_scenes) == {"normal", "dim", "shadow", "background_color"} for r in runs
-               if r.train_scene == "normal")
+    assert all(
+        set(r.eval_scenes) == {"normal", "dim", "shadow", "background_color"}
+        for r in runs
+        if r.train_scene == "normal"
+    )
     extra = {(r.contender, r.train_scene, r.eval_scenes) for r in runs if r.train_scene != "normal"}
-    assert extra == {("act", "background_color", ("background_color",)),
-                     ("focal_cvae", "background_color", ("background_color",))}
+    assert extra == {
+        ("act", "background_color", ("background_color",)),
+        ("focal_cvae", "background_color", ("background_color",)),
+    }
     assert CPU.eval_episodes >= 20
 
 

@@ -25,7 +25,10 @@ def test_env_preprocessor_encodes_rendered_depth_as_rgb(env_factory):
     assert cfg.features["top_depth"].shape == (HEIGHT, WIDTH, 3)
     env = env_factory()
     obs, _ = env.reset(seed=3)
-    batched = {k: (v[None] if isinstance(v, np.ndarray) else {c: i[None] for c, i in v.items()}) for k, v in obs.items()}
+    batched = {
+        k: (v[None] if isinstance(v, np.ndarray) else {c: i[None] for c, i in v.items()})
+        for k, v in obs.items()
+    }
     pre, _ = cfg.get_env_processors()
     out = pre(preprocess_observation(batched))
     depth_rgb = out["observation.images.top_depth"]

@@ -14,13 +14,23 @@ BIN = Path(sys.executable).parent
 @pytest.mark.slow
 def test_smoke_benchmark_end_to_end_and_resume(tmp_path):
     work, out = tmp_path / "work", tmp_path / "out"
-    cmd = [str(BIN / "lerobot-focal-bench"), "--preset", "smoke", "--work-dir", str(work), "--output", str(out)]
+    cmd = [
+        str(BIN / "lerobot-focal-bench"),
+        "--preset",
+        "smoke",
+        "--work-dir",
+        str(work),
+        "--output",
+        str(out),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stderr[-4000:]
 
     results = json.loads((out / "results.json").read_text())
     rows = {(r["policy"], r["scene"]) for r in results["phase_success"]}
-    assert rows == {(c, s) for c in ("act", "act_depth", "focal_cvae") for s in ("normal", "background_color")}
+    assert rows == {
+        (c, s) for c in ("act", "act_depth", "focal_cvae") for s in ("normal", "background_color")
+    }
     for row in results["phase_success"]:
         touched = row["tasks"]["AlohaTransferCube-v0"]["touched"]
         assert touched["episodes"] == 1 and 0 <= touched["ci_low"] <= touched["percent"] <= touched["ci_high"]

@@ -68,26 +68,36 @@ def _write_depth_rgb_view(source, depth_keys: list[str], root: Path, repo_id: st
     for key in depth_keys:
         h, w, _ = features[key]["shape"]
         features[key] = {"dtype": "video", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-    view = LeRobotDataset.create(repo_id, fps=source.meta.fps, features=features, root=root, use_videos=True)
+    # Read BLOCK consecutive frames per item through LeRobot's delta_timestamps: one video seek per block
+    # instead of one per frame (frame-by-frame reading took ~17 s per 400-frame episode here).
+    fps = source.meta.fps
+    blocks = LeRobotDataset(
+        source.repo_id,
+        root=source.root,
+        delta_timestamps={k: [i / fps for i in range(_BLOCK)] for k in features},
+    )
+    view = LeRobotDataset.create(repo_id, fps=fps, features=features, root=root, use_videos=True)
     for ep in tqdm(range(source.meta.total_episodes), desc=f"depth-as-RGB view {root.name}", unit="episode"):
         start = int(source.meta.episodes["dataset_from_index"][ep])
         stop = int(source.meta.episodes["dataset_to_index"][ep])
-        for index in range(start, stop):
-            item = source[index]
-            frame = {"task": item["task"]}
-            for key, ft in features.items():
-                value = item[key]
-                if ft["dtype"] == "video":
-                    hwc = value.permute(1, 2, 0).numpy()  # (H, W, C)
-                    if key in depth_keys:
-                        frame[key] = depth_to_rgb8(hwc)
+        for first in range(start, stop, _BLOCK):
+            item = blocks[first]
+            for j in range(min(_BLOCK, stop - first)):
+                frame = {"task": item["task"]}
+                for key, ft in features.items():
+                    value = item[key][j]
+                    if ft["dtype"] == "video":
+                        hwc = value.permute(1, 2, 0).numpy()  # (H, W, C)
+                        if key in depth_keys:
+                            frame[key] = depth_to_rgb8(hwc)
+                        else:
+                            frame[key] = (hwc * 255).round().clip(0, 255).astype(np.uint8)
                     else:
-                        frame[key] = (hwc * 255).round().clip(0, 255).astype(np.uint8)
-                else:
-                    frame[key] = value.numpy() if isinstance(value, torch.Tensor) else value
-            view.add_frame(frame)
+                        frame[key] = value.numpy() if isinstance(value, torch.Tensor) else value
+                view.add_frame(frame)
         view.save_episode()
     view.finalize()
 
 
+_BLOCK = 50
 _DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
