@@ -130,7 +130,8 @@ CPU = BenchPreset(
     name="cpu",
     description="transfer cube at 120x160 on 2 CPU cores (about four hours, resumable)",
     tasks=("transfer_cube",),
-    contenders=PAPER_CONTENDERS,
+    # focal_cvae first: a sitting that ends early still holds the policy under test and its main rival.
+    contenders=("focal_cvae", "act", "act_depth"),
     eval_scenes=PERCEPTION_SCENES,
     extra_train_scenes={"focal_cvae": ("background_color",), "act": ("background_color",)},
     num_demos=50,

@@ -24,6 +24,7 @@ from einops import rearrange
 from torch import Tensor, nn
 
 from lerobot_focal.policy.layers.focal_attention import FocalAttention
+from lerobot_focal.policy.layers.transformer import FeedForward
 
 
 def depth_token_mask(
@@ -70,9 +71,7 @@ class FocalBlock(nn.Module):
             rpe_table_size=rpe_table_size,
             dropout=dropout,
         )
-        self.ff = nn.Sequential(
-            nn.Linear(dim, dim_feedforward), nn.ReLU(), nn.Dropout(dropout), nn.Linear(dim_feedforward, dim)
-        )
+        self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation="relu", dropout=dropout)
         self.norm1 = nn.LayerNorm(dim)
         self.norm2 = nn.LayerNorm(dim)
         self.dropout1 = nn.Dropout(dropout)
