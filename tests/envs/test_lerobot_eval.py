@@ -1,31 +1,16 @@
 """`lerobot-eval` on `--env.type=aloha_rgbd` with a randomly initialised focal_cvae (RGB + depth inputs)."""
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.policy.tiny import TINY_POLICY_FLAGS
+
 BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
-TINY_FOCAL_CVAE = [
-    "--policy.type=focal_cvae",
-    "--policy.device=cpu",
-    "--policy.push_to_hub=false",
-    "--policy.use_depth=true",  # fail loudly if the env's depth does not reach the policy
-    "--policy.dim_model=32",
-    "--policy.n_heads=4",
-    "--policy.dim_feedforward=64",
-    "--policy.mfa_dim_feedforward=64",
-    "--policy.proprio_hidden_dim=32",
-    "--policy.latent_dim=8",
-    "--policy.n_vae_encoder_layers=1",
-    "--policy.chunk_size=8",
-    "--policy.n_action_steps=8",
-    "--policy.rpe_table_size=[3,4]",
-]
 
 
 @pytest.mark.slow
@@ -42,10 +27,10 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
         "--eval.batch_size=2",
         "--eval.use_async_envs=true",
         f"--output_dir={out_dir}",
-        *TINY_FOCAL_CVAE,
+        *TINY_POLICY_FLAGS,
+        "--policy.use_depth=true",  # fail loudly if the env's depth does not reach the policy
     ]
-    env = dict(os.environ, HF_HUB_OFFLINE="1", WANDB_MODE="disabled")
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     info = json.loads((out_dir / "eval_info.json").read_text())
     metrics = info["per_task"][0]["metrics"]

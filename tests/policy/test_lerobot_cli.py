@@ -1,6 +1,5 @@
 """The plugin through LeRobot's own entry points: discovery in a fresh interpreter and `lerobot-train`."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -8,32 +7,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.policy.tiny import TINY_POLICY_FLAGS
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
 BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
-TINY_POLICY_FLAGS = [
-    "--policy.type=focal_cvae",
-    "--policy.device=cpu",
-    "--policy.push_to_hub=false",
-    "--policy.dim_model=32",
-    "--policy.n_heads=4",
-    "--policy.dim_feedforward=64",
-    "--policy.mfa_dim_feedforward=64",
-    "--policy.encoder_dim_feedforward=48",
-    "--policy.proprio_hidden_dim=32",
-    "--policy.latent_dim=8",
-    "--policy.n_vae_encoder_layers=1",
-    "--policy.chunk_size=8",
-    "--policy.n_action_steps=8",
-    "--policy.rpe_table_size=[3,4]",
-]
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ, HF_HUB_OFFLINE="1", WANDB_MODE="disabled", TOKENIZERS_PARALLELISM="false")
-    env.setdefault("MUJOCO_GL", "egl")
-    return env
 
 
 def test_lerobot_discovers_the_plugin_in_a_fresh_interpreter():
@@ -47,7 +25,7 @@ def test_lerobot_discovers_the_plugin_in_a_fresh_interpreter():
         "cfg = make_policy_config('focal_cvae')\n"
         "print(cls.__module__, cls.__name__, type(cfg).__name__)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "lerobot_focal.policy.modeling_focal_cvae FocalCVAEPolicy FocalCVAEConfig" in out.stdout
 
 
@@ -70,7 +48,7 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
         "--wandb.enable=false",
         *TINY_POLICY_FLAGS,
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     ckpt = out_dir / "checkpoints" / "last" / "pretrained_model"
     assert (ckpt / "model.safetensors").exists()

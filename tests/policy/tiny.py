@@ -6,6 +6,23 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 
 STATE_DIM = 14
+# A tiny focal_cvae for the CLI tests (`lerobot-train` / `lerobot-eval` subprocesses).
+TINY_POLICY_FLAGS = [
+    "--policy.type=focal_cvae",
+    "--policy.device=cpu",
+    "--policy.push_to_hub=false",
+    "--policy.dim_model=32",
+    "--policy.n_heads=4",
+    "--policy.dim_feedforward=64",
+    "--policy.mfa_dim_feedforward=64",
+    "--policy.encoder_dim_feedforward=48",
+    "--policy.proprio_hidden_dim=32",
+    "--policy.latent_dim=8",
+    "--policy.n_vae_encoder_layers=1",
+    "--policy.chunk_size=8",
+    "--policy.n_action_steps=8",
+    "--policy.rpe_table_size=[3,4]",
+]
 IMAGE_HW = (96, 128)  # ResNet map 3 x 4; depth at half resolution gives 2 x 2
 
 

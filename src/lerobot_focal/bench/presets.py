@@ -137,7 +137,8 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    steps=3000,
+    # 4000 steps of 0.54 s (focal_cvae at batch 8 here): 36 min per contender, 1.6 epochs of the demos.
+    steps=4000,
     batch_size=8,
     lr=1e-4,
     eval_episodes=20,
