@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset  # noqa: E402
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.envs.phases import TASKS, phase_names  # noqa: E402
 from lerobot_focal.scripts.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
 
@@ -103,12 +104,23 @@ def plot_attention(episodes: list[dict], path: Path) -> None:
 
 
 def write_results(
-    preset: BenchPreset, work: Path, out: Path, *, command: str, status: dict, measurements: dict
+    preset: BenchPreset,
+    work: Path,
+    out: Path,
+    *,
+    command: str,
+    status: dict,
+    measurements: dict,
+    pending: list[str] | None = None,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path."""
     out.mkdir(parents=True, exist_ok=True)
-    eval_root = work / "eval"
-    rows = build_report([eval_root]) if any(eval_root.rglob("eval_info.json")) else []
+    pending = pending or []
+    # Finished evaluations only: <label>/<task>/<scene>/eval_info.json (not .partial or .failed-* folders).
+    finished = [
+        p.parent for p in sorted((work / "eval").glob("*/*/*/eval_info.json")) if p.parent.name in SCENES
+    ]
+    rows = build_report(finished) if finished else []
     wall_s = sum(s.get("seconds", 0) for s in status.values())
     failed = {n: s for n, s in status.items() if s.get("status") in ("failed", "skipped")}
     md = [
@@ -156,6 +168,15 @@ def write_results(
             "![attention share](attention_share.png)",
             "",
         ]
+    if pending:
+        md += [
+            "## Not finished yet",
+            "",
+            f"{len(pending)} stage(s) have not run yet; started again, the command continues with them:",
+            "",
+        ]
+        md += [f"- {name}" for name in pending]
+        md.append("")
     if failed:
         md += ["## Failed or skipped stages", "", "| stage | status | log / reason |", "|---|---|---|"]
         md += [f"| {n} | {s['status']} | {s.get('log') or s.get('reason', '')} |" for n, s in failed.items()]
@@ -172,6 +193,7 @@ def write_results(
                 "phase_success": rows,
                 "measurements": measurements,
                 "status": status,
+                "pending": list(pending),
             },
             indent=2,
         )

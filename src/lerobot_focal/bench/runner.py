@@ -169,7 +169,12 @@ class Benchmark:
             if out.exists() and trained_steps() > 0:
                 config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
                 # --steps lets a preset with a larger budget extend a finished run.
-                cmd = [str(BIN / "lerobot-train"), f"--config_path={config}", "--resume=true", f"--steps={p.steps}"]
+                cmd = [
+                    str(BIN / "lerobot-train"),
+                    f"--config_path={config}",
+                    "--resume=true",
+                    f"--steps={p.steps}",
+                ]
             else:
                 if out.exists():  # an attempt that died before its first checkpoint: keep it for its log
                     out.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))

@@ -60,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--skip-measurements", action="store_true", help="only record, train and evaluate (no cost/attention)"
     )
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: write results.md/json from the stages finished so far (e.g. while a run goes on)",
+    )
     return parser
 
 
@@ -141,14 +146,21 @@ def main(argv: list[str] | None = None) -> int:
         stages += measurement_stages(bench, measurements_file)
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
-    bench.execute(stages)
+    if not args.report_only:
+        bench.execute(stages)
+    pending = [stage.name for stage in stages if not stage.done()]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
     command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
-    path = write_results(preset, work, out, command=command, status=bench.status, measurements=measurements)
+    path = write_results(
+        preset, work, out, command=command, status=bench.status, measurements=measurements, pending=pending
+    )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)
     if failed:
         logger.error("%d stage(s) failed or were skipped: %s (see %s)", len(failed), failed, path)
+        return 1
+    if pending and not args.report_only:
+        logger.error("%d stage(s) still pending: %s", len(pending), pending)
         return 1
     return 0
 
