@@ -163,8 +163,8 @@ def test_swap_interrupted_after_one_part_is_rolled_forward(tiny_recording, tmp_p
     os.rename(root / "meta", store.staging / "replaced" / "meta")
     os.rename(store.merge_dir / "meta", root / "meta")
 
-    with store.open():
-        pass
+    with store.open() as opened:  # opening recovers the interrupted swap
+        assert opened is store
     assert not store.journal.exists() and not store.merge_dir.exists()
     assert not (store.staging / "replaced").exists()
     dataset = LeRobotDataset(REPO_ID, root=root)

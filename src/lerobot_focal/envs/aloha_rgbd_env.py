@@ -86,11 +86,11 @@ class _PosedTaskMixin:
 
 
 class _TransferCubeTask(_PosedTaskMixin, TransferCubeTask):
-    pass
+    """gym-aloha's transfer-cube task, its cube pose taken from `reset(options=...)`."""
 
 
 class _InsertionTask(_PosedTaskMixin, InsertionTask):
-    pass
+    """gym-aloha's insertion task, its peg and socket poses taken from `reset(options=...)`."""
 
 
 _TASK_CLASSES = {TRANSFER_CUBE: _TransferCubeTask, INSERTION: _InsertionTask}
