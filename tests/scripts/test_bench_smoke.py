@@ -56,3 +56,10 @@ def test_smoke_benchmark_end_to_end_and_resume(tmp_path):
     assert again.returncode == 0, again.stderr[-4000:]
     assert train_log.stat().st_size == size
     assert time.time() - start < 120
+
+    # A report from what is finished, and a stage selection, run nothing either.
+    for extra in (["--report-only"], ["--only", "train/*"]):
+        again = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=600)
+        assert again.returncode == 0, again.stderr[-4000:]
+        assert train_log.stat().st_size == size
+        assert json.loads((out / "results.json").read_text())["phase_success"] == results["phase_success"]

@@ -15,6 +15,7 @@ started again with the same arguments it resumes from what is finished.
 """
 
 import argparse
+import fnmatch
 import json
 import logging
 import shlex
@@ -59,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--skip-measurements", action="store_true", help="only record, train and evaluate (no cost/attention)"
+    )
+    parser.add_argument(
+        "--only",
+        default=None,
+        metavar="GLOB",
+        help="run only the stages whose name matches, e.g. 'measure/*' or 'train/act/*' (others stay pending)",
     )
     parser.add_argument(
         "--report-only",
@@ -147,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
-        bench.execute(stages)
+        bench.execute([s for s in stages if args.only is None or fnmatch.fnmatch(s.name, args.only)])
     pending = [stage.name for stage in stages if not stage.done()]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
     command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
@@ -159,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     if failed:
         logger.error("%d stage(s) failed or were skipped: %s (see %s)", len(failed), failed, path)
         return 1
-    if pending and not args.report_only:
+    if pending and not args.report_only and args.only is None:
         logger.error("%d stage(s) still pending: %s", len(pending), pending)
         return 1
     return 0
