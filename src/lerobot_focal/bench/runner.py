@@ -244,8 +244,8 @@ class Benchmark:
         failed: set[str] = {n for n, s in self.status.items() if s.get("status") == "failed"}
         pending = [s for s in stages if not s.done()]
         for s in stages:
-            if s.done():
-                self.status.setdefault(s.name, {"status": "done"})["status"] = "done"
+            if s.done() and self.status.get(s.name, {}).get("status") != "done":
+                self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
         bar = tqdm(pending, desc=f"bench {self.preset.name}", unit="stage", dynamic_ncols=True)
         for stage in bar:
             bar.set_postfix_str(stage.name)
@@ -274,8 +274,13 @@ class Benchmark:
             tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s")
 
     def _set(self, name: str, **fields) -> None:
+        """Record one stage's status; re-reads the file first, so benchmark processes running disjoint
+        stage selections (`--only`) at the same time keep each other's entries."""
         self.status[name] = fields
         self.status_file.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.status_file.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.status, indent=2))
+        on_disk = json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
+        on_disk[name] = fields
+        self.status = on_disk
+        tmp = self.status_file.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(on_disk, indent=2))
         tmp.replace(self.status_file)
