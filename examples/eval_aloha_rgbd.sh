@@ -7,7 +7,7 @@
 #
 # Environment variables (all optional):
 #   TASKS="transfer_cube insertion"   presets to use (configs/env/<task>_<SIZE>_<scene>.yaml)
-#   SCENES="normal dim overexposed shadow background_color depth_noise"
+#   SCENES="normal dim overexposed shadow background_color camouflage depth_noise"
 #   SIZE=120x160                      image size the policy was trained at (120x160 or 480x640)
 #   N_EPISODES=50 BATCH_SIZE=2        episodes per scene; BATCH_SIZE > 1 runs async vector envs
 #   OUT=outputs/eval_aloha_rgbd       results go to $OUT/<name>/<task id>/<scene>/eval_info.json
@@ -22,7 +22,7 @@ POLICY_PATH=$1
 NAME=$2
 shift 2
 TASKS=${TASKS:-"transfer_cube insertion"}
-SCENES=${SCENES:-"normal dim overexposed shadow background_color depth_noise"}
+SCENES=${SCENES:-"normal dim overexposed shadow background_color camouflage depth_noise"}
 SIZE=${SIZE:-120x160}
 N_EPISODES=${N_EPISODES:-50}
 BATCH_SIZE=${BATCH_SIZE:-2}

@@ -1,4 +1,5 @@
 # CPU-scale Focal-CVAE for 120x160 RGB-D on a few cores (a reduced ACT-sized transformer, chunk 50).
+# The policy fields equal the cpu benchmark preset's focal_cvae flags (tests/bench/test_contenders.py).
 #   lerobot-train --config_path=configs/policy/focal_cvae_cpu.yaml \
 #     --dataset.repo_id=local/transfer_cube_rgbd --dataset.root=data/transfer_cube_rgbd
 policy:
@@ -11,6 +12,7 @@ policy:
   depth_backbone: resnet18
   pretrained_backbone_weights: null
   depth_downsample: 1  # at 120x160 a half-resolution depth map leaves a 2x3 ResNet map
+  backbone_norm: auto  # group norm: the trunks train from scratch
   dim_model: 256
   n_heads: 8
   dim_feedforward: 1024
@@ -18,13 +20,15 @@ policy:
   encoder_dim_feedforward: 512
   rpe_table_size: [4, 5]
   focal_downsample_factor: 2
+  focal_min_points: 16  # the 4x5 maps are sampled at r = 1
   saliency_factor: 5.0
+  saliency_sites: [vae_encoder, encoder, decoder_self]
   n_vae_encoder_layers: 2
   n_encoder_layers: 1
   n_encoder_layers_without_mfa: 2
   n_decoder_layers: 1
   kl_weight: 10.0
-  reconstruction_loss: mse
+  reconstruction_loss: l1
   optimizer_lr: 1.0e-4
   optimizer_lr_backbone: 1.0e-4
 batch_size: 8

@@ -11,6 +11,7 @@ policy:
   depth_backbone: resnet18
   pretrained_backbone_weights: ResNet18_Weights.IMAGENET1K_V1
   depth_downsample: 2
+  backbone_norm: frozen_batch_norm  # ImageNet weights, as ACT
   dim_model: 512
   n_heads: 8
   dim_feedforward: 3200
@@ -19,6 +20,7 @@ policy:
   rpe_table_size: [15, 20]
   focal_downsample_factor: 2
   saliency_factor: 5.0
+  saliency_sites: [vae_encoder, encoder, decoder_self, decoder_cross]  # the paper: encoder and decoder
   n_vae_encoder_layers: 4
   n_encoder_layers: 1
   n_decoder_layers: 1

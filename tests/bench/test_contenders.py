@@ -62,3 +62,24 @@ def test_selection_and_errors():
     assert [(r.contender, r.eval_scenes) for r in runs] == [("focal_cvae", ("normal",))]
     with pytest.raises(ValueError, match="must be one of"):
         get_preset("huge")
+
+
+def test_cpu_policy_yaml_equals_the_cpu_preset():
+    """configs/policy/focal_cvae_cpu.yaml and the cpu preset's focal_cvae are one configuration."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    from_yaml = draccus.parse(
+        TrainPipelineConfig,
+        args=["--dataset.repo_id=local/x", f"--config_path={root / 'configs/policy/focal_cvae_cpu.yaml'}"],
+    ).policy
+    from_bench = _parse(CONTENDERS["focal_cvae"].train_flags(CPU)).policy
+    # use_depth: the bench states it for its ablation rows; the YAML leaves it automatic (RGB-only works).
+    ignored = {"pretrained_path", "repo_id", "tags", "license", "private", "use_amp", "use_depth"}
+    differ = {
+        name: (getattr(from_yaml, name), getattr(from_bench, name))
+        for name in vars(from_bench)
+        if name not in ignored and getattr(from_yaml, name) != getattr(from_bench, name)
+    }
+    assert not differ, f"focal_cvae_cpu.yaml vs the cpu preset (yaml, bench): {differ}"
+    assert from_bench.depth_downsample == 1 and from_bench.reconstruction_loss == "l1"

@@ -2,6 +2,9 @@
 
 import json
 
+import pytest
+
+from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.runner import Benchmark, Stage
 
@@ -52,3 +55,44 @@ def test_plan_orders_recordings_before_their_runs(tmp_path):
     assert names.index("view/transfer_cube/normal/rgb") < names.index("train/act/transfer_cube")
     assert names.index("train/act/transfer_cube") < names.index("eval/act/transfer_cube/normal")
     assert len(names) == len(set(names))
+
+
+def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    assert bench.heldout_recording("transfer_cube", "normal") == (
+        tmp_path / "datasets" / "aloha_transfer_cube_normal_heldout1ep_48x64"
+    )
+    assert {n for n in stages if "heldout" in n} == {
+        "record-heldout/transfer_cube/normal",
+        "view-heldout/transfer_cube/normal/rgb",
+        "view-heldout/transfer_cube/normal/depth_rgb",
+    }
+    assert stages["view-heldout/transfer_cube/normal/rgb"].needs == ["record-heldout/transfer_cube/normal"]
+    act = next(r for r in bench.runs if r.contender == "act")
+    assert bench.heldout_needs(act) == [
+        "record-heldout/transfer_cube/normal",
+        "view-heldout/transfer_cube/normal/rgb",
+    ]
+
+    commands = []
+    monkeypatch.setattr(runner, "run_logged", lambda cmd, log: commands.append(cmd))
+    for name in ("record/transfer_cube/normal", "record-heldout/transfer_cube/normal"):
+        stages[name].run(tmp_path / "log")
+    train, heldout = commands
+    flag = lambda cmd, name: cmd[cmd.index(name) + 1]  # noqa: E731
+    assert (flag(train, "--num-episodes"), flag(train, "--seed")) == ("2", "0")
+    assert (flag(heldout, "--num-episodes"), flag(heldout, "--seed")) == ("1", "10000")
+    assert flag(heldout, "--root") == str(bench.heldout_recording("transfer_cube", "normal"))
+
+    def rest(cmd):  # the command without the flags that differ on purpose
+        drop = {
+            i + k for i, a in enumerate(cmd) if a in ("--num-episodes", "--seed", "--root") for k in (0, 1)
+        }
+        return [a for i, a in enumerate(cmd) if i not in drop]
+
+    assert rest(train) == rest(heldout) and "--cameras" in rest(train)  # same cameras, size and workers
+
+    with pytest.raises(runner.StageError, match="stopped at step 0"):
+        stages["train/focal_cvae/transfer_cube"].run(tmp_path / "log")
+    assert f"--save_freq={SMOKE.steps // SMOKE.curve_points}" in commands[-1]

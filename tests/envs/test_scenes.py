@@ -78,11 +78,18 @@ def test_scene_appearance_matches_its_name(env_factory, task):
     _, shadow = _first_frame(env_factory, task, "shadow")
     assert dark_share(shadow) > 0.25 and dark_share(normal) < 0.05  # hard stripes across the workspace
 
+    def contrast(img):  # mean over the colour channels of |mean object colour - mean table colour|
+        return float(np.abs(img[objects].mean(0) - img[table].mean(0)).mean())
+
+    # Paper Table 3: lights removed, objects nearly (not exactly) the table's colour; measured ~15 (cube)
+    # and ~10 (peg and socket) of 255, against ~85 and ~50 in `normal`.
     _, bg = _first_frame(env_factory, task, "background_color")
-    contrast = np.abs(bg[objects].mean(0) - bg[table].mean(0)).max()
-    normal_contrast = np.abs(normal[objects].mean(0) - normal[table].mean(0)).max()
-    assert normal_contrast > 60
-    assert contrast < 8
+    assert contrast(normal) > 40
+    assert 3 < contrast(bg) < 0.35 * contrast(normal)
+    assert bg.mean() < 0.2 * normal.mean()  # dark, ambient light only, but not black
+    assert bg[table].mean() > 4
+    _, camouflage = _first_frame(env_factory, task, "camouflage")
+    assert contrast(camouflage) < 0.5  # objects recoloured to the table: gone from RGB
 
 
 def test_depth_noise_is_sensor_like_and_seeded():
@@ -113,3 +120,6 @@ def test_build_model_pins_statistics_and_sets_render_quality():
     assert big.vis.quality.shadowsize == 4096 and big.vis.quality.offsamples == 4
     assert not look.fog and build_model(TRANSFER_CUBE, "overexposed", height=8, width=8)[1].fog
     assert stock.nbody == shadow.nbody - 1 and stock.nv == shadow.nv
+    for scene in ("background_color", "camouflage"):  # ambient light only
+        model, _ = build_model(TRANSFER_CUBE, scene, height=8, width=8)
+        assert model.nlight == 0 and not model.vis.headlight.diffuse.any()

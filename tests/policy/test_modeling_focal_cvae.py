@@ -6,7 +6,7 @@ import logging
 import pytest
 import torch
 
-from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+from lerobot_focal.policy.configuration_focal_cvae import SALIENCY_SITES, FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 from tests.policy.tiny import STATE_DIM, make_batch, make_config
 
@@ -84,7 +84,9 @@ def test_inference_is_deterministic_and_uses_z_zero(tiny_config):
     ("use_depth", "use_mfa", "use_saliency"), list(itertools.product([False, True], repeat=3))
 )
 def test_every_ablation_row_trains_and_predicts(use_depth, use_mfa, use_saliency):
-    config = make_config(use_depth=use_depth, use_mfa=use_mfa, use_saliency=use_saliency)
+    config = make_config(
+        use_depth=use_depth, use_mfa=use_mfa, use_saliency=use_saliency, saliency_sites=SALIENCY_SITES
+    )
     policy = FocalCVAEPolicy(config)
     has = {n.split(".")[2] for n, _ in policy.named_parameters() if n.startswith("model.vision.")}
     assert ("depth_backbone" in has) == use_depth
@@ -125,6 +127,92 @@ def test_modality_share_matches_a_hand_computation(tiny_config):
     rgb = weights[..., 2 : 2 + n_rgb].sum(-1)
     expected = (depth / (depth + rgb)).mean(dim=(1, 2))
     assert torch.allclose(policy.last_modality_attention.depth, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("site", SALIENCY_SITES)
+def test_saliency_sites_choose_which_attentions_are_saliency(site):
+    model = FocalCVAEPolicy(make_config(saliency_sites=(site,))).model
+    modules = {
+        "vae_encoder": [layer.self_attn.attention for layer in model.vae_encoder.layers],
+        "encoder": [layer.self_attn.attention for layer in model.encoder.layers],
+        "decoder_self": [layer.self_attn.attention for layer in model.decoder_layers],
+        "decoder_cross": [layer.cross_attn.attention for layer in model.decoder_layers],
+    }
+    for name, attentions in modules.items():
+        expected = "SaliencyAttention" if name == site else "DenseAttention"
+        assert {type(a).__name__ for a in attentions} == {expected}, name
+    # use_saliency=False turns every site dense whatever the list says.
+    dense = FocalCVAEPolicy(make_config(saliency_sites=(site,), use_saliency=False)).model
+    assert "SaliencyAttention" not in {type(m).__name__ for m in dense.modules()}
+    with pytest.raises(ValueError, match=r"saliency_sites.*decoder_cross.*Got unknown \['decoder'\]"):
+        make_config(saliency_sites=("decoder",))
+
+
+def test_active_depth_share_averages_only_the_attended_rows():
+    config = make_config(saliency_sites=SALIENCY_SITES)
+    policy = FocalCVAEPolicy(config).eval()
+    batch = make_batch(config, with_action=False)
+    captured = []
+    for layer in policy.model.decoder_layers:
+        layer.register_forward_hook(lambda _m, _i, out: captured.append(out))
+    policy.predict_action_chunk(batch)
+    weights, active = captured[0].cross_weights, captured[0].cross_active  # (B, h, k, 2 + N), (B, h, k)
+    n_rgb, n_depth = 3 * 4, 2 * 2
+    depth, rgb = weights[..., 2 + n_rgb :].sum(-1), weights[..., 2 : 2 + n_rgb].sum(-1)
+    row_share = depth / (depth + rgb)
+    share = policy.last_modality_attention
+    # chunk 10: u = 5 * ceil(ln 10) = 15 >= 10, so saliency keeps every query and all rows are active;
+    # a smaller factor makes some rows inactive (uniform).
+    assert active.all()
+    torch.testing.assert_close(share.depth_active, share.depth)
+    config = make_config(saliency_sites=SALIENCY_SITES, saliency_factor=1.0)
+    policy = FocalCVAEPolicy(config).eval()
+    captured.clear()
+    for layer in policy.model.decoder_layers:
+        layer.register_forward_hook(lambda _m, _i, out: captured.append(out))
+    policy.predict_action_chunk(batch)
+    weights, active = captured[0].cross_weights, captured[0].cross_active
+    assert 0 < active.float().mean() < 1
+    depth, rgb = weights[..., 2 + n_rgb :].sum(-1), weights[..., 2 : 2 + n_rgb].sum(-1)
+    row_share = depth / (depth + rgb)
+    expected = (row_share * active).sum(dim=(1, 2)) / active.sum(dim=(1, 2))
+    share = policy.last_modality_attention
+    torch.testing.assert_close(share.depth_active, expected)
+    assert share.uniform_depth == pytest.approx(n_depth / (n_rgb + n_depth))
+    # Inactive rows are uniform over the memory, so their depth share is exactly the uniform share.
+    torch.testing.assert_close(row_share[~active], torch.full_like(row_share[~active], share.uniform_depth))
+
+
+def test_modality_dropout_blanks_whole_modalities_in_training_only():
+    config = make_config(modality_dropout=0.45)
+    policy = FocalCVAEPolicy(config).train()
+    torch.manual_seed(0)
+    batch = make_batch(config, batch_size=64)
+    dropped = policy._drop_modalities(batch)
+    rgb_off = (dropped["observation.images.top"] == 0).flatten(1).all(1)
+    depth_off = (dropped["observation.images.top_depth"] == 0).flatten(1).all(1)
+    assert not (rgb_off & depth_off).any()  # never both
+    assert 15 < int(rgb_off.sum()) < 45 and 15 < int(depth_off.sum()) < 45
+    kept = ~(rgb_off | depth_off)
+    torch.testing.assert_close(dropped["observation.images.top"][kept], batch["observation.images.top"][kept])
+    torch.testing.assert_close(dropped["observation.state"], batch["observation.state"])
+    loss, _ = policy(batch)
+    assert torch.isfinite(loss)
+    with pytest.raises(ValueError, match="modality_dropout"):
+        make_config(modality_dropout=0.5)
+
+
+def test_trunks_are_normalised_when_trained_from_scratch():
+    names = lambda p: {type(m).__name__ for m in p.model.vision.modules()}  # noqa: E731
+    assert "GroupNorm" in names(FocalCVAEPolicy(make_config()))
+    assert "FrozenBatchNorm2d" not in names(FocalCVAEPolicy(make_config()))
+    frozen = FocalCVAEPolicy(make_config(backbone_norm="frozen_batch_norm"))
+    assert "GroupNorm" not in names(frozen) and "FrozenBatchNorm2d" in names(frozen)
+    assert make_config(pretrained_backbone_weights="ResNet18_Weights.IMAGENET1K_V1").trunk_norm == (
+        "frozen_batch_norm"
+    )
+    with pytest.raises(ValueError, match=r"backbone_norm.*group_norm.*Got 'instance'"):
+        make_config(backbone_norm="instance")
 
 
 def test_rgb_only_dataset_runs_without_depth_and_says_so(caplog):

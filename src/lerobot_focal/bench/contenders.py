@@ -10,6 +10,12 @@
 | `baseline_depth` | baseline + depth   | `focal_cvae`, depth, no MFA, no saliency     | RGB-D                     |
 | `focal_cvae`     | Focal-CVAE (ours)  | `focal_cvae`, everything on                  | RGB-D                     |
 
+Variants of `focal_cvae` for choosing its settings with the held-out signal (same everything else):
+`focal_cvae_paper` (MSE, saliency in all four attentions: the paper read literally),
+`focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
+no saliency anywhere), `focal_cvae_mse` (MSE, the preset's saliency sites) and `focal_cvae_modality_dropout`
+(the preset's settings plus modality dropout 0.2).
+
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
 (`lerobot_focal.envs.depth_codec`); invalid pixels are 0. The dataset view stores it as an ordinary colour
@@ -17,12 +23,13 @@ video under the depth key, the env renders it the same way (`--env.depth_as_rgb=
 normalises it with the dataset's mean/std like any camera.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from lerobot_focal.bench.presets import BenchPreset
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
+ALL_SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 
 
 @dataclass(frozen=True)
@@ -35,6 +42,8 @@ class Contender:
     use_depth: bool = True
     use_mfa: bool = True
     use_saliency: bool = True
+    # focal_cvae settings that differ from the preset's (`ModelSize`): field name -> value.
+    overrides: dict[str, object] = field(default_factory=dict)
 
     def train_flags(self, preset: BenchPreset) -> list[str]:
         """`--policy.*` flags: same widths, chunk, learning rate and device for every contender."""
@@ -70,7 +79,22 @@ class Contender:
             f"--policy.encoder_dim_feedforward={size.encoder_dim_feedforward}",
             f"--policy.rpe_table_size=[{map_hw[0]},{map_hw[1]}]",
             f"--policy.depth_downsample={size.depth_downsample}",
+            *(f"--policy.{name}={_flag_value(value)}" for name, value in self.focal_settings(preset).items()),
         ]
+
+    def focal_settings(self, preset: BenchPreset) -> dict[str, object]:
+        """Loss and saliency sites of this focal_cvae run: the preset's, then this variant's overrides."""
+        size = preset.size
+        settings = {"reconstruction_loss": size.reconstruction_loss, "saliency_sites": size.saliency_sites}
+        return {**settings, **self.overrides}
+
+
+def _flag_value(value: object) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple | list):
+        return "[" + ",".join(str(v) for v in value) + "]"
+    return str(value)
 
 
 CONTENDERS = {
@@ -89,6 +113,37 @@ CONTENDERS = {
             "baseline_depth", "baseline + depth", "focal_cvae", "rgbd", use_mfa=False, use_saliency=False
         ),
         Contender("focal_cvae", "Focal-CVAE (ours)", "focal_cvae", "rgbd"),
+        Contender(
+            "focal_cvae_paper",
+            "Focal-CVAE, paper settings",
+            "focal_cvae",
+            "rgbd",
+            overrides={"reconstruction_loss": "mse", "saliency_sites": ALL_SALIENCY_SITES},
+        ),
+        Contender(
+            "focal_cvae_all_sites",
+            "Focal-CVAE, saliency everywhere",
+            "focal_cvae",
+            "rgbd",
+            overrides={"saliency_sites": ALL_SALIENCY_SITES},
+        ),
+        Contender(
+            "focal_cvae_dense", "Focal-CVAE, dense attention", "focal_cvae", "rgbd", use_saliency=False
+        ),
+        Contender(
+            "focal_cvae_mse",
+            "Focal-CVAE, MSE loss",
+            "focal_cvae",
+            "rgbd",
+            overrides={"reconstruction_loss": "mse"},
+        ),
+        Contender(
+            "focal_cvae_modality_dropout",
+            "Focal-CVAE, modality dropout 0.2",
+            "focal_cvae",
+            "rgbd",
+            overrides={"modality_dropout": 0.2},
+        ),
     )
 }
 

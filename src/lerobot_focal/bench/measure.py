@@ -39,7 +39,8 @@ def measure_cost(checkpoint: Path, batch_size: int, repeats: int = 5) -> dict[st
 def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
     """One episode of a focal_cvae checkpoint, the model queried every step (n_action_steps = 1).
 
-    Returns per step the depth share of the decoder's cross-attention and the env reward.
+    Returns per step the depth share of the decoder's cross-attention (all rows, and active rows only),
+    the uniform share for the token counts, and the env reward.
     """
     from collections import deque
 
@@ -54,10 +55,15 @@ def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
     env = env_config.create_envs(1, use_async_envs=False)["aloha_rgbd"][0]
     env_pre, env_post = env_config.get_env_processors()
     shares: list[float] = []
+    active_shares: list[float] = []
+    uniform: list[float] = []
 
     def record(p) -> None:
-        if p.last_modality_attention is not None:
-            shares.append(float(p.last_modality_attention.depth[0]))
+        share = p.last_modality_attention
+        if share is not None:
+            shares.append(float(share.depth[0]))
+            active_shares.append(float(share.depth_active[0]))
+            uniform.append(share.uniform_depth)
 
     try:
         with torch.no_grad():
@@ -72,6 +78,9 @@ def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
     return {
         "scene": env_config.scene,
         "depth_share": shares[:steps],
+        # Over the active (query, head) rows only, and the share of a uniform row for the token counts.
+        "depth_share_active": active_shares[:steps],
+        "uniform_depth_share": uniform[0] if uniform else None,
         "reward": rewards.tolist(),
         "max_reward": float(rewards.max()) if steps else 0.0,
     }

@@ -49,6 +49,10 @@ class ModelSize:
     # focal_cvae only: depth area-downsampling before its ResNet (see FocalCVAEConfig.depth_downsample).
     depth_downsample: int = 2
     backbone: str = "resnet18"
+    # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
+    # MSE, saliency in every attention; variants in bench/contenders.py override them).
+    reconstruction_loss: str = "mse"
+    saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,13 @@ class BenchPreset:
     attention_scenes: tuple[str, ...] = ("normal", "background_color")
     # Processes that record demonstrations in parallel (lerobot-focal-record-sim --num-workers).
     record_workers: int = 1
+    # Held-out demonstrations per task and training scene for the offline action error (bench/offline.py);
+    # their seeds start at `heldout_seed`, disjoint from the training demos' (from 0) and the evaluation
+    # episodes' (from 100000).
+    heldout_demos: int = 10
+    heldout_seed: int = 10_000
+    # Checkpoints saved per training run (--save_freq = steps // curve_points): the points of the curve.
+    curve_points: int = 8
 
     def runs(
         self,
@@ -124,6 +135,8 @@ SMOKE = BenchPreset(
         encoder_dim_feedforward=64,
     ),
     attention_scenes=("normal", "background_color"),
+    heldout_demos=1,
+    curve_points=2,
 )
 
 CPU = BenchPreset(
@@ -151,6 +164,11 @@ CPU = BenchPreset(
         chunk_size=50,
         mfa_dim_feedforward=512,
         encoder_dim_feedforward=512,
+        # At 120x160 the RGB ResNet map is 4x5; depth at half resolution would give 2x3 (6 depth
+        # tokens against 20): full resolution gives depth as many tokens as RGB.
+        depth_downsample=1,
+        reconstruction_loss="l1",
+        saliency_sites=("vae_encoder", "encoder", "decoder_self"),
     ),
     record_workers=2,
 )
@@ -193,7 +211,22 @@ CPU_ABLATION = replace(
     extra_train_scenes=dict.fromkeys(ABLATIONS, ("background_color",)),
 )
 
-PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_ABLATION, GPU)}
+# Choosing focal_cvae's settings cheaply: the cpu preset's data and sizes, 1000 steps, variants side by
+# side, judged by the held-out action error (`offline/*` stages) before any rollout. Run it in the cpu
+# preset's work dir: the runs share its demonstrations, and `act` / `focal_cvae` trained here are
+# extended to the cpu budget by the cpu preset (`lerobot-train --resume`, same save_freq).
+CPU_PILOT = replace(
+    CPU,
+    name="cpu_pilot",
+    description="focal_cvae variants vs ACT at 1000 steps on the cpu preset's data, for the held-out signal",
+    contenders=("act", "focal_cvae", "focal_cvae_dense", "focal_cvae_all_sites", "focal_cvae_mse"),
+    eval_scenes=("normal",),
+    extra_train_scenes={},
+    steps=1000,
+    curve_points=2,
+)
+
+PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU)}
 
 
 def get_preset(name: str) -> BenchPreset:

@@ -2,7 +2,8 @@
 
 Phase success tables reuse `lerobot-focal-report` (same rows, Wilson intervals); the ablation table is
 the same report restricted to the ablation rows; efficiency and the attention episode come from
-`measurements.json` written by the measurement stages.
+`measurements.json` written by the measurement stages, the held-out learning curves from `offline.json`
+({task: {run label: curve}}) written by the offline stages.
 """
 
 import json
@@ -15,7 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset  # noqa: E402
+from lerobot_focal.bench.offline import FRAME_STRIDE  # noqa: E402
+from lerobot_focal.bench.presets import ABLATIONS, TASK_IDS, BenchPreset  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.envs.phases import TASKS, phase_names  # noqa: E402
 from lerobot_focal.scripts.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
@@ -51,6 +53,51 @@ def efficiency_table(costs: dict[str, dict]) -> str:
             f"{c['latency_ms']:.0f} | {c['train_step_s']:.2f} | {ratio_f} | {ratio_l} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
+def offline_table(curves: dict[str, dict]) -> str:
+    """Rows = runs, columns = checkpoint steps (held-out normalised action L1), then the ratio
+    depth-blanked / normal at each run's last step."""
+    if not curves:
+        return "_No checkpoint was scored._\n"
+    steps = sorted({s for c in curves.values() for s in c["steps"]})
+    lines = [
+        "| run | " + " | ".join(f"step {s}" for s in steps) + " | depth blanked / normal (last step) |",
+        "|---|" + "---|" * (len(steps) + 1),
+    ]
+    for label, c in curves.items():
+        by_step = dict(zip(c["steps"], c["action_l1"], strict=True))
+        last, blanked = c["action_l1"][-1], c["action_l1_depth_blanked"][-1]
+        ratio = f"{blanked / last:.2f}x" if blanked is not None and last else "- (no depth)"
+        lines.append(f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {ratio} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> None:
+    """Held-out normalised action L1 vs training step, one panel per task; dashed: depth blanked."""
+    tasks = [t for t, curves in offline.items() if curves]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for i, (label, c) in enumerate(offline[task].items()):
+            color = f"C{i % 10}"
+            ax.plot(c["steps"], c["action_l1"], "o-", color=color, label=label)
+            blanked = [
+                (s, v) for s, v in zip(c["steps"], c["action_l1_depth_blanked"], strict=True) if v is not None
+            ]
+            if blanked:
+                xs, ys = zip(*blanked, strict=True)
+                ax.plot(xs, ys, "o--", color=color, alpha=0.7, label=f"{label}, depth blanked")
+        ax.set_xlabel("training step")
+        ax.set_ylabel("held-out action L1 (normalised)")
+        ax.set_title(f"{TASK_LABELS.get(TASK_IDS.get(task, task), task)}: held-out demonstrations")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot_phase_success(rows: list[dict], path: Path) -> None:
@@ -93,6 +140,10 @@ def plot_attention(episodes: list[dict], path: Path) -> None:
         steps = range(len(depth))
         ax.plot(steps, [100 * d for d in depth], label="depth")
         ax.plot(steps, [100 * (1 - d) for d in depth], label="RGB")
+        if ep.get("depth_share_active"):
+            ax.plot(steps, [100 * d for d in ep["depth_share_active"]], label="depth, active rows")
+        if ep.get("uniform_depth_share") is not None:
+            ax.axhline(100 * ep["uniform_depth_share"], color="grey", linestyle=":", label="depth, uniform")
         ax.set_ylim(0, 100)
         ax.set_xlabel("step")
         ax.set_ylabel("attention share (%)")
@@ -103,6 +154,24 @@ def plot_attention(episodes: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def attention_table(episodes: list[dict]) -> str:
+    """Episode means of the depth share: raw, over active rows only, and the uniform share."""
+    lines = [
+        "| scene | depth share (all rows) | depth share (active rows) | uniform share | max reward |",
+        "|---|---|---|---|---|",
+    ]
+    for ep in episodes:
+        raw, active = ep["depth_share"], ep.get("depth_share_active") or []
+        uniform = ep.get("uniform_depth_share")
+        cells = [
+            f"{100 * sum(raw) / len(raw):.1f}%" if raw else "-",
+            f"{100 * sum(active) / len(active):.1f}%" if active else "-",
+            f"{100 * uniform:.1f}%" if uniform is not None else "-",
+        ]
+        lines.append(f"| {ep['scene']} | {' | '.join(cells)} | {ep['max_reward']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_results(
     preset: BenchPreset,
     work: Path,
@@ -111,11 +180,17 @@ def write_results(
     command: str,
     status: dict,
     measurements: dict,
+    offline: dict | None = None,
     pending: list[str] | None = None,
 ) -> Path:
-    """Write results.md, results.json and the plots to `out`; returns the Markdown path."""
+    """Write results.md, results.json and the plots to `out`; returns the Markdown path.
+
+    `offline` is `offline.json` ({task: {run label: curve}}); results.json holds it as
+    {run label: curve} for a one-task preset, as is for a preset of several tasks.
+    """
     out.mkdir(parents=True, exist_ok=True)
     pending = pending or []
+    offline = {task: curves for task, curves in (offline or {}).items() if curves}
     # Finished evaluations only: <label>/<task>/<scene>/eval_info.json (not .partial or .failed-* folders).
     finished = [
         p.parent for p in sorted((work / "eval").glob("*/*/*/eval_info.json")) if p.parent.name in SCENES
@@ -156,6 +231,24 @@ def write_results(
     if rows:
         plot_phase_success(rows, out / "phase_success.png")
         md += ["![phase success](phase_success.png)", ""]
+    md += [
+        "## Held-out action error (learning curves)",
+        "",
+        f"Normalised action L1 (training stats; mean over non-padded chunk entries, z = 0) of every saved "
+        f"checkpoint on {preset.heldout_demos} held-out demos per task and training scene (seeds from "
+        f"{preset.heldout_seed}, never trained on), every {FRAME_STRIDE}th frame. Depth blanked: every depth "
+        "pixel set to no measurement; a ratio above 1 means the actions depend on depth.",
+        "",
+    ]
+    for task in offline if len(preset.tasks) > 1 else list(offline)[:1]:
+        if len(preset.tasks) > 1:
+            md += [f"### {task}", ""]
+        md.append(offline_table(offline[task]))
+    if not offline:
+        md.append(offline_table({}))
+    else:
+        plot_learning_curves(offline, out / "learning_curves.png")
+        md += ["![learning curves](learning_curves.png)", ""]
     episodes = measurements.get("attention", [])
     if episodes:
         plot_attention(episodes, out / "attention_share.png")
@@ -163,8 +256,11 @@ def write_results(
             "## Modality attention over one episode (paper Fig. 5)",
             "",
             "focal_cvae trained on normal-scene demos, queried every step; share of the decoder's "
-            "cross-attention on depth vs RGB tokens, averaged over heads, layers and action queries.",
+            "cross-attention on depth vs RGB tokens, averaged over heads, layers and action queries. "
+            "Inactive saliency rows are exactly uniform, so the share over active rows is also given, "
+            "and the uniform share (depth tokens / visual tokens) is the level that means no preference.",
             "",
+            attention_table(episodes),
             "![attention share](attention_share.png)",
             "",
         ]
@@ -192,6 +288,7 @@ def write_results(
                 "stage_seconds": wall_s,
                 "phase_success": rows,
                 "measurements": measurements,
+                "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),
                 "status": status,
                 "pending": list(pending),
             },

@@ -1,5 +1,9 @@
 """Resumable stages of a benchmark: record -> views -> lerobot-train -> lerobot-eval -> measurements.
 
+Each (task, training scene) also gets a held-out recording (`record-heldout/...`, `preset.heldout_demos`
+episodes from seed `preset.heldout_seed`) and its views, which the offline stages
+(`lerobot_focal.scripts.bench.offline_stages`) score every saved checkpoint on.
+
 Every stage knows whether it is done from what it left on disk (a finished dataset, a checkpoint at the
 preset's step count, an `eval_info.json`), so a killed benchmark started again with the same arguments
 skips finished stages, resumes an interrupted `lerobot-train` from its last checkpoint, and re-runs only the
@@ -71,6 +75,13 @@ class Benchmark:
         p = self.preset
         return self.work / "datasets" / f"aloha_{task}_{scene}_{p.num_demos}ep_{p.height}x{p.width}"
 
+    def heldout_recording(self, task: str, scene: str) -> Path:
+        """Demonstrations never trained on (seeds from `heldout_seed`), for the offline action error."""
+        p = self.preset
+        return (
+            self.work / "datasets" / f"aloha_{task}_{scene}_heldout{p.heldout_demos}ep_{p.height}x{p.width}"
+        )
+
     def train_dir(self, run: Run) -> Path:
         return self.work / "train" / run.label / TASK_IDS[run.task]
 
@@ -97,24 +108,31 @@ class Benchmark:
                 stages.append(stage)
 
         for run in sorted(self.runs, key=lambda r: r.train_scene != "normal"):
-            add(self._record_stage(run.task, run.train_scene))
             view = get_contender(run.contender).view
-            if view != "rgbd":
-                add(self._view_stage(run.task, run.train_scene, view))
+            for heldout in (False, True):
+                add(self._record_stage(run.task, run.train_scene, heldout=heldout))
+                if view != "rgbd":
+                    add(self._view_stage(run.task, run.train_scene, view, heldout=heldout))
             add(self._train_stage(run))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))
         return stages
 
-    def _record_stage(self, task: str, scene: str) -> Stage:
-        root = self.recording(task, scene)
-        marker = root / "meta" / "info.json"
+    @staticmethod
+    def _record_name(task: str, scene: str, heldout: bool) -> str:
+        return f"record{'-heldout' if heldout else ''}/{task}/{scene}"
+
+    def _record_stage(self, task: str, scene: str, *, heldout: bool = False) -> Stage:
+        """The training demonstrations (seeds from 0), or with `heldout` the held-out ones."""
         p = self.preset
+        root = self.heldout_recording(task, scene) if heldout else self.recording(task, scene)
+        episodes, seed = (p.heldout_demos, p.heldout_seed) if heldout else (p.num_demos, 0)
+        marker = root / "meta" / "info.json"
 
         def done() -> bool:
             if not marker.exists():
                 return False
-            return json.loads(marker.read_text()).get("total_episodes", 0) >= p.num_demos
+            return json.loads(marker.read_text()).get("total_episodes", 0) >= episodes
 
         def run(log: Path) -> None:
             run_logged(
@@ -125,7 +143,9 @@ class Benchmark:
                     "--scene",
                     scene,
                     "--num-episodes",
-                    str(p.num_demos),
+                    str(episodes),
+                    "--seed",
+                    str(seed),
                     "--cameras",
                     "top",
                     "--height",
@@ -140,17 +160,29 @@ class Benchmark:
                 log,
             )
 
-        return Stage(f"record/{task}/{scene}", "record", done, run)
+        return Stage(self._record_name(task, scene, heldout), "record", done, run)
 
-    def _view_stage(self, task: str, scene: str, view: str) -> Stage:
-        root = self.recording(task, scene)
+    @staticmethod
+    def _view_name(task: str, scene: str, view: str, heldout: bool) -> str:
+        return f"view{'-heldout' if heldout else ''}/{task}/{scene}/{view}"
+
+    def _view_stage(self, task: str, scene: str, view: str, *, heldout: bool = False) -> Stage:
+        root = self.heldout_recording(task, scene) if heldout else self.recording(task, scene)
         return Stage(
-            f"view/{task}/{scene}/{view}",
+            self._view_name(task, scene, view, heldout),
             "view",
             lambda: (view_root(root, view) / "meta" / "info.json").exists(),
             lambda log: ensure_view(root, view),
-            needs=[f"record/{task}/{scene}"],
+            needs=[self._record_name(task, scene, heldout)],
         )
+
+    def heldout_needs(self, run: Run) -> list[str]:
+        """The stages that make the held-out data `run`'s contender reads (recording, and its view)."""
+        view = get_contender(run.contender).view
+        needs = [self._record_name(run.task, run.train_scene, True)]
+        if view != "rgbd":
+            needs.append(self._view_name(run.task, run.train_scene, view, True))
+        return needs
 
     def _train_stage(self, run: Run) -> Stage:
         contender = get_contender(run.contender)
@@ -186,7 +218,8 @@ class Benchmark:
                     f"--steps={p.steps}",
                     f"--batch_size={p.batch_size}",
                     f"--num_workers={p.num_workers}",
-                    f"--save_freq={max(1, p.steps // 4)}",
+                    # Checkpoints at curve_points steps: the points of the held-out learning curve.
+                    f"--save_freq={max(1, p.steps // p.curve_points)}",
                     f"--log_freq={max(1, min(200, p.steps // 20))}",
                     "--seed=1000",
                     "--wandb.enable=false",

@@ -42,7 +42,7 @@ STATE_KEY = "agent_pos"
 VELOCITY_KEY = "velocity"
 PIXELS_KEY = "pixels"
 
-SCENES = ("normal", "dim", "overexposed", "shadow", "background_color", "depth_noise")
+SCENES = ("normal", "dim", "overexposed", "shadow", "background_color", "camouflage", "depth_noise")
 # Every camera of gym-aloha's scene (scene.xml and the two arm files).
 CAMERAS = ("top", "angle", "front_close", "left_pillar", "right_pillar", "left_wrist", "right_wrist")
 # gym-aloha's control rate: DT = 0.02 s.

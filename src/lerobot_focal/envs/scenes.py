@@ -11,7 +11,10 @@ scene; only `depth_noise` corrupts the depth it reports.
 | `dim`              | every light at a fifth of its strength or less: dark, low-contrast RGB             |
 | `overexposed`      | lights 3x too strong and a white veiling glare (fog): washed-out colours           |
 | `shadow`           | a strong spotlight casting hard stripes through slats above the cameras            |
-| `background_color` | the scene's lights removed (ambient light only), objects recoloured to the table   |
+| `background_color` | the scene's lights removed, dim ambient light only: a dark image in which the      |
+|                    | objects keep their colours but come out nearly the table's tone (paper Table 3)    |
+| `camouflage`       | lights removed, bright ambient light only, objects recoloured to the table: in RGB |
+|                    | the objects vanish and the arms are flat silhouettes (harsher than the paper)      |
 | `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes   |
 
 The slats of `shadow` hang 1.5 m above the table, higher than every camera of the scene, and have no
@@ -33,7 +36,7 @@ MODEL_FILES = {
     TRANSFER_CUBE: "bimanual_viperx_transfer_cube.xml",
     INSERTION: "bimanual_viperx_insertion.xml",
 }
-# Geoms of the manipulated objects, recoloured in `background_color`.
+# Geoms of the manipulated objects, recoloured in `camouflage`.
 OBJECT_GEOMS = {
     TRANSFER_CUBE: ("red_box",),
     INSERTION: ("red_peg", "socket-1", "socket-2", "socket-3", "socket-4", "pin"),
@@ -46,7 +49,17 @@ OVEREXPOSED_LIGHT = 1.0  # per light and channel; gym-aloha's are 0.3
 OVEREXPOSED_HEADLIGHT = 0.7
 # White haze from the camera on: at the table (~0.8-1.2 m) 60-90% of each pixel is glare.
 OVEREXPOSED_FOG_START_M, OVEREXPOSED_FOG_END_M = 0.0, 1.3
-BACKGROUND_AMBIENT = 0.8
+# `background_color` (paper Table 3: "the light source was removed in the simulation, making the potential
+# object and table colors nearly the same"). Without lights MuJoCo renders each pixel as ambient x albedo,
+# so the objects keep gym-aloha's 5:1 ratio to the table in their channel (red or blue 1.0 vs grey 0.2);
+# only the absolute difference shrinks with the ambient level. At gym-aloha's own headlight ambient (0.4)
+# the cube is a bright red square on a dark table (mean RGB contrast ~41 of 255, half that of `normal`),
+# not "nearly the same"; with no ambient the image is black. 0.15 keeps the scene dark but not black:
+# table ~8/255, cube ~(37, 0, 0), mean RGB contrast ~15 vs ~85 in `normal` (top camera, 120x160 and
+# 480x640): faint but present.
+BACKGROUND_AMBIENT = 0.15
+# `camouflage`: bright flat ambient light (no shading) and objects recoloured to the table: no colour cue.
+CAMOUFLAGE_AMBIENT = 0.8
 SHADOW_LIGHT = 0.9
 SHADOW_FILL_SCALE = 0.25  # what is left of the other lights, so that shade is clearly darker
 SHADOW_HEADLIGHT = 0.12
@@ -136,13 +149,21 @@ def _edit_shadow(spec: mujoco.MjSpec, task: str) -> None:
     light.specular = [0.3] * 3
 
 
-def _edit_background_color(spec: mujoco.MjSpec, task: str) -> None:
+def _ambient_only(spec: mujoco.MjSpec, ambient: float) -> None:
     for light in list(spec.lights):
         spec.delete(light)
     # Ambient light only: shading no longer separates surfaces of one colour (cube faces from the table).
-    spec.visual.headlight.ambient = [BACKGROUND_AMBIENT] * 3
+    spec.visual.headlight.ambient = [ambient] * 3
     spec.visual.headlight.diffuse = [0.0] * 3
     spec.visual.headlight.specular = [0.0] * 3
+
+
+def _edit_background_color(spec: mujoco.MjSpec, task: str) -> None:
+    _ambient_only(spec, BACKGROUND_AMBIENT)
+
+
+def _edit_camouflage(spec: mujoco.MjSpec, task: str) -> None:
+    _ambient_only(spec, CAMOUFLAGE_AMBIENT)
     table_rgba = np.asarray(spec.geom(TABLE_GEOM).rgba)
     for name in OBJECT_GEOMS[task]:
         spec.geom(name).rgba = table_rgba
@@ -154,6 +175,7 @@ _EDITS = {
     "overexposed": _edit_overexposed,
     "shadow": _edit_shadow,
     "background_color": _edit_background_color,
+    "camouflage": _edit_camouflage,
     "depth_noise": None,
 }
 

@@ -16,6 +16,9 @@ from lerobot.utils.constants import OBS_STATE
 OBS_VELOCITY = "observation.velocity"
 DEPTH_SUFFIX = "_depth"
 VALID_BACKBONES = ("resnet18", "resnet34", "resnet50")
+# Attentions that saliency attention may replace (`saliency_sites`).
+SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
+BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +62,14 @@ class FocalCVAEConfig(PreTrainedConfig):
     use_mfa: bool = True
     # Saliency attention (III.C, eq. 3) in the CVAE encoder and decoder; False = dense attention.
     use_saliency: bool = True
+    # Where saliency attention replaces dense attention when `use_saliency` is on, among SALIENCY_SITES:
+    # the CVAE posterior encoder, the SCS encoder over [z, F_p, F_v], the decoder's self-attention over
+    # the action queries and its cross-attention to the memory. The paper says "in the encoder and the
+    # decoder" without naming sub-attentions; the paper preset uses all four. The default leaves out the
+    # decoder cross-attention, the only place where action queries read the scene: with chunk 50 its
+    # u = 20 of 50 queries per head attend and the other 30 get one mean of the memory, which cost the
+    # most held-out accuracy of all sites (README, "Where saliency applies").
+    saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self")
 
     # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
     vision_backbone: str = "resnet18"
@@ -67,6 +78,12 @@ class FocalCVAEConfig(PreTrainedConfig):
     # init, so nothing needs the network. The depth trunk's stem then gets the RGB filters summed.
     pretrained_backbone_weights: str | None = None
     replace_final_stride_with_dilation: bool = False
+    # Normalisation layers of both ResNet trunks, one of BACKBONE_NORMS. "auto": frozen batch norm with
+    # pretrained weights (ACT's choice, it keeps ImageNet statistics), group norm without them - a frozen
+    # batch norm with random statistics is the identity, so a trunk trained from scratch would have no
+    # normalisation at all. Group norm rather than batch norm because it is per sample: the same at
+    # batch 8, at inference and under DDP.
+    backbone_norm: str = "auto"
     # Integer factor by which depth maps are area-downsampled before the depth ResNet. Depth is smooth
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
     # quarter; the focal cross-attention handles the smaller depth map. 1 = full resolution.
@@ -87,6 +104,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Mixed focal attention (III.B).
     # r: the reference grid has ceil(H/r) x ceil(W/r) points per feature map (eq. 1).
     focal_downsample_factor: int = 2
+    # Small maps keep enough sampling points: r is lowered (down to 1) until the grid has at least this
+    # many points or covers the whole map. At 120x160 the ResNet map is 4x5 and r = 2 would leave 2x3 =
+    # 6 points for 20 queries; at 480x640 (15x20) r = 2 gives 8x10 = 80 and is kept.
+    focal_min_points: int = 16
     # Offsets are bounded to +- offset_range_factor grid cells (tanh), as in DAT.
     focal_offset_range_factor: float = 2.0
     # PConv convolves dim_model // pconv_n_div channels of the query map (FasterNet).
@@ -122,6 +143,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     kl_weight: float = 10.0
     reconstruction_weight: float = 1.0
     reconstruction_loss: Literal["mse", "l1"] = "mse"
+    # Training only: probability, per sample, that a whole modality (all RGB cameras, or all depth
+    # maps) is replaced by "no measurement" (0 after normalisation); never both at once. Makes the
+    # policy use depth when colour alone would do. 0 = off (the paper).
+    modality_dropout: float = 0.0
 
     # Inference. Exponential weight of ACT's temporal ensembling (0.01 in ACT); None = off. Needs
     # n_action_steps == 1.
@@ -168,6 +193,23 @@ class FocalCVAEConfig(PreTrainedConfig):
                 raise ValueError(f"`{name}` must be >= 1. Got {getattr(self, name)!r}.")
         if self.saliency_factor <= 0:
             raise ValueError(f"`saliency_factor` must be > 0. Got {self.saliency_factor!r}.")
+        self.saliency_sites = tuple(self.saliency_sites)
+        unknown = [site for site in self.saliency_sites if site not in SALIENCY_SITES]
+        if unknown:
+            raise ValueError(
+                f"`saliency_sites` must be a subset of {list(SALIENCY_SITES)}. Got unknown {unknown}."
+            )
+        if self.backbone_norm not in BACKBONE_NORMS:
+            raise ValueError(
+                f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {self.backbone_norm!r}."
+            )
+        if self.focal_min_points < 1:
+            raise ValueError(f"`focal_min_points` must be >= 1. Got {self.focal_min_points!r}.")
+        if not 0.0 <= self.modality_dropout < 0.5:
+            raise ValueError(
+                f"`modality_dropout` must be in [0, 0.5) (it drops RGB or depth, never both). "
+                f"Got {self.modality_dropout!r}."
+            )
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
@@ -195,6 +237,17 @@ class FocalCVAEConfig(PreTrainedConfig):
         if self.use_depth is None:
             return bool(self.depth_features)
         return self.use_depth
+
+    def saliency_at(self, site: str) -> bool:
+        """Whether the attention at `site` (one of SALIENCY_SITES) is saliency attention."""
+        return self.use_saliency and site in self.saliency_sites
+
+    @property
+    def trunk_norm(self) -> str:
+        """`backbone_norm` with "auto" resolved against `pretrained_backbone_weights`."""
+        if self.backbone_norm != "auto":
+            return self.backbone_norm
+        return "frozen_batch_norm" if self.pretrained_backbone_weights else "group_norm"
 
     @property
     def num_encoder_layers(self) -> int:

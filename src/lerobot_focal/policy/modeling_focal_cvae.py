@@ -23,7 +23,7 @@ from torch import Tensor, nn
 
 from lerobot_focal.policy.configuration_focal_cvae import DEPTH_SUFFIX, OBS_VELOCITY, FocalCVAEConfig
 from lerobot_focal.policy.layers.backbones import ResNetTrunk
-from lerobot_focal.policy.layers.mixed_focal_attention import MixedFocalAttention
+from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 from lerobot_focal.policy.layers.saliency_attention import DenseAttention, SaliencyAttention
 from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer
 
@@ -38,11 +38,16 @@ PAPER_CITATION = """@article{shen2025focalcvae,
 class ModalityAttentionShare(NamedTuple):
     """Fraction of the decoder's cross-attention mass on RGB vs depth tokens (paper Fig. 5).
 
-    Aggregated over heads, decoder layers and action queries; the two shares sum to 1 per sample.
+    Aggregated over heads, decoder layers and action queries; `rgb` and `depth` sum to 1 per sample.
+    With saliency in the cross-attention the inactive (query, head) rows are exactly uniform over the
+    memory, so the raw share is pulled towards `uniform_depth`; `depth_active` averages the active rows
+    only. Compare either with `uniform_depth`, the share of a uniform row (depth tokens / visual tokens).
     """
 
     rgb: Tensor  # (B,)
     depth: Tensor  # (B,)
+    depth_active: Tensor  # (B,) over active (query, head) rows only (= depth with dense attention)
+    uniform_depth: float  # n_depth_tokens / n_visual_tokens
 
 
 class FocalCVAEPolicy(PreTrainedPolicy):
@@ -109,6 +114,8 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             raise ValueError(
                 f"`{ACTION}` must be (B, chunk_size={self.config.chunk_size}, {action_dim}). Got {found}."
             )
+        if self.training and self.config.modality_dropout > 0 and self.model.depth_keys:
+            batch = self._drop_modalities(batch)
         out = self.model(batch)
         valid = ~batch["action_is_pad"].unsqueeze(-1)  # (B, S, 1)
         if self.config.reconstruction_loss == "mse":
@@ -125,6 +132,21 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             loss_dict["kld_loss"] = kld.item()
             loss = loss + self.config.kl_weight * kld
         return loss, loss_dict
+
+    def _drop_modalities(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Per sample: all RGB cameras (probability p) or all depth maps (p) become "no measurement",
+        i.e. 0 after normalisation, never both; p = `modality_dropout`."""
+        draw = torch.rand(batch[OBS_STATE].shape[0], device=batch[OBS_STATE].device)
+        drop = {
+            "rgb": draw < self.config.modality_dropout,
+            "depth": (draw >= self.config.modality_dropout) & (draw < 2 * self.config.modality_dropout),
+        }
+        batch = dict(batch)
+        for modality, keys in (("rgb", self.model.rgb_keys), ("depth", self.model.depth_keys)):
+            keep = (~drop[modality]).to(batch[keys[0]].dtype)[:, None, None, None]  # (B, 1, 1, 1)
+            for key in keys:
+                batch[key] = batch[key] * keep
+        return batch
 
     def generate_model_card(self, *args, **kwargs) -> ModelCard:
         card = super().generate_model_card(*args, **kwargs)
@@ -146,8 +168,9 @@ def _is_backbone(param_name: str) -> bool:
     return param_name.startswith(("model.vision.rgb_backbone", "model.vision.depth_backbone"))
 
 
-def _inner_attention(config: FocalCVAEConfig) -> nn.Module:
-    if config.use_saliency:
+def _inner_attention(config: FocalCVAEConfig, site: str) -> nn.Module:
+    """Saliency attention where `config.saliency_sites` lists `site`, else dense attention."""
+    if config.saliency_at(site):
         return SaliencyAttention(saliency_factor=config.saliency_factor, dropout=config.dropout)
     return DenseAttention(dropout=config.dropout)
 
@@ -170,31 +193,35 @@ class RGBDTokenizer(nn.Module):
         self.use_mfa = config.use_mfa
         self.depth_downsample = config.depth_downsample
         dim = config.dim_model
-        self.rgb_backbone = ResNetTrunk(
-            name=config.vision_backbone,
-            in_channels=3,
-            weights=config.pretrained_backbone_weights,
-            replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
-        )
-        self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
-        if self.use_depth:
-            self.depth_backbone = ResNetTrunk(
-                name=config.depth_backbone,
-                in_channels=1,
+
+        def trunk(name: str, in_channels: int) -> ResNetTrunk:
+            return ResNetTrunk(
+                name=name,
+                in_channels=in_channels,
                 weights=config.pretrained_backbone_weights,
                 replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
+                norm=config.trunk_norm,
             )
+
+        self.rgb_backbone = trunk(config.vision_backbone, 3)
+        self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
+        if self.use_depth:
+            self.depth_backbone = trunk(config.depth_backbone, 1)
             self.depth_proj = nn.Conv2d(self.depth_backbone.out_channels, dim, kernel_size=1)
         self.pos_2d = ACTSinusoidalPositionEmbedding2d(dim // 2)
         if self.use_mfa:
-            self.mfa = MixedFocalAttention(
-                dim,
+            focal = FocalSpec(
                 heads=config.n_heads,
-                dim_feedforward=config.mfa_dim_feedforward,
                 downsample_factor=config.focal_downsample_factor,
                 offset_range_factor=config.focal_offset_range_factor,
                 pconv_n_div=config.pconv_n_div,
-                rpe_table_size=config.rpe_table_size,
+                rpe_table_size=tuple(config.rpe_table_size),
+                min_points=config.focal_min_points,
+            )
+            self.mfa = MixedFocalAttention(
+                dim,
+                focal=focal,
+                dim_feedforward=config.mfa_dim_feedforward,
                 dropout=config.dropout,
                 use_depth=self.use_depth,
             )
@@ -277,11 +304,11 @@ class FocalCVAE(nn.Module):
         action_dim = config.action_feature.shape[0]
         proprio_dim = state_dim + (config.velocity_feature.shape[0] if self.use_velocity else 0)
 
-        def encoder(num_layers: int, dim_feedforward: int) -> Encoder:
+        def encoder(num_layers: int, dim_feedforward: int, site: str) -> Encoder:
             layers = [
                 EncoderLayer(
                     dim,
-                    attention=_inner_attention(config),
+                    attention=_inner_attention(config, site),
                     heads=config.n_heads,
                     dim_feedforward=dim_feedforward,
                     activation=config.feedforward_activation,
@@ -294,7 +321,7 @@ class FocalCVAE(nn.Module):
 
         # CVAE posterior over [CLS, state, action chunk].
         if config.use_vae:
-            self.vae_encoder = encoder(config.n_vae_encoder_layers, config.dim_feedforward)
+            self.vae_encoder = encoder(config.n_vae_encoder_layers, config.dim_feedforward, "vae_encoder")
             self.vae_cls_embed = nn.Parameter(torch.zeros(1, 1, dim))
             self.vae_state_proj = nn.Linear(state_dim, dim)
             self.vae_action_proj = nn.Linear(action_dim, dim)
@@ -311,12 +338,12 @@ class FocalCVAE(nn.Module):
         )
         self.latent_proj = nn.Linear(config.latent_dim, dim)
         self.memory_1d_pos = nn.Parameter(torch.zeros(1, 2, dim))  # positions of [z, F_p]
-        self.encoder = encoder(config.num_encoder_layers, config.encoder_feedforward_width)
+        self.encoder = encoder(config.num_encoder_layers, config.encoder_feedforward_width, "encoder")
         self.decoder_layers = nn.ModuleList(
             DecoderLayer(
                 dim,
-                self_attention=_inner_attention(config),
-                cross_attention=_inner_attention(config),
+                self_attention=_inner_attention(config, "decoder_self"),
+                cross_attention=_inner_attention(config, "decoder_cross"),
                 heads=config.n_heads,
                 dim_feedforward=config.dim_feedforward,
                 activation=config.feedforward_activation,
@@ -391,14 +418,15 @@ class FocalCVAE(nn.Module):
         memory = self.encoder(memory, pos=memory_pos, always_active=always_active)
 
         x = memory.new_zeros(batch_size, self.config.chunk_size, self.config.dim_model)
-        cross_weights = []
+        cross_weights, cross_active = [], []
         for layer in self.decoder_layers:
-            x, weights = layer(
+            x, weights, active = layer(
                 x, memory, query_pos=self.query_pos, memory_pos=memory_pos, need_weights=need_attention
             )
             cross_weights.append(weights)
+            cross_active.append(active)
         actions = self.action_head(self.decoder_norm(x))
-        share = self._modality_share(cross_weights, visual.is_depth) if need_attention else None
+        share = self._modality_share(cross_weights, cross_active, visual.is_depth) if need_attention else None
         return FocalCVAEOutput(actions, mu, log_sigma_x2, share)
 
     def _check_images(self, batch: dict[str, Tensor]) -> None:
@@ -411,7 +439,9 @@ class FocalCVAE(nn.Module):
                 )
 
     @staticmethod
-    def _modality_share(cross_weights: list[Tensor], is_depth: Tensor) -> ModalityAttentionShare | None:
+    def _modality_share(
+        cross_weights: list[Tensor], cross_active: list[Tensor | None], is_depth: Tensor
+    ) -> ModalityAttentionShare | None:
         """Mass of the cross-attention on depth vs RGB tokens; memory = [z, F_p, F_v]."""
         if not bool(is_depth.any()):
             return None
@@ -419,6 +449,16 @@ class FocalCVAE(nn.Module):
         visual = weights[..., 2:]
         depth_mass = visual[..., is_depth].sum(-1)
         rgb_mass = visual[..., ~is_depth].sum(-1)
-        depth_share = depth_mass / (depth_mass + rgb_mass).clamp_min(torch.finfo(weights.dtype).tiny)
-        depth_share = einops.reduce(depth_share, "n b h k -> b", "mean")
-        return ModalityAttentionShare(rgb=1 - depth_share, depth=depth_share)
+        row_share = depth_mass / (depth_mass + rgb_mass).clamp_min(torch.finfo(weights.dtype).tiny)
+        depth_share = einops.reduce(row_share, "n b h k -> b", "mean")
+        if any(a is None for a in cross_active):  # dense attention: every row is active
+            depth_active = depth_share
+        else:
+            active = torch.stack(cross_active).to(row_share.dtype)  # (layers, B, h, k)
+            depth_active = einops.reduce(row_share * active, "n b h k -> b", "sum") / einops.reduce(
+                active, "n b h k -> b", "sum"
+            ).clamp_min(1)
+        uniform = float(is_depth.sum()) / is_depth.numel()
+        return ModalityAttentionShare(
+            rgb=1 - depth_share, depth=depth_share, depth_active=depth_active, uniform_depth=uniform
+        )

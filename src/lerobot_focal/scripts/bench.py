@@ -8,7 +8,8 @@ colour vision fails - the paper's Tables 2-7 and Fig. 5 from one command.
 
 It records (or reuses) scripted RGB-D demonstrations with `lerobot-focal-record-sim`, trains every
 contender with `lerobot-train`, evaluates each checkpoint with `lerobot-eval` on `aloha_rgbd` in every
-requested scene, measures cost and the modality attention share, and writes `results.md`,
+requested scene, scores every saved checkpoint on held-out demonstrations (normalised action L1, with and
+without depth: the learning curves), measures cost and the modality attention share, and writes `results.md`,
 `results.json` and plots to `--output` (default `docs/benchmarks/<preset>`). Work files (datasets,
 checkpoints, eval folders, logs, status.json) live in `--work-dir` (default `outputs/bench/<preset>`);
 started again with the same arguments it resumes from what is finished.
@@ -23,9 +24,11 @@ import sys
 import time
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.contenders import CONTENDERS, get_contender
+from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
-from lerobot_focal.bench.presets import PRESETS, TASK_IDS, get_preset
+from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
+from lerobot_focal.bench.presets import PRESETS, TASK_IDS, Run, get_preset
 from lerobot_focal.bench.results import write_results
 from lerobot_focal.bench.runner import Benchmark, Stage
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -59,7 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--work-dir", type=Path, default=None, help="work folder (default outputs/bench/<preset>)"
     )
     parser.add_argument(
-        "--skip-measurements", action="store_true", help="only record, train and evaluate (no cost/attention)"
+        "--skip-measurements",
+        action="store_true",
+        help="no cost/attention measurements (the held-out action error, `offline/*`, still runs: it is "
+        "the cheap learning signal)",
     )
     parser.add_argument(
         "--only",
@@ -134,6 +140,47 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
     return stages
 
 
+def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
+    """`offline/<label>/<task>`: the held-out action L1 of every saved checkpoint of each run.
+
+    `offline_file` holds {task: {label: curve}}; a stage is done when its curve covers every checkpoint
+    step on disk, so checkpoints added by a resumed or extended training are scored on the next sitting.
+    """
+
+    def load() -> dict:
+        return json.loads(offline_file.read_text()) if offline_file.exists() else {}
+
+    def done(run: Run) -> bool:
+        steps = [step for step, _ in checkpoint_steps(bench.train_dir(run))]
+        entry = load().get(run.task, {}).get(run.label)
+        return bool(steps) and entry is not None and entry["steps"] == steps
+
+    def score(run: Run, log: Path) -> None:
+        contender = get_contender(run.contender)
+        reads_depth = contender.view == "depth_rgb" or (
+            contender.policy_type == "focal_cvae" and contender.use_depth
+        )
+        dataset = view_root(bench.heldout_recording(run.task, run.train_scene), contender.view)
+        curve = offline_curve(bench.train_dir(run), dataset, reads_depth=reads_depth)
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with log.open("a") as out:
+            out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")
+        data = load()  # re-read: another stage may have written since
+        data.setdefault(run.task, {})[run.label] = curve
+        write_json(offline_file, data)
+
+    return [
+        Stage(
+            f"offline/{run.label}/{run.task}",
+            "measure",
+            lambda run=run: done(run),
+            lambda log, run=run: score(run, log),
+            needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run)],
+        )
+        for run in bench.runs
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     args = build_parser().parse_args(argv)
@@ -148,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.output or Path("docs/benchmarks") / preset.name
     bench = Benchmark(preset, runs, work)
     measurements_file = work / "measurements.json"
-    stages = bench.plan()
+    offline_file = work / "offline.json"
+    stages = bench.plan() + offline_stages(bench, offline_file)
     if not args.skip_measurements:
         stages += measurement_stages(bench, measurements_file)
     start = time.time()
@@ -157,9 +205,17 @@ def main(argv: list[str] | None = None) -> int:
         bench.execute([s for s in stages if args.only is None or fnmatch.fnmatch(s.name, args.only)])
     pending = [stage.name for stage in stages if not stage.done()]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
+    offline = json.loads(offline_file.read_text()) if offline_file.exists() else {}
     command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
     path = write_results(
-        preset, work, out, command=command, status=bench.status, measurements=measurements, pending=pending
+        preset,
+        work,
+        out,
+        command=command,
+        status=bench.status,
+        measurements=measurements,
+        offline=offline,
+        pending=pending,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)

@@ -67,3 +67,24 @@ def test_depth_stem_starts_from_summed_rgb_filters(tmp_path, monkeypatch):
     # A grey image through the depth stem equals its 3-channel copy through the RGB stem.
     grey = torch.rand(1, 1, 32, 32)
     torch.testing.assert_close(depth.body.conv1(grey), rgb.body.conv1(grey.expand(-1, 3, -1, -1)))
+
+
+def test_group_norm_trunk_normalises_per_sample():
+    trunk = ResNetTrunk(in_channels=1, norm="group_norm").train()
+    norms = [m for m in trunk.modules() if isinstance(m, torch.nn.GroupNorm)]
+    assert norms and all(m.num_groups == 32 and m.weight.requires_grad for m in norms)
+    x = torch.randn(2, 1, 64, 96)
+    # Per-sample normalisation: a sample's features do not depend on the rest of the batch.
+    torch.testing.assert_close(trunk(x)[:1], trunk(x[:1]))
+    bn = ResNetTrunk(norm="batch_norm")
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in bn.modules())
+    with pytest.raises(ValueError, match=r"`norm` must be one of .*group_norm.*Got 'layer_norm'"):
+        ResNetTrunk(norm="layer_norm")
+
+
+def test_depth_stem_without_weights_is_initialised_like_torchvision():
+    torch.manual_seed(0)
+    stem = ResNetTrunk(in_channels=1).body.conv1.weight
+    # Kaiming normal, fan-out mode: std = sqrt(2 / (64 * 7 * 7)) = 0.0253; PyTorch's default would be 0.083.
+    assert stem.shape == (64, 1, 7, 7)
+    assert abs(float(stem.std()) - (2 / (64 * 49)) ** 0.5) < 0.002

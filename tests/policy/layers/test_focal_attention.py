@@ -2,7 +2,7 @@ import pytest
 import torch
 from einops import rearrange
 
-from lerobot_focal.policy.layers.focal_attention import FocalAttention, FocalAttentionOutput
+from lerobot_focal.policy.layers.focal_attention import FocalAttention, FocalAttentionOutput, in_map_offsets
 from lerobot_focal.policy.layers.grids import reference_points
 
 DIM = 32
@@ -117,3 +117,47 @@ def test_bad_inputs_raise():
         attn(torch.randn(2, DIM, 4, 4), context=torch.randn(1, DIM, 4, 4))
     with pytest.raises(ValueError, match="key_pos"):
         attn(torch.randn(1, DIM, 4, 4), key_pos=torch.randn(1, 15, DIM))
+
+
+@pytest.mark.parametrize(("height", "width"), [(4, 5), (2, 3), (1, 2), (7, 9)])
+def test_sampling_points_never_leave_the_map(height, width):
+    # Huge raw offsets saturate tanh in every direction; with DAT's bound alone most points of these
+    # small maps would leave [-1, 1] and sample zero padding.
+    attn = make(downsample_factor=2, offset_groups=2)
+    torch.nn.init.normal_(attn.offset_net[-1].weight, std=50.0)
+    torch.nn.init.normal_(attn.offset_net[-1].bias, std=50.0)
+    x = torch.randn(3, DIM, height, width, requires_grad=True)
+    res = attn(x, return_sampling_points=True)
+    assert res.sampling_points.abs().amax() <= 1.0 + 1e-6
+    assert (res.sampling_points - res.reference_points).abs().amax() > 0.1  # they did move
+    res.out.square().mean().backward()
+    assert attn.offset_net[-1].weight.grad.abs().sum() > 0
+
+
+def test_an_edge_point_can_always_move_inwards():
+    reference = torch.tensor([[[1.0, -1.0]]])  # right edge in x, top edge in y
+    bound = torch.tensor([0.5, 0.5])
+    direction = torch.zeros(1, 1, 2, requires_grad=True)
+    offsets = in_map_offsets(direction, reference, bound)
+    # At rest (tanh(0) = 0) the slope is the mean of the two rooms: a point on the edge is never stuck.
+    offsets.sum().backward()
+    torch.testing.assert_close(direction.grad, torch.tensor([[[0.25, 0.25]]]))
+    outward = in_map_offsets(torch.tensor([[[1.0, -1.0]]]), reference, bound)
+    inward = in_map_offsets(torch.tensor([[[-1.0, 1.0]]]), reference, bound)
+    torch.testing.assert_close(outward, torch.zeros(1, 1, 2))
+    torch.testing.assert_close(inward, torch.tensor([[[-0.5, 0.5]]]))
+
+
+@pytest.mark.parametrize(
+    ("height", "width", "r", "min_points", "grid"),
+    [
+        (15, 20, 2, 16, (8, 10)),  # 480 x 640 frames: r = 2 kept
+        (4, 5, 2, 16, (4, 5)),  # 120 x 160 frames: 2 x 3 = 6 points is too few, r = 1
+        (4, 5, 2, 6, (2, 3)),
+        (2, 3, 2, 16, (2, 3)),  # smaller than min_points: the whole map
+        (8, 10, 4, 16, (4, 5)),  # r = 4 gives 2 x 3; r = 3 gives 3 x 4 = 12; r = 2 gives 4 x 5
+    ],
+)
+def test_grid_keeps_a_minimum_of_points(height, width, r, min_points, grid):
+    attn = make(downsample_factor=r, min_points=min_points)
+    assert attn.grid_size(height, width) == grid

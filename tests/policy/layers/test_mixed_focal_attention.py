@@ -1,14 +1,14 @@
 import pytest
 import torch
 
-from lerobot_focal.policy.layers.mixed_focal_attention import MixedFocalAttention, depth_token_mask
+from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 
 DIM = 32
 
 
 def make(**kwargs) -> MixedFocalAttention:
     torch.manual_seed(0)
-    return MixedFocalAttention(DIM, heads=4, dim_feedforward=64, **kwargs)
+    return MixedFocalAttention(DIM, focal=FocalSpec(heads=4), dim_feedforward=64, **kwargs)
 
 
 def maps(batch=2):
@@ -69,8 +69,3 @@ def test_eval_is_deterministic_and_bad_shapes_raise():
         mfa(rgb, torch.randn(2, DIM, 8, 10))
     with pytest.raises(ValueError, match="`rgb` must be"):
         mfa(torch.randn(1, DIM + 1, 15, 20), depth)
-
-
-def test_depth_token_mask():
-    mask = depth_token_mask(300, 80)
-    assert mask.shape == (380,) and mask.sum() == 80 and mask[300:].all() and not mask[:300].any()

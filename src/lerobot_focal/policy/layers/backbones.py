@@ -1,15 +1,22 @@
 """ResNet trunks for the RGB stream (3 channels) and the depth stream (1 channel).
 
-Built like LeRobot ACT's backbone: a torchvision ResNet with frozen batch norm, cut after ``layer4``
-with torchvision's ``IntermediateLayerGetter`` (no average pooling, no classifier). For inputs with
-other than 3 channels (depth maps) the stem convolution is replaced; with pretrained weights its filters
-start as the RGB filters summed over colour channels (divided by the channel count), so a grey image
-gets the same first-layer response as the RGB image it came from.
+Built like LeRobot ACT's backbone: a torchvision ResNet cut after ``layer4`` with torchvision's
+``IntermediateLayerGetter`` (no average pooling, no classifier). For inputs with other than 3 channels
+(depth maps) the stem convolution is replaced; with pretrained weights its filters start as the RGB
+filters summed over colour channels (divided by the channel count), so a grey image gets the same
+first-layer response as the RGB image it came from; without them it is initialised as torchvision
+initialises every ResNet convolution (Kaiming normal, fan-out).
+
+Normalisation (``norm``): ACT's frozen batch norm keeps pretrained statistics, but with random weights
+a ``FrozenBatchNorm2d`` is the identity, so a trunk trained from scratch would have no normalisation at
+all. ``group_norm`` (32 groups, torchvision's init) normalises per sample, so it behaves the same at
+batch 8, in evaluation and across DDP processes; ``batch_norm`` is there for comparison.
 
 Axis legend: b - batch, c - channels, h/w - image height/width.
 """
 
-from typing import Final
+from functools import partial
+from typing import Final, Literal
 
 import torch
 import torchvision
@@ -19,6 +26,17 @@ from torchvision.ops.misc import FrozenBatchNorm2d
 
 RESNET_NAMES: Final = ("resnet18", "resnet34", "resnet50")
 DILATABLE_NAMES: Final = ("resnet50",)
+TrunkNorm = Literal["frozen_batch_norm", "batch_norm", "group_norm"]
+TRUNK_NORMS: Final = ("frozen_batch_norm", "batch_norm", "group_norm")
+GROUP_NORM_GROUPS: Final = 32
+
+
+def _norm_layer(norm: TrunkNorm) -> type[nn.Module] | partial:
+    if norm == "frozen_batch_norm":
+        return FrozenBatchNorm2d
+    if norm == "batch_norm":
+        return nn.BatchNorm2d
+    return partial(nn.GroupNorm, GROUP_NORM_GROUPS)
 
 
 class ResNetTrunk(nn.Module):
@@ -31,6 +49,7 @@ class ResNetTrunk(nn.Module):
         in_channels: int = 3,
         weights: str | None = None,
         replace_final_stride_with_dilation: bool = False,
+        norm: TrunkNorm = "frozen_batch_norm",
     ):
         """Args:
         name: torchvision ResNet, one of ``RESNET_NAMES``.
@@ -39,10 +58,13 @@ class ResNetTrunk(nn.Module):
             random initialisation (nothing is downloaded).
         replace_final_stride_with_dilation: dilate ``layer4`` instead of striding it (output H / 16);
             resnet50 only.
+        norm: the trunk's normalisation layers, one of ``TRUNK_NORMS`` (see the module docstring).
         """
         super().__init__()
         if name not in RESNET_NAMES:
             raise ValueError(f"`name` must be one of {list(RESNET_NAMES)}. Got {name!r}.")
+        if norm not in TRUNK_NORMS:
+            raise ValueError(f"`norm` must be one of {list(TRUNK_NORMS)}. Got {norm!r}.")
         if in_channels < 1:
             raise ValueError(f"`in_channels` must be >= 1. Got {in_channels!r}.")
         if replace_final_stride_with_dilation and name not in DILATABLE_NAMES:
@@ -55,7 +77,7 @@ class ResNetTrunk(nn.Module):
             model = getattr(torchvision.models, name)(
                 weights=weights,
                 replace_stride_with_dilation=[False, False, replace_final_stride_with_dilation],
-                norm_layer=FrozenBatchNorm2d,
+                norm_layer=_norm_layer(norm),
             )
         except OSError as err:  # URLError, HTTPError, DNS failures and timeouts are all OSErrors
             raise RuntimeError(
@@ -96,4 +118,6 @@ def _stem_for_channels(conv: nn.Conv2d, in_channels: int, *, pretrained: bool) -
         with torch.no_grad():
             summed = conv.weight.sum(dim=1, keepdim=True) / in_channels  # (out, 1, k, k)
             stem.weight.copy_(summed.expand(-1, in_channels, -1, -1))
+    else:
+        nn.init.kaiming_normal_(stem.weight, mode="fan_out", nonlinearity="relu")  # torchvision's ResNet init
     return stem

@@ -11,7 +11,8 @@ Every position of the query map attends to a small set of points sampled from th
 ``theta_offset`` is PConv -> GELU -> 1x1 conv (2 channels per offset group). The key/value map is ``x``
 itself (focal self-attention) or, when ``context`` is given, the feature map of the other modality
 (focal cross-attention); the offsets always come from the queries, the reference grid follows the
-key/value map: Hg x Wg = ceil(H_kv / r) x ceil(W_kv / r).
+key/value map: Hg x Wg = ceil(H_kv / r) x ceil(W_kv / r), with r lowered (down to 1) while that grid
+would have fewer than ``min_points`` points.
 
 Choices where the paper is silent, and why:
 
@@ -19,7 +20,14 @@ Choices where the paper is silent, and why:
   handles maps not divisible by r (7 x 9 with r = 2 gives a 4 x 5 grid) and the cross-modal case where
   the grid follows a context map of another size; for divisible sizes it equals r x r average pooling.
 - Offsets are in normalised units, ``tanh(raw) * offset_range_factor * offset_scale(Hg, Wg)``: with the
-  default factor 2 a point moves at most one reference spacing along each axis (DAT's bound).
+  default factor 2 a point moves at most one reference spacing along each axis (DAT's bound). The bound
+  is also cut to the room between the reference point and the map's edge in the direction it moves
+  (:func:`in_map_offsets`), so a sampling point never leaves the map. With DAT's zero padding a point
+  outside samples zeros - feature, key position and bias gradient all vanish and nothing brings it
+  back; on the small maps of 120 x 160 frames most points ended there (measured: 50-100%).
+- Small maps keep a sensible grid: r is the largest factor <= ``downsample_factor`` whose grid still has
+  ``min_points`` points (or the whole map when it is smaller). A 4 x 5 map with r = 2 would leave a 2 x 3
+  grid - 6 keys for 20 queries - so it is sampled at r = 1.
 - The offset network's last 1x1 conv starts at zero (as Deformable DETR does for its sampling
   offsets), so training starts from the uniform reference grid.
 - ``offset_groups`` G (1 by default, or up to ``heads``): each group of C / G channels is sampled at its
@@ -63,6 +71,25 @@ class FocalAttentionOutput(NamedTuple):
     reference_points: Tensor
 
 
+def in_map_offsets(direction: Tensor, reference: Tensor, bound: Tensor) -> Tensor:
+    """Offsets ``direction * range`` whose range is ``bound`` cut to the room left to the map's edge.
+
+    Args:
+        direction: (..., Hg, Wg, 2) values in [-1, 1] (tanh of the raw offsets).
+        reference: (Hg, Wg, 2) normalised reference points in [-1, 1].
+        bound: (2,) the largest offset along x and y.
+
+    Returns:
+        (..., Hg, Wg, 2) offsets with ``reference + offsets`` in [-1, 1]; each point can always move
+        inwards, so its gradient never vanishes at the edge.
+    """
+    room_up = torch.minimum(bound, 1.0 - reference)  # room towards +1
+    room_down = torch.minimum(bound, 1.0 + reference)  # room towards -1
+    # = direction * room_up for direction > 0, direction * room_down below; at 0 the slope is the mean
+    # room, which is > 0 on every edge (a plain where() would pick the outward side, slope 0, on one).
+    return direction * (room_up + room_down) / 2 + direction.abs() * (room_up - room_down) / 2
+
+
 def _check_pos(pos: Tensor | None, name: str, batch: int, length: int, dim: int) -> Tensor | None:
     if pos is None:
         return None
@@ -85,6 +112,7 @@ class FocalAttention(nn.Module):
         rpe_table_size: tuple[int, int] = (15, 20),
         dropout: float = 0.0,
         offset_groups: int = 1,
+        min_points: int = 16,
     ):
         """Args:
         dim: C, channels of the query and key/value maps (divisible by ``heads`` and ``offset_groups``).
@@ -96,6 +124,8 @@ class FocalAttention(nn.Module):
             (15 x 20 for ResNet maps of 480 x 640 frames); other map sizes interpolate it.
         dropout: dropout probability on the attention weights (training only).
         offset_groups: G, groups of channels with their own sampling points (must divide ``heads``).
+        min_points: the fewest reference points per map; r is lowered until the grid has them (or is the
+            whole map).
         """
         super().__init__()
         if dim % heads != 0:
@@ -107,6 +137,8 @@ class FocalAttention(nn.Module):
             )
         if not isinstance(downsample_factor, int) or downsample_factor < 1:
             raise ValueError(f"`downsample_factor` must be an int >= 1. Got {downsample_factor!r}.")
+        if not isinstance(min_points, int) or min_points < 1:
+            raise ValueError(f"`min_points` must be an int >= 1. Got {min_points!r}.")
         if offset_range_factor <= 0:
             raise ValueError(f"`offset_range_factor` must be > 0. Got {offset_range_factor!r}.")
         if len(rpe_table_size) != 2 or min(rpe_table_size) < 1:
@@ -117,6 +149,7 @@ class FocalAttention(nn.Module):
         self.heads = heads
         self.offset_groups = offset_groups
         self.downsample_factor = downsample_factor
+        self.min_points = min_points
         self.offset_range_factor = offset_range_factor
         self.dropout = dropout
 
@@ -136,9 +169,14 @@ class FocalAttention(nn.Module):
         nn.init.trunc_normal_(self.rpe_table, std=0.02)
 
     def grid_size(self, height: int, width: int) -> tuple[int, int]:
-        """(Hg, Wg) = (ceil(height / r), ceil(width / r)) for a key/value map of that size."""
-        r = self.downsample_factor
-        return math.ceil(height / r), math.ceil(width / r)
+        """(Hg, Wg) = (ceil(height / r), ceil(width / r)) for a key/value map of that size, r the largest
+        factor <= ``downsample_factor`` that leaves at least ``min(min_points, height * width)`` points."""
+        wanted = min(self.min_points, height * width)
+        for r in range(self.downsample_factor, 0, -1):
+            grid = math.ceil(height / r), math.ceil(width / r)
+            if grid[0] * grid[1] >= wanted:
+                return grid
+        return height, width
 
     def forward(
         self,
@@ -182,9 +220,9 @@ class FocalAttention(nn.Module):
         raw = self.offset_net(F.adaptive_avg_pool2d(q_map, (grid_h, grid_w)))  # (b, 2g, Hg, Wg)
         raw = rearrange(raw, "b (g xy) gh gw -> b g gh gw xy", g=g, xy=2)
         scale = offset_scale(grid_h, grid_w, device=x.device, dtype=x.dtype)
-        offsets = raw.tanh() * (self.offset_range_factor * scale)
         reference = reference_points(grid_h, grid_w, device=x.device, dtype=x.dtype)  # (Hg, Wg, 2)
-        points = reference + offsets  # (b, g, Hg, Wg, 2)
+        offsets = in_map_offsets(raw.tanh(), reference, self.offset_range_factor * scale)
+        points = reference + offsets  # (b, g, Hg, Wg, 2), inside [-1, 1]
 
         # Bilinear features (and key position embeddings) at reference + offset; x/y order for grid_sample.
         flat_points = rearrange(points, "b g gh gw xy -> (b g) gh gw xy")

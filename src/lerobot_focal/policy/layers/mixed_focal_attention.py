@@ -19,6 +19,8 @@ resolution): displacements are measured in normalised coordinates over the same 
 Axis legend: b - batch, c - channels, h/w - RGB map size, h'/w' - depth map size, l - tokens.
 """
 
+from dataclasses import dataclass
+
 import torch
 from einops import rearrange
 from torch import Tensor, nn
@@ -27,50 +29,46 @@ from lerobot_focal.policy.layers.focal_attention import FocalAttention
 from lerobot_focal.policy.layers.transformer import FeedForward
 
 
-def depth_token_mask(
-    num_rgb_tokens: int, num_depth_tokens: int, *, device: torch.device | str | None = None
-) -> Tensor:
-    """Which tokens of F_v come from depth, given the RGB-first layout of :class:`MixedFocalAttention`.
+@dataclass(frozen=True)
+class FocalSpec:
+    """Settings shared by every focal attention of an MFA module (see :class:`FocalAttention`).
 
-    Args:
-        num_rgb_tokens: H * W.
-        num_depth_tokens: H' * W' (0 for RGB-only).
-        device: device of the result.
-
-    Returns:
-        (H*W + H'*W',) bool, True for depth tokens.
+    Attributes:
+        heads: attention heads.
+        downsample_factor: r, reference grid = ceil(H / r) x ceil(W / r).
+        offset_range_factor: offset bound in half reference spacings.
+        pconv_n_div: PConv convolves ``dim // pconv_n_div`` channels in the offset networks.
+        rpe_table_size: (Th, Tw) of the relative-position tables.
+        min_points: the fewest reference points per map (r is lowered on small maps).
     """
-    mask = torch.zeros(num_rgb_tokens + num_depth_tokens, dtype=torch.bool, device=device)
-    mask[num_rgb_tokens:] = True
-    return mask
+
+    heads: int = 8
+    downsample_factor: int = 2
+    offset_range_factor: float = 2.0
+    pconv_n_div: int = 4
+    rpe_table_size: tuple[int, int] = (15, 20)
+    min_points: int = 16
+
+    def build(self, dim: int, *, dropout: float = 0.0) -> FocalAttention:
+        return FocalAttention(
+            dim,
+            heads=self.heads,
+            downsample_factor=self.downsample_factor,
+            offset_range_factor=self.offset_range_factor,
+            pconv_n_div=self.pconv_n_div,
+            rpe_table_size=self.rpe_table_size,
+            dropout=dropout,
+            min_points=self.min_points,
+        )
 
 
 class FocalBlock(nn.Module):
     """Focal attention + residual + LayerNorm, then FFN + residual + LayerNorm (post-norm, as ACT)."""
 
-    def __init__(
-        self,
-        dim: int,
-        *,
-        heads: int = 8,
-        dim_feedforward: int = 1024,
-        downsample_factor: int = 2,
-        offset_range_factor: float = 2.0,
-        pconv_n_div: int = 4,
-        rpe_table_size: tuple[int, int] = (15, 20),
-        dropout: float = 0.1,
-    ):
+    def __init__(self, dim: int, *, focal: FocalSpec, dim_feedforward: int = 1024, dropout: float = 0.1):
         """Args: as :class:`MixedFocalAttention`; ``dropout`` is used on the attention weights and both residuals."""
         super().__init__()
-        self.attn = FocalAttention(
-            dim,
-            heads=heads,
-            downsample_factor=downsample_factor,
-            offset_range_factor=offset_range_factor,
-            pconv_n_div=pconv_n_div,
-            rpe_table_size=rpe_table_size,
-            dropout=dropout,
-        )
+        self.attn = focal.build(dim, dropout=dropout)
         self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation="relu", dropout=dropout)
         self.norm1 = nn.LayerNorm(dim)
         self.norm2 = nn.LayerNorm(dim)
@@ -103,42 +101,26 @@ class MixedFocalAttention(nn.Module):
         self,
         dim: int,
         *,
-        heads: int = 8,
+        focal: FocalSpec | None = None,
         dim_feedforward: int = 1024,
-        downsample_factor: int = 2,
-        offset_range_factor: float = 2.0,
-        pconv_n_div: int = 4,
-        rpe_table_size: tuple[int, int] = (15, 20),
         dropout: float = 0.1,
         use_cross_modal: bool = True,
         use_depth: bool = True,
     ):
         """Args:
         dim: C, channels of both feature maps (after the backbones' 1x1 input projections).
-        heads: attention heads of every focal attention.
+        focal: the settings of every focal attention (heads, r, offsets, tables); None = defaults.
         dim_feedforward: hidden width of each block's feed-forward network.
-        downsample_factor: r, reference grid = ceil(H / r) x ceil(W / r).
-        offset_range_factor: offset bound in half reference spacings (see :class:`FocalAttention`).
-        pconv_n_div: PConv convolves ``dim // pconv_n_div`` channels in the offset networks.
-        rpe_table_size: (Th, Tw) of the relative-position tables.
         dropout: dropout on attention weights and residual branches.
         use_cross_modal: run the RGB <-> depth cross-attention stage (False: self-attention only and the
             two token sets are concatenated, an ablation).
         use_depth: build the depth modules; False makes an RGB-only module that rejects depth input.
         """
         super().__init__()
+        focal = focal or FocalSpec()
 
         def block() -> FocalBlock:
-            return FocalBlock(
-                dim,
-                heads=heads,
-                dim_feedforward=dim_feedforward,
-                downsample_factor=downsample_factor,
-                offset_range_factor=offset_range_factor,
-                pconv_n_div=pconv_n_div,
-                rpe_table_size=rpe_table_size,
-                dropout=dropout,
-            )
+            return FocalBlock(dim, focal=focal, dim_feedforward=dim_feedforward, dropout=dropout)
 
         self.dim = dim
         self.use_depth = use_depth
@@ -147,6 +129,18 @@ class MixedFocalAttention(nn.Module):
         self.depth_self = block() if use_depth else None
         self.rgb_cross = block() if self.use_cross_modal else None
         self.depth_cross = block() if self.use_cross_modal else None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Xavier-uniform linear weights, like the transformer layers after it (ACT's init).
+
+        The offset networks keep their zero last layer (training starts on the reference grid), the
+        relative-position tables their truncated normal and the PConv its default.
+        """
+        for module in self.modules():
+            if isinstance(module, nn.Linear):
+                nn.init.xavier_uniform_(module.weight)
+                nn.init.zeros_(module.bias)
 
     def forward(
         self,

@@ -46,10 +46,12 @@ class MultiHeadAttentionOutput(NamedTuple):
     Attributes:
         out: (B, L_Q, D) output tokens.
         weights: (B, h, L_Q, L_K) attention distribution per head, or None unless asked for.
+        active: (B, h, L_Q) bool, the queries saliency attention attended fully; None for dense.
     """
 
     out: Tensor
     weights: Tensor | None
+    active: Tensor | None
 
 
 def num_active_queries(query_len: int, saliency_factor: float) -> int:
@@ -328,7 +330,7 @@ class MultiHeadAttention(nn.Module):
             need_weights: also return the (B, h, L_Q, L_K) attention weights.
 
         Returns:
-            MultiHeadAttentionOutput(out (B, L_Q, D), weights (B, h, L_Q, L_K) or None).
+            MultiHeadAttentionOutput(out (B, L_Q, D), weights (B, h, L_Q, L_K) or None, active or None).
         """
         q, k, v = (
             rearrange(proj(t), "b n (h d) -> b h n d", h=self.heads)
@@ -338,4 +340,4 @@ class MultiHeadAttention(nn.Module):
             q, k, v, key_padding_mask=key_padding_mask, always_active=always_active, need_weights=need_weights
         )
         out = self.out_dropout(self.to_out(rearrange(res.out, "b h n d -> b n (h d)")))
-        return MultiHeadAttentionOutput(out, res.weights)
+        return MultiHeadAttentionOutput(out, res.weights, res.active)

@@ -108,6 +108,7 @@ class Encoder(nn.Module):
 class DecoderLayerOutput(NamedTuple):
     out: Tensor  # (b, l, d)
     cross_weights: Tensor | None  # (b, h, l, s) cross-attention weights, when asked for
+    cross_active: Tensor | None  # (b, h, l) queries saliency attention attended fully; None if dense
 
 
 class DecoderLayer(nn.Module):
@@ -171,4 +172,4 @@ class DecoderLayer(nn.Module):
         x = skip + self.dropout3(self.ff(x))
         if not self.pre_norm:
             x = self.norm3(x)
-        return DecoderLayerOutput(out=x, cross_weights=cross.weights)
+        return DecoderLayerOutput(out=x, cross_weights=cross.weights, cross_active=cross.active)

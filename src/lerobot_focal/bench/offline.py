@@ -1,0 +1,172 @@
+"""Held-out action error of saved checkpoints: a cheap learning signal that needs no simulator.
+
+For a checkpoint and a recording of demonstrations it never trained on, the *normalised action L1* is the
+mean absolute difference between the action chunk the policy predicts (z = 0, `predict_action_chunk` in
+eval mode) and the demonstrated chunk, both in the units the policy is trained in (the checkpoint's
+preprocessor normalises observations and `action` with the training stats), over every non-padded
+(frame, chunk step, joint) entry. Frames are every `FRAME_STRIDE`-th frame of the dataset (global index
+0, 5, 10, ...; chunks past an episode's end are padded by LeRobot and masked). Data are read exactly as
+`lerobot-train` reads them: `LeRobotDataset` with `resolve_delta_timestamps(policy.config, meta)` and
+`return_uint8=True`, camera frames then scaled to [0, 1].
+
+With `blank_depth` every `observation.images.<cam>_depth` frame is set to 0 ("no measurement" for the
+1-channel mm stream, which focal_cvae's preprocessor imputes, and for the depth-as-RGB code of the ACT
+view, `envs.depth_codec`) before the preprocessor. The ratio blanked / normal says how much the policy's
+actions depend on depth.
+"""
+
+import re
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from lerobot_focal.bench.datasets import DEPTH_SUFFIX, repo_id_for
+from lerobot_focal.bench.measure import load_checkpoint
+
+FRAME_STRIDE = 5
+_IMAGE_PREFIX = "observation.images."
+
+
+def heldout_frames(num_frames: int, max_frames: int | None = None) -> list[int]:
+    """Frame indices scored: every FRAME_STRIDE-th; with `max_frames`, that many spread evenly over them."""
+    frames = list(range(0, num_frames, FRAME_STRIDE))
+    if max_frames is not None and max_frames < len(frames):
+        if max_frames < 1:
+            raise ValueError(f"`max_frames` must be positive. Got {max_frames}.")
+        picks = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+        frames = [frames[i] for i in picks]
+    return frames
+
+
+def checkpoint_steps(train_dir: Path) -> list[tuple[int, Path]]:
+    """(step, pretrained_model folder) of every numbered checkpoint of a `lerobot-train` output, by step."""
+    found = []
+    for folder in (Path(train_dir) / "checkpoints").glob("*"):
+        model = folder / "pretrained_model"
+        if re.fullmatch(r"\d+", folder.name) and not folder.is_symlink() and model.is_dir():
+            found.append((int(folder.name), model))
+    return sorted(found)
+
+
+class HeldoutFrames(NamedTuple):
+    """Raw collated batches (what lerobot-train's DataLoader yields: camera frames uint8) and which keys
+    are camera frames."""
+
+    batches: list[dict]
+    camera_keys: tuple[str, ...]
+
+
+def load_heldout_frames(
+    dataset_root: Path, policy_config, *, max_frames: int | None = None, batch_size: int = 32
+) -> HeldoutFrames:
+    """The scored frames of `dataset_root`, each with its `chunk_size` future actions and `action_is_pad`."""
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+    from torch.utils.data import default_collate
+
+    repo_id = repo_id_for(Path(dataset_root))
+    meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
+    dataset = LeRobotDataset(
+        repo_id,
+        root=dataset_root,
+        delta_timestamps=resolve_delta_timestamps(policy_config, meta),
+        return_uint8=True,  # as lerobot-train reads it; scaled to [0, 1] in `_to_float`
+    )
+    frames = heldout_frames(len(dataset), max_frames)
+    batches = [
+        default_collate([dataset[i] for i in frames[first : first + batch_size]])
+        for first in range(0, len(frames), batch_size)
+    ]
+    return HeldoutFrames(batches, tuple(dataset.meta.camera_keys))
+
+
+def _to_float(raw: dict, camera_keys: tuple[str, ...]) -> dict:
+    """lerobot-train's own step: uint8 camera frames -> float32 in [0, 1] (a new dict; `raw` is kept)."""
+    batch = dict(raw)
+    for key in camera_keys:
+        if key in batch and batch[key].dtype == torch.uint8:
+            batch[key] = batch[key].to(dtype=torch.float32) / 255.0
+    return batch
+
+
+def depth_keys(batch: dict) -> list[str]:
+    return [k for k in batch if k.startswith(_IMAGE_PREFIX) and k.endswith(DEPTH_SUFFIX)]
+
+
+@torch.no_grad()
+def action_l1(policy, preprocessor, frames: HeldoutFrames, *, blank_depth: bool = False) -> float:
+    """Normalised action L1 of `policy` over `frames` (see the module docstring)."""
+    policy.eval()
+    total, count = 0.0, 0
+    for raw in frames.batches:
+        batch = _to_float(raw, frames.camera_keys)
+        if blank_depth:
+            keys = depth_keys(batch)
+            if not keys:
+                raise ValueError(
+                    f"`blank_depth` needs a `<cam>{DEPTH_SUFFIX}` stream; got keys {sorted(batch)}."
+                )
+            for key in keys:
+                batch[key] = torch.zeros_like(batch[key])  # 0 = no measurement, mm or depth-as-RGB code
+        batch = preprocessor(batch)
+        predicted = policy.predict_action_chunk(batch)
+        target, valid = batch["action"], ~batch["action_is_pad"]
+        if predicted.shape != target.shape:
+            raise ValueError(
+                f"Predicted chunk {tuple(predicted.shape)} does not match the target {tuple(target.shape)}."
+            )
+        err = (predicted - target).abs()[valid]  # (valid entries, action_dim)
+        total += float(err.double().sum())
+        count += err.numel()
+    if count == 0:
+        raise ValueError("No non-padded action to score.")
+    return total / count
+
+
+def heldout_action_l1(
+    checkpoint: Path,
+    dataset_root: Path,
+    *,
+    blank_depth: bool = False,
+    max_frames: int | None = None,
+    batch_size: int = 32,
+) -> float:
+    """Normalised action L1 of a `pretrained_model` checkpoint on a held-out LeRobotDataset (see module)."""
+    policy, preprocessor, _ = load_checkpoint(Path(checkpoint))
+    frames = load_heldout_frames(dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size)
+    return action_l1(policy, preprocessor, frames, blank_depth=blank_depth)
+
+
+def offline_curve(
+    train_dir: Path,
+    dataset_root: Path,
+    *,
+    reads_depth: bool,
+    max_frames: int | None = None,
+    batch_size: int = 32,
+) -> dict:
+    """The held-out action L1 at every saved checkpoint of `train_dir` (`last` is a link to one of them).
+
+    Returns {"steps": [...], "action_l1": [...], "action_l1_depth_blanked": [...]} (None entries when the
+    policy reads no depth). The frames are read once and scored by every checkpoint.
+    """
+    checkpoints = checkpoint_steps(train_dir)
+    if not checkpoints:
+        raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model under {train_dir}.")
+    frames, chunk_size = None, None
+    curve = {"steps": [], "action_l1": [], "action_l1_depth_blanked": []}
+    for step, path in checkpoints:
+        policy, preprocessor, _ = load_checkpoint(path)
+        if frames is None or policy.config.chunk_size != chunk_size:
+            chunk_size = policy.config.chunk_size
+            frames = load_heldout_frames(
+                dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size
+            )
+        curve["steps"].append(step)
+        curve["action_l1"].append(action_l1(policy, preprocessor, frames))
+        curve["action_l1_depth_blanked"].append(
+            action_l1(policy, preprocessor, frames, blank_depth=True) if reads_depth else None
+        )
+    return curve

@@ -1,0 +1,111 @@
+"""Held-out action error against a hand computation, on a tiny RGB-D dataset and tiny focal_cvae checkpoints."""
+
+import math
+
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_focal.bench.measure import load_checkpoint
+from lerobot_focal.bench.offline import FRAME_STRIDE, heldout_action_l1, heldout_frames, offline_curve
+from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
+from lerobot_focal.policy.processor_focal_cvae import make_focal_cvae_pre_post_processors
+from tests.policy.tiny import make_config
+from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
+
+EPISODES, FRAMES, FPS = 2, 20, 50
+
+
+def _save_checkpoint(path, stats, *, zero_head: bool = False, seed: int = 0):
+    torch.manual_seed(seed)
+    config = make_config()
+    policy = FocalCVAEPolicy(config)
+    if zero_head:
+        with torch.no_grad():
+            policy.model.action_head.weight.zero_()
+            policy.model.action_head.bias.zero_()
+    pre, post = make_focal_cvae_pre_post_processors(config, dataset_stats=stats)
+    policy.save_pretrained(path)
+    pre.save_pretrained(path)
+    post.save_pretrained(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("offline")
+    root = tmp / "heldout"
+    write_tiny_rgbd_dataset(root, repo_id="local/heldout", episodes=EPISODES, frames=FRAMES)
+    stats = LeRobotDataset("local/heldout", root=root).meta.stats
+    train_dir = tmp / "train"
+    ckpts = train_dir / "checkpoints"
+    zero = _save_checkpoint(ckpts / "000002" / "pretrained_model", stats, zero_head=True)
+    trained = _save_checkpoint(ckpts / "000004" / "pretrained_model", stats)
+    (ckpts / "last").symlink_to("000004")
+    return root, train_dir, zero, trained
+
+
+def _hand_l1(checkpoint, root, *, blank_depth: bool) -> tuple[float, int]:
+    """preprocess -> predict -> masked mean |error|, one frame at a time; and the number of pads seen."""
+    policy, pre, _ = load_checkpoint(checkpoint)
+    chunk = policy.config.chunk_size
+    ds = LeRobotDataset(
+        "local/heldout", root=root, delta_timestamps={"action": [i / FPS for i in range(chunk)]}
+    )
+    total, count, pads = 0.0, 0, 0
+    with torch.no_grad():
+        for i in range(0, len(ds), FRAME_STRIDE):
+            batch = {k: v.unsqueeze(0) for k, v in ds[i].items() if isinstance(v, torch.Tensor)}
+            if blank_depth:
+                batch["observation.images.top_depth"] = torch.zeros_like(
+                    batch["observation.images.top_depth"]
+                )
+            batch = pre(batch)
+            pred = policy.predict_action_chunk(batch)
+            valid = ~batch["action_is_pad"][0]
+            total += float((pred[0] - batch["action"][0]).abs()[valid].double().sum())
+            count += int(valid.sum()) * pred.shape[-1]
+            pads += int((~valid).sum())
+    return total / count, pads
+
+
+def test_heldout_l1_equals_a_hand_computation(setup):
+    root, _, _, trained = setup
+    assert heldout_frames(EPISODES * FRAMES) == list(range(0, 40, 5))
+    values = {}
+    for blank in (False, True):
+        expected, pads = _hand_l1(trained, root, blank_depth=blank)
+        assert pads > 0  # frames 15 and 35 reach past their episode's end: padded entries are masked
+        # Batches of 3 over 8 frames: uneven batches, aggregated per entry, not per batch.
+        values[blank] = heldout_action_l1(trained, root, blank_depth=blank, batch_size=3)
+        assert values[blank] == pytest.approx(expected, rel=1e-5)
+    assert values[True] != pytest.approx(values[False], rel=1e-3)  # the tiny policy reads depth
+
+
+def test_zero_action_head_gives_the_mean_normalised_target(setup):
+    root, _, zero, _ = setup
+    stats = LeRobotDataset("local/heldout", root=root).meta.stats["action"]
+    mean, std = torch.as_tensor(stats["mean"]).float(), torch.as_tensor(stats["std"]).float()
+    ds = LeRobotDataset("local/heldout", root=root, delta_timestamps={"action": [i / FPS for i in range(10)]})
+    targets = []
+    for i in range(0, len(ds), FRAME_STRIDE):
+        item = ds[i]
+        targets.append(((item["action"] - mean) / (std + 1e-8))[~item["action_is_pad"]])
+    expected = torch.cat(targets).abs().double().mean().item()
+    assert heldout_action_l1(zero, root) == pytest.approx(expected, rel=1e-6)
+    # Depth cannot move a zero head.
+    assert heldout_action_l1(zero, root, blank_depth=True) == pytest.approx(expected, rel=1e-6)
+
+
+def test_offline_curve_scores_every_numbered_checkpoint(setup):
+    root, train_dir, zero, trained = setup
+    curve = offline_curve(train_dir, root, reads_depth=True, max_frames=4)
+    assert curve["steps"] == [2, 4]  # `last` (a link to 000004) is not counted twice
+    assert curve["action_l1"] == [
+        pytest.approx(heldout_action_l1(zero, root, max_frames=4), rel=1e-6),
+        pytest.approx(heldout_action_l1(trained, root, max_frames=4), rel=1e-6),
+    ]
+    assert all(math.isfinite(v) for v in curve["action_l1_depth_blanked"])
+    rgb_only = offline_curve(train_dir, root, reads_depth=False, max_frames=2)
+    assert rgb_only["action_l1_depth_blanked"] == [None, None]
+    assert heldout_frames(40, max_frames=3) == [0, 20, 35]  # spread over both episodes
