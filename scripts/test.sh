@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
-# Second README command: set everything up, then run the whole test suite.
+# Second README command: set everything up, lint (ruff, import contracts), then run the whole test suite.
+# Stops at the first failing step.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$ROOT/scripts/setup.sh"
 cd "$ROOT"
+ruff check src tests benchmarks
+ruff format --check src tests benchmarks
+lint-imports
 python -m pytest -q "$@"

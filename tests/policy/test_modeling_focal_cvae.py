@@ -244,6 +244,7 @@ def test_invalid_depth_never_reaches_the_loss_as_nan(tiny_config):
     stats["action"] = {"mean": torch.zeros(STATE_DIM), "std": torch.ones(STATE_DIM)}
     pre, _ = make_focal_cvae_pre_post_processors(tiny_config, stats)
     batch = make_batch(tiny_config)
+    batch["observation.images.top"] = torch.rand_like(batch["observation.images.top"])  # float RGB: [0, 1]
     depth = torch.full_like(batch[key], 1000.0)
     depth[:, :, :10] = 0.0
     depth[:, :, 10:20] = float("nan")

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.scripts.report import build_report, main, to_markdown, wilson_interval
+from lerobot_focal.bench.report import build_report, to_markdown, wilson_interval
+from lerobot_focal.scripts.report import main
 
 
 def write_eval_info(folder: Path, max_rewards: list[float]) -> None:

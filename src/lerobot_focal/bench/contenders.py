@@ -14,7 +14,8 @@ Variants of `focal_cvae` for choosing its settings with the held-out signal (sam
 `focal_cvae_paper` (MSE, saliency in all four attentions: the paper read literally),
 `focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
 no saliency anywhere), `focal_cvae_mse` (MSE, the preset's saliency sites) and `focal_cvae_modality_dropout`
-(the preset's settings plus modality dropout 0.2).
+(the preset's settings plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's
+`--dataset.image_transforms.enable=true`, which leaves depth maps alone).
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
@@ -44,6 +45,8 @@ class Contender:
     use_saliency: bool = True
     # focal_cvae settings that differ from the preset's (`ModelSize`): field name -> value.
     overrides: dict[str, object] = field(default_factory=dict)
+    # Further `lerobot-train` flags of this variant (e.g. LeRobot's image augmentation).
+    extra_flags: tuple[str, ...] = ()
 
     def train_flags(self, preset: BenchPreset) -> list[str]:
         """`--policy.*` flags: same widths, chunk, learning rate and device for every contender."""
@@ -64,6 +67,7 @@ class Contender:
             f"--policy.optimizer_lr_backbone={preset.lr}",
             f"--policy.vision_backbone={size.backbone}",
         ]
+        flags += self.extra_flags
         if self.policy_type == "act":
             return [*flags, f"--policy.n_encoder_layers={size.n_encoder_layers}"]
         map_hw = (-(-preset.height // 32), -(-preset.width // 32))  # ResNet stride 32, ceil
@@ -143,6 +147,14 @@ CONTENDERS = {
             "focal_cvae",
             "rgbd",
             overrides={"modality_dropout": 0.2},
+        ),
+        # LeRobot's image augmentation (brightness, contrast, saturation, hue, sharpness) skips depth maps.
+        Contender(
+            "focal_cvae_color_jitter",
+            "Focal-CVAE, colour jitter on RGB",
+            "focal_cvae",
+            "rgbd",
+            extra_flags=("--dataset.image_transforms.enable=true",),
         ),
     )
 }

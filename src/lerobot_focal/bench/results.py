@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
 from lerobot_focal.bench.offline import FRAME_STRIDE  # noqa: E402
 from lerobot_focal.bench.presets import ABLATIONS, TASK_IDS, BenchPreset  # noqa: E402
+from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.envs.phases import TASKS, phase_names  # noqa: E402
-from lerobot_focal.scripts.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
 
 
 def _contender_of(label: str) -> str:

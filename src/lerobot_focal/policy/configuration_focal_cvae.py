@@ -92,6 +92,9 @@ class FocalCVAEConfig(PreTrainedConfig):
     # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
     # LeRobot's depth-video quantiser stores as its depth_min of 0.01 m, hence 10 mm.
     depth_min_valid: float = 10.0
+    # Readings above this (same unit) are no measurement either: float overflow or sensor error codes,
+    # which normalised would overflow the depth trunk. 1e6 mm = 1 km; uint16's 65535 stays valid.
+    depth_max_valid: float = 1e6
 
     # Transformer widths shared by every block.
     dim_model: int = 512
@@ -202,6 +205,11 @@ class FocalCVAEConfig(PreTrainedConfig):
         if self.backbone_norm not in BACKBONE_NORMS:
             raise ValueError(
                 f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {self.backbone_norm!r}."
+            )
+        if not self.depth_max_valid > self.depth_min_valid:
+            raise ValueError(
+                f"`depth_max_valid` must be > `depth_min_valid`. Got depth_max_valid={self.depth_max_valid!r}, "
+                f"depth_min_valid={self.depth_min_valid!r}."
             )
         if self.focal_min_points < 1:
             raise ValueError(f"`focal_min_points` must be >= 1. Got {self.focal_min_points!r}.")

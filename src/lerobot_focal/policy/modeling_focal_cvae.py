@@ -91,6 +91,7 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         """One action (B, action_dim) per call; the model runs when the queue is empty (or every step with
         temporal ensembling)."""
         self.eval()
+        self._check_inference_inputs(batch)
         if self.temporal_ensembler is not None:
             return self.temporal_ensembler.update(self.predict_action_chunk(batch))
         if not self._action_queue:
@@ -100,11 +101,90 @@ class FocalCVAEPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
-        """(B, chunk_size, action_dim) actions from normalised observations, with z = 0."""
+        """(B, chunk_size, action_dim) actions from normalised observations, with z = 0.
+
+        Raises ValueError when a camera frame does not have the configured (C, H, W) (the policy does not
+        resize), TypeError for a non-float frame, and RuntimeError instead of returning non-finite actions.
+        """
         self.eval()
+        self._check_inference_inputs(batch)
         out = self.model(batch, need_attention=self.config.track_modality_attention)
+        if not bool(torch.isfinite(out.actions).all()):
+            bad = int((~torch.isfinite(out.actions)).sum())
+            raise RuntimeError(
+                f"focal_cvae predicted non-finite actions ({bad} of {out.actions.numel()} values NaN/inf); "
+                f"refusing to return them. {self._diagnose_non_finite(batch)}"
+            )
         self.last_modality_attention = out.modality_attention
         return out.actions
+
+    def _check_inference_inputs(self, batch: dict[str, Tensor]) -> None:
+        """Every camera the network reads must be a float (B, C, H, W) tensor with the configured (C, H, W)."""
+        for key in (*self.model.rgb_keys, *self.model.depth_keys):
+            expected = tuple(self.config.input_features[key].shape)
+            if key not in batch:
+                raise ValueError(
+                    f"`{key}` is missing from the batch: the policy was configured with it, shape (C, H, W) "
+                    f"= {expected}. Got keys {sorted(batch)}."
+                )
+            value = batch[key]
+            if not isinstance(value, Tensor):
+                raise TypeError(
+                    f"`{key}` must be a torch.Tensor (B, C, H, W). Got {type(value).__name__}: pass "
+                    "observations through the policy's preprocessor, which converts numpy arrays and dtypes."
+                )
+            got = tuple(value.shape)
+            if value.ndim != 4 or got[1:] != expected:
+                hint = ""
+                if got == expected:
+                    hint = " It has no batch axis: add one (x[None]) or use the policy's preprocessor."
+                elif value.ndim == 4 and got[1:] == (*expected[1:], expected[0]):
+                    hint = " It looks channel-last (B, H, W, C): permute it to (B, C, H, W)."
+                raise ValueError(
+                    f"`{key}`: the policy was configured for frames of shape (C, H, W) = {expected}, expected "
+                    f"a batch (B, {', '.join(map(str, expected))}); received shape {got}. The policy does not "
+                    f"resize: resize or crop the camera frames to {expected[1]}x{expected[2]}, or train at "
+                    f"the camera's resolution.{hint}"
+                )
+            if not value.is_floating_point():
+                raise TypeError(
+                    f"`{key}` is {value.dtype}; the network takes normalised float frames. Pass observations "
+                    "through the policy's preprocessor: it converts uint8 RGB and integer depth, imputes "
+                    "invalid depth and normalises."
+                )
+
+    def _diagnose_non_finite(self, batch: dict[str, Tensor]) -> str:
+        """Which of the likely causes of a non-finite output holds: non-finite weights, or inputs."""
+        bad_weights = [
+            name
+            for name, tensor in (*self.named_parameters(), *self.named_buffers())
+            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())
+        ]
+        bad_inputs = [
+            key
+            for key, value in batch.items()
+            if isinstance(value, Tensor)
+            and value.is_floating_point()
+            and not bool(torch.isfinite(value).all())
+        ]
+        causes = "Likely causes: corrupted (NaN/inf) weights, or non-finite inputs."
+        found = []
+        if bad_weights:
+            found.append(
+                f"Detected non-finite weights in {len(bad_weights)} tensor(s), e.g. {bad_weights[:3]}: the "
+                "checkpoint is corrupted or training diverged; load a clean checkpoint."
+            )
+        if bad_inputs:
+            found.append(
+                f"Detected non-finite inputs in {sorted(bad_inputs)}: check the sensors and the "
+                "preprocessor (it imputes invalid depth; RGB, state and velocity must be finite)."
+            )
+        if not found:
+            found.append(
+                "Weights and inputs are all finite, so the network overflowed: inputs far outside the "
+                "training range (wrong units or normalisation?)."
+            )
+        return " ".join([causes, *found])
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon."""
@@ -131,6 +211,13 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             kld = (-0.5 * (1 + out.log_sigma_x2 - out.mu.pow(2) - out.log_sigma_x2.exp())).sum(-1).mean()
             loss_dict["kld_loss"] = kld.item()
             loss = loss + self.config.kl_weight * kld
+        if not bool(torch.isfinite(loss)):
+            terms = ", ".join(f"{name}={value}" for name, value in loss_dict.items())
+            raise RuntimeError(
+                f"focal_cvae training loss is non-finite ({loss.item()}): {terms} "
+                f"(reconstruction_weight={self.config.reconstruction_weight}, "
+                f"kl_weight={self.config.kl_weight}). {self._diagnose_non_finite(batch)}"
+            )
         return loss, loss_dict
 
     def _drop_modalities(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:

@@ -1,7 +1,13 @@
 """Pre/post-processing pipelines of the Focal-CVAE policy, built from LeRobot's processor steps.
 
-Pre-processing: Rename -> Batch (+ velocity) -> Device -> ImputeInvalidDepth -> Normalize (dataset stats, mean/std for
-RGB, depth, state, velocity and action). Post-processing: Unnormalize -> Device(cpu).
+Pre-processing: Rename -> ConvertInputDtypes -> Batch (+ velocity) -> Device -> ImputeInvalidDepth ->
+Normalize (dataset stats, mean/std for RGB, depth, state, velocity and action). Post-processing:
+Unnormalize -> Device(cpu).
+
+`ConvertInputDtypesProcessorStep` is the one place where input dtypes are interpreted (uint8 RGB is
+0-255, float RGB is [0, 1], integer or float depth is in the dataset's unit; numpy arrays become
+tensors), so a RealSense uint16 frame, a float16 frame or a numpy array from a user's control loop all
+reach the network as the float32 values the dataset loader gives in training.
 
 `ImputeInvalidDepthProcessorStep` exists because depth sensors (and our
 renderer) mark "no measurement" with 0 and sometimes give non-finite values: normalising those as if
@@ -9,9 +15,11 @@ they were distances would feed the network the largest-magnitude inputs of the i
 loss. Imputing the dataset's mean depth makes them exactly 0 after normalisation - a neutral value.
 """
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.processor import (
@@ -25,32 +33,150 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from lerobot_focal.policy.configuration_focal_cvae import OBS_VELOCITY, FocalCVAEConfig
 
 
+def _as_real_tensor(key: str, value: Any) -> tuple[torch.Tensor, str]:
+    """`value` (tensor, numpy array or nested numbers) as a float32 tensor, and the kind of its dtype:
+    "uint8", "int" (any other integer dtype) or "float".
+
+    Integer values convert exactly up to 2**24 and to the nearest float32 beyond; float64 values beyond
+    the float32 range become +-inf. Raises TypeError for bool, complex and non-numeric inputs.
+    """
+    if isinstance(value, torch.Tensor):
+        if value.dtype == torch.bool or value.is_complex():
+            raise TypeError(f"`{key}` must hold real numbers (an integer or float dtype). Got {value.dtype}.")
+        kind = "float" if value.is_floating_point() else "uint8" if value.dtype == torch.uint8 else "int"
+        return value.to(torch.float32), kind
+    array = np.asarray(value)
+    if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.number) or np.iscomplexobj(array):
+        raise TypeError(
+            f"`{key}` must be a torch.Tensor or numpy array of real numbers (an integer or float dtype). "
+            f"Got {type(value).__name__} of dtype {array.dtype}."
+        )
+    with np.errstate(over="ignore", invalid="ignore"):  # float64 beyond float32 -> inf, documented
+        converted = array.astype(np.float32)  # a new C-contiguous array, even from a negative-stride view
+    kind = (
+        "float" if np.issubdtype(array.dtype, np.floating) else "uint8" if array.dtype == np.uint8 else "int"
+    )
+    return torch.from_numpy(converted), kind
+
+
+@ProcessorStepRegistry.register(name="focal_cvae_input_dtypes")
+@dataclass
+class ConvertInputDtypesProcessorStep(ObservationProcessorStep):
+    """Convert every policy input, torch tensor or numpy array of any real dtype, to a float32 tensor.
+
+    The one place where dtypes are interpreted, before batching, imputation and normalisation:
+
+    - RGB (`rgb_keys`, channel-first (C, H, W) or (B, C, H, W)):
+        - uint8 is 0-255 and becomes x / 255 (what LeRobot's env processor and dataset loader hand over
+          already as float).
+        - float16 / bfloat16 / float32 / float64 is taken to be in [0, 1] already and is not rescaled.
+          Values up to `rgb_range_slack` outside [0, 1] (resampling overshoot) are clamped to [0, 1];
+          anything further out (0-255 floats, frames that are already normalised) or non-finite raises
+          ValueError naming the key and its range.
+        - any other dtype (uint16, int64, bool, ...) raises TypeError: its scale is ambiguous.
+    - Depth (`depth_keys`, (1, H, W) or (B, 1, H, W)): any integer dtype (uint16 mm from RealSense and
+      the `aloha_rgbd` env, int32, ...) or float dtype becomes float32 with the same values, i.e. it is read
+      in the unit the training dataset records (mm for LeRobot depth recordings); no unit conversion
+      happens here. Holes (0), non-finite values and float64 values beyond the float32 range (which
+      become inf) pass through for `ImputeInvalidDepthProcessorStep` to impute. bool raises TypeError.
+    - Everything else listed in `other_keys` (state, velocity): any integer or float dtype becomes
+      float32 with the same values.
+
+    Tensors keep their device (the device step comes next); numpy arrays, negative-stride views
+    included, become CPU tensors. Keys absent from the observation are skipped. Layouts are not changed: a channel-last frame is
+    refused with a clear error by the policy's shape check, never transposed by guess.
+    """
+
+    rgb_keys: list[str] = field(default_factory=list)
+    depth_keys: list[str] = field(default_factory=list)
+    other_keys: list[str] = field(default_factory=list)
+    rgb_range_slack: float = 0.5
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        for key in self.rgb_keys:
+            if key in observation:
+                observation[key] = self._rgb(key, observation[key])
+        for key in (*self.depth_keys, *self.other_keys):
+            if key in observation:
+                observation[key] = _as_real_tensor(key, observation[key])[0]
+        return observation
+
+    def _rgb(self, key: str, value: Any) -> torch.Tensor:
+        raw_dtype = getattr(value, "dtype", type(value).__name__)
+        rgb, kind = _as_real_tensor(key, value)
+        if kind == "uint8":
+            return rgb / 255.0
+        if kind != "float":
+            raise TypeError(
+                f"`{key}` (RGB) must be uint8 (0-255) or a float dtype in [0, 1]. Got {raw_dtype}: its "
+                "scale is ambiguous; convert it to uint8 or to float in [0, 1] first."
+            )
+        if rgb.numel() == 0:
+            return rgb
+        low, high = torch.stack([rgb.amin(), rgb.amax()]).tolist()  # NaN propagates; one device sync
+        if not (math.isfinite(low) and math.isfinite(high)):
+            bad = int((~torch.isfinite(rgb)).sum())
+            raise ValueError(
+                f"`{key}` (RGB) has {bad} non-finite value(s) (NaN/inf); colour frames must be finite. "
+                "(Invalid depth is imputed; invalid colour is not guessed.)"
+            )
+        slack = self.rgb_range_slack
+        if low < -slack or high > 1.0 + slack:
+            raise ValueError(
+                f"`{key}` (RGB, {raw_dtype}) must be in [0, 1] for a float dtype. Got values in "
+                f"[{low:.4g}, {high:.4g}]: for 0-255 frames pass uint8 or divide by 255; frames must not be "
+                "normalised already (the preprocessor normalises)."
+            )
+        return rgb if low >= 0.0 and high <= 1.0 else rgb.clamp(0.0, 1.0)  # no copy when in range
+
+    def get_config(self) -> dict[str, Any]:
+        return {
+            "rgb_keys": list(self.rgb_keys),
+            "depth_keys": list(self.depth_keys),
+            "other_keys": list(self.other_keys),
+            "rgb_range_slack": self.rgb_range_slack,
+        }
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
 @ProcessorStepRegistry.register(name="focal_cvae_impute_invalid_depth")
 @dataclass
 class ImputeInvalidDepthProcessorStep(ObservationProcessorStep):
-    """Replace invalid depth pixels (<= `min_valid_depth` or non-finite) by a per-stream fill value.
+    """Replace invalid depth pixels (<= `min_valid_depth`, > `max_valid_depth` or non-finite) by a
+    per-stream fill value.
 
     Attributes:
         fill_values: depth key -> value in the stream's unit (the dataset mean, so that the normaliser
             maps invalid pixels to 0).
         min_valid_depth: readings at or below this are "no measurement". Sensors write 0; LeRobot's
             depth-video quantiser then stores 0 as its `depth_min` (0.01 m), so 10 mm is the default.
+        max_valid_depth: readings above this are no measurement either (float overflow, error codes):
+            normalised, they would be large enough to overflow the depth trunk's activations to inf.
     """
 
     fill_values: dict[str, float] = field(default_factory=dict)
     min_valid_depth: float = 10.0
+    max_valid_depth: float = 1e6
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         for key, fill in self.fill_values.items():
             depth = observation.get(key)
             if depth is None:
                 continue
-            valid = torch.isfinite(depth) & (depth > self.min_valid_depth)
+            valid = torch.isfinite(depth) & (depth > self.min_valid_depth) & (depth <= self.max_valid_depth)
             observation[key] = torch.where(valid, depth, torch.full_like(depth, fill))
         return observation
 
     def get_config(self) -> dict[str, Any]:
-        return {"fill_values": dict(self.fill_values), "min_valid_depth": self.min_valid_depth}
+        return {
+            "fill_values": dict(self.fill_values),
+            "min_valid_depth": self.min_valid_depth,
+            "max_valid_depth": self.max_valid_depth,
+        }
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
@@ -93,7 +219,8 @@ def make_focal_cvae_pre_post_processors(
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
-    """Build the policy's pre- and post-processor from LeRobot's default steps plus depth imputation.
+    """Build the policy's pre- and post-processor from LeRobot's default steps plus dtype conversion
+    and depth imputation.
 
     Args:
         config: the policy config (its features and normalisation mapping).
@@ -104,12 +231,20 @@ def make_focal_cvae_pre_post_processors(
         with the checkpoint and travel to the Hub with it.
     """
     steps = make_default_policy_processor_steps(config, dataset_stats, normalizer_device=config.device)
+    convert_dtypes = ConvertInputDtypesProcessorStep(
+        rgb_keys=list(config.rgb_features),
+        depth_keys=list(config.depth_features),
+        other_keys=[k for k in config.input_features if k not in config.image_features],
+    )
     impute_depth = ImputeInvalidDepthProcessorStep(
-        fill_values=_depth_fill_values(config, dataset_stats), min_valid_depth=config.depth_min_valid
+        fill_values=_depth_fill_values(config, dataset_stats),
+        min_valid_depth=config.depth_min_valid,
+        max_valid_depth=config.depth_max_valid,
     )
     return make_policy_processor_pipelines(
         input_steps=[
             steps.rename_observations,
+            convert_dtypes,
             steps.add_batch_dim,
             AddVelocityBatchDimProcessorStep(),
             steps.to_device,
