@@ -18,7 +18,7 @@ import gym_aloha  # noqa: F401, I001  (registers the stock gym ids)
 import gymnasium as gym
 import numpy as np
 
-import lerobot_focal.envs  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
+import lerobot_focal.envs.headless_gl  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
 from lerobot_focal.envs.aloha_rgbd_env import AlohaRGBDEnv
 
 ACTION_NOISE_RAD = 0.02
@@ -62,10 +62,9 @@ def main() -> None:
         observation_width=args.width,
         disable_env_checker=True,  # as LeRobot makes it; the checker's per-step warnings cost time
     )
-    rgbd = AlohaRGBDEnv(args.task, args.scene, tuple(args.cameras), args.height, args.width)
-    physics_only = AlohaRGBDEnv(
-        args.task, args.scene, tuple(args.cameras), args.height, args.width, render_observations=False
-    )
+    size = {"scene": args.scene, "cameras": tuple(args.cameras), "height": args.height, "width": args.width}
+    rgbd = AlohaRGBDEnv(args.task, **size)
+    physics_only = AlohaRGBDEnv(args.task, **size, render_observations=False)
     try:
         results = {
             "stock gym-aloha (3 x 480x640 RGB)": steps_per_second(stock, args.stock_steps),

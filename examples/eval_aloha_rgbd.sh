@@ -11,7 +11,7 @@
 #   SIZE=120x160                      image size the policy was trained at (120x160 or 480x640)
 #   N_EPISODES=50 BATCH_SIZE=2        episodes per scene; BATCH_SIZE > 1 runs async vector envs
 #   OUT=outputs/eval_aloha_rgbd       results go to $OUT/<name>/<task id>/<scene>/eval_info.json
-# Headless machines: the plugin picks MUJOCO_GL=egl when MUJOCO_GL is unset and there is no display.
+# Headless machines: the env picks MUJOCO_GL=egl when MUJOCO_GL is unset and there is no display.
 set -euo pipefail
 
 if [[ $# -lt 2 ]]; then

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import matplotlib  # noqa: I001
 
-import lerobot_focal.envs  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
+import lerobot_focal.envs.headless_gl  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -45,7 +45,9 @@ def main() -> None:
     frames = {}
     for task in TASKS:
         for scene in SCENES:
-            env = AlohaRGBDEnv(task, scene, (args.camera,), args.height, args.width)
+            env = AlohaRGBDEnv(
+                task, scene=scene, cameras=(args.camera,), height=args.height, width=args.width
+            )
             obs, _ = env.reset(seed=args.seed)
             frames[task, scene] = (obs["pixels"][args.camera], obs[depth_key(args.camera)])
             env.close()

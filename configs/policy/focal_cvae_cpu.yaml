@@ -18,7 +18,6 @@ policy:
   dim_feedforward: 1024
   mfa_dim_feedforward: 512
   encoder_dim_feedforward: 512
-  rpe_table_size: [4, 5]
   focal_downsample_factor: 2
   focal_min_points: 16  # the 4x5 maps are sampled at r = 1
   saliency_factor: 5.0

@@ -17,7 +17,6 @@ policy:
   dim_feedforward: 3200
   mfa_dim_feedforward: 1024
   encoder_dim_feedforward: 1024
-  rpe_table_size: [15, 20]
   focal_downsample_factor: 2
   saliency_factor: 5.0
   saliency_sites: [vae_encoder, encoder, decoder_self, decoder_cross]  # the paper: encoder and decoder

@@ -28,7 +28,7 @@ def test_flags_build_the_intended_policy(name):
         )
         # Without MFA the encoder is exactly as deep as ACT's.
         assert policy.n_encoder_layers_without_mfa == CPU.size.n_encoder_layers
-        assert tuple(policy.rpe_table_size) == (4, 5)  # 120x160 -> ResNet map 4x5
+        assert policy.rpe_table_size is None  # derived from the frames by validate_features()
     else:
         assert policy.n_encoder_layers == CPU.size.n_encoder_layers
 

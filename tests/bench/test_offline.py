@@ -10,7 +10,7 @@ from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.offline import FRAME_STRIDE, heldout_action_l1, heldout_frames, offline_curve
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 from lerobot_focal.policy.processor_focal_cvae import make_focal_cvae_pre_post_processors
-from tests.policy.tiny import make_config
+from tests.policy.tiny import make_batch, make_config
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
 EPISODES, FRAMES, FPS = 2, 20, 50
@@ -109,3 +109,20 @@ def test_offline_curve_scores_every_numbered_checkpoint(setup):
     rgb_only = offline_curve(train_dir, root, reads_depth=False, max_frames=2)
     assert rgb_only["action_l1_depth_blanked"] == [None, None]
     assert heldout_frames(40, max_frames=3) == [0, 20, 35]  # spread over both episodes
+
+
+def test_load_checkpoint_applies_config_overrides_before_the_policy_is_built(setup):
+    _, _, _, trained = setup
+    policy, _, _ = load_checkpoint(trained, n_action_steps=1)
+    assert policy.config.n_action_steps == 1 and policy.config.chunk_size == 10
+    calls = []
+    predict = policy.predict_action_chunk
+    policy.predict_action_chunk = lambda batch: calls.append(1) or predict(batch)
+    batch = make_batch(policy.config, batch_size=1, with_action=False)
+    for _ in range(3):
+        policy.select_action(batch)
+    assert len(calls) == 3  # the queue reset() built holds one action: the model runs every step
+    with pytest.raises(ValueError, match="n_action_steps"):
+        load_checkpoint(trained, n_action_steps=11)  # checked by the config like any other value
+    with pytest.raises(TypeError, match="no_such_field"):
+        load_checkpoint(trained, no_such_field=1)

@@ -1,2 +1,2 @@
 # Choose MuJoCo's EGL backend (on a headless machine) before any test module imports MuJoCo.
-import lerobot_focal.envs  # noqa: F401
+import lerobot_focal.envs.headless_gl  # noqa: F401

@@ -1,6 +1,7 @@
 """`lerobot-eval` on `--env.type=aloha_rgbd` with a randomly initialised focal_cvae (RGB + depth inputs)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -30,7 +31,9 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
         *TINY_POLICY_FLAGS,
         "--policy.use_depth=true",  # fail loudly if the env's depth does not reach the policy
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    # A fresh shell on a headless machine: no GL backend chosen, the env module must choose EGL itself.
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     info = json.loads((out_dir / "eval_info.json").read_text())
     metrics = info["per_task"][0]["metrics"]

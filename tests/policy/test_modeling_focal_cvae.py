@@ -8,7 +8,7 @@ import torch
 
 from lerobot_focal.policy.configuration_focal_cvae import SALIENCY_SITES, FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
-from tests.policy.tiny import STATE_DIM, make_batch, make_config
+from tests.policy.tiny import STATE_DIM, make_batch, make_config, make_features
 
 
 def test_training_step_backward_reaches_every_block(tiny_config):
@@ -288,6 +288,32 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path, tiny_config):
     loaded = FocalCVAEPolicy.from_pretrained(tmp_path)
     batch = make_batch(tiny_config, with_action=False)
     assert torch.equal(policy.predict_action_chunk(batch), loaded.predict_action_chunk(batch))
+
+
+def test_rpe_table_size_is_derived_from_the_frames_and_round_trips(tmp_path):
+    config = make_config(rpe_table_size=None)  # 96x128 frames
+    policy = FocalCVAEPolicy(config)
+    assert config.rpe_table_size == (3, 4)  # ceil(H / 32), ceil(W / 32)
+    policy.save_pretrained(tmp_path)
+    loaded = FocalCVAEPolicy.from_pretrained(tmp_path)
+    assert loaded.config.rpe_table_size == (3, 4)
+    batch = make_batch(config, with_action=False)
+    assert torch.equal(policy.predict_action_chunk(batch), loaded.predict_action_chunk(batch))
+
+    for hw, dilation, expected in (
+        ((120, 160), False, (4, 5)),
+        ((480, 640), False, (15, 20)),
+        ((96, 128), True, (6, 8)),
+    ):
+        config = make_config(rpe_table_size=None, replace_final_stride_with_dilation=dilation)
+        config.input_features = make_features(hw=hw)
+        config.validate_features()
+        assert config.rpe_table_size == expected
+    explicit = make_config(rpe_table_size=[15, 20])
+    explicit.validate_features()
+    assert explicit.rpe_table_size == (15, 20)  # an explicit value is kept (as a tuple)
+    with pytest.raises(ValueError, match="rpe_table_size"):
+        FocalCVAEConfig(rpe_table_size=(0, 4))
 
 
 def test_loading_another_policy_type_is_refused(tmp_path):

@@ -70,7 +70,6 @@ class Contender:
         flags += self.extra_flags
         if self.policy_type == "act":
             return [*flags, f"--policy.n_encoder_layers={size.n_encoder_layers}"]
-        map_hw = (-(-preset.height // 32), -(-preset.width // 32))  # ResNet stride 32, ceil
         return [
             *flags,
             f"--policy.depth_backbone={size.backbone}",
@@ -81,7 +80,6 @@ class Contender:
             f"--policy.n_encoder_layers_without_mfa={size.n_encoder_layers}",
             f"--policy.mfa_dim_feedforward={size.mfa_dim_feedforward}",
             f"--policy.encoder_dim_feedforward={size.encoder_dim_feedforward}",
-            f"--policy.rpe_table_size=[{map_hw[0]},{map_hw[1]}]",
             f"--policy.depth_downsample={size.depth_downsample}",
             *(f"--policy.{name}={_flag_value(value)}" for name, value in self.focal_settings(preset).items()),
         ]

@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from lerobot_focal.bench.contenders import DatasetView
 from lerobot_focal.envs.depth_codec import depth_to_rgb8
+from lerobot_focal.video_backend import quiet_backend_probe, video_backend
 
 logger = logging.getLogger(__name__)
 DEPTH_SUFFIX = "_depth"
@@ -47,14 +48,15 @@ def ensure_view(recording: Path, view: DatasetView) -> Path:
         shutil.rmtree(partial)  # our own half-built view from an interrupted run, never user data
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    source = LeRobotDataset(repo_id_for(recording), root=recording)
+    source = LeRobotDataset(repo_id_for(recording), root=recording, video_backend=video_backend())
     depth_keys = [k for k in source.meta.video_keys if k.endswith(DEPTH_SUFFIX)]
     if not depth_keys:
         raise ValueError(f"{recording} has no `<cam>_depth` stream to build the {view!r} view from.")
     if view == "rgb":
         from lerobot.datasets.dataset_tools import remove_feature
 
-        remove_feature(source, depth_keys, output_dir=partial, repo_id=repo_id_for(dst))
+        with quiet_backend_probe():  # it opens its result without a backend; we never decode through it
+            remove_feature(source, depth_keys, output_dir=partial, repo_id=repo_id_for(dst))
     else:
         _write_depth_rgb_view(source, depth_keys, partial, repo_id_for(dst))
     partial.rename(dst)
@@ -75,8 +77,11 @@ def _write_depth_rgb_view(source, depth_keys: list[str], root: Path, repo_id: st
         source.repo_id,
         root=source.root,
         delta_timestamps={k: [i / fps for i in range(_BLOCK)] for k in features},
+        video_backend=video_backend(),
     )
-    view = LeRobotDataset.create(repo_id, fps=fps, features=features, root=root, use_videos=True)
+    view = LeRobotDataset.create(
+        repo_id, fps=fps, features=features, root=root, use_videos=True, video_backend=video_backend()
+    )
     for ep in tqdm(range(source.meta.total_episodes), desc=f"depth-as-RGB view {root.name}", unit="episode"):
         start = int(source.meta.episodes["dataset_from_index"][ep])
         stop = int(source.meta.episodes["dataset_to_index"][ep])

@@ -5,6 +5,7 @@ LeRobot's own `rollout` with its per-step policy callback, so observations reach
 same env and policy processors as in the evaluation.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -14,13 +15,23 @@ import torch
 from lerobot_focal.bench.efficiency import inference_cost, train_step_time
 
 
-def load_checkpoint(path: Path):
-    """(policy, preprocessor, postprocessor) from a `pretrained_model` folder."""
+def load_checkpoint(path: Path, **config_overrides):
+    """(policy, preprocessor, postprocessor) from a `pretrained_model` folder, on the CPU.
+
+    Args:
+        path: the `pretrained_model` folder.
+        **config_overrides: fields of the saved config to replace before the policy is built (checked
+            by the config as any other value), e.g. `n_action_steps=1`: the policy's `reset()` sizes its
+            action queue from it.
+
+    Raises:
+        TypeError: an override names no field of the checkpoint's config.
+    """
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
     config = PreTrainedConfig.from_pretrained(path)
-    config.device = "cpu"
+    config = dataclasses.replace(config, device="cpu", **config_overrides)
     policy = get_policy_class(config.type).from_pretrained(path, config=config)
     pre, post = make_pre_post_processors(
         config, pretrained_path=str(path), preprocessor_overrides={"device_processor": {"device": "cpu"}}
@@ -42,16 +53,12 @@ def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
     Returns per step the depth share of the decoder's cross-attention (all rows, and active rows only),
     the uniform share for the token counts, and the env reward.
     """
-    from collections import deque
-
     from lerobot.scripts.lerobot_eval import rollout
 
-    policy, pre, post = load_checkpoint(checkpoint)
+    # Query the model at every step so the share is known per step; one action of each chunk is used.
+    policy, pre, post = load_checkpoint(checkpoint, n_action_steps=1)
     if policy.config.type != "focal_cvae" or not policy.config.depth_enabled:
         raise ValueError(f"The attention episode needs an RGB-D focal_cvae checkpoint. Got {checkpoint}.")
-    # Query the model at every step so the share is known per step; one action of each chunk is used.
-    policy.config.n_action_steps = 1
-    policy._action_queue = deque([], maxlen=1)
     env = env_config.create_envs(1, use_async_envs=False)["aloha_rgbd"][0]
     env_pre, env_post = env_config.get_env_processors()
     shares: list[float] = []

@@ -24,6 +24,7 @@ import torch
 
 from lerobot_focal.bench.datasets import DEPTH_SUFFIX, repo_id_for
 from lerobot_focal.bench.measure import load_checkpoint
+from lerobot_focal.video_backend import video_backend
 
 FRAME_STRIDE = 5
 _IMAGE_PREFIX = "observation.images."
@@ -73,6 +74,7 @@ def load_heldout_frames(
         root=dataset_root,
         delta_timestamps=resolve_delta_timestamps(policy_config, meta),
         return_uint8=True,  # as lerobot-train reads it; scaled to [0, 1] in `_to_float`
+        video_backend=video_backend(),
     )
     frames = heldout_frames(len(dataset), max_frames)
     batches = [

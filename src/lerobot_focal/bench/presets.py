@@ -88,6 +88,10 @@ class BenchPreset:
     heldout_seed: int = 10_000
     # Checkpoints saved per training run (--save_freq = steps // curve_points): the points of the curve.
     curve_points: int = 8
+    # Held-out frames scored per checkpoint (spread evenly over every 5th frame; None = all of those).
+    # 200 frames x 50 actions x 14 joints = 140k action entries; a focal_cvae checkpoint takes about
+    # 30 s on one core at 120x160 (normal and depth-blanked).
+    offline_frames: int | None = 200
 
     def runs(
         self,

@@ -95,6 +95,11 @@ def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> Non
         ax.set_ylabel("held-out action L1 (normalised)")
         ax.set_title(f"{TASK_LABELS.get(TASK_IDS.get(task, task), task)}: held-out demonstrations")
         ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
+def _save_figure(fig, path: Path) -> None:
+    """Write `fig` to `path` (PNG, 120 dpi) and free it."""
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -127,9 +132,7 @@ def plot_phase_success(rows: list[dict], path: Path) -> None:
         ax.set_ylabel(f"{final} (%)")
         ax.set_title(f"{TASK_LABELS[task]}: {final}, 95% Wilson interval")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(fig, path)
 
 
 def plot_attention(episodes: list[dict], path: Path) -> None:
@@ -149,9 +152,7 @@ def plot_attention(episodes: list[dict], path: Path) -> None:
         ax.set_ylabel("attention share (%)")
         ax.set_title(f"{ep['scene']} (episode max reward {ep['max_reward']:.0f})")
         ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(fig, path)
 
 
 def attention_table(episodes: list[dict]) -> str:

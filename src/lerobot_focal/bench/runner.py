@@ -26,6 +26,7 @@ from tqdm import tqdm
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.presets import TASK_IDS, BenchPreset, Run
+from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)
 BIN = Path(sys.executable).parent
@@ -206,6 +207,7 @@ class Benchmark:
                     f"--config_path={config}",
                     "--resume=true",
                     f"--steps={p.steps}",
+                    video_backend_flag(),
                 ]
             else:
                 if out.exists():  # an attempt that died before its first checkpoint: keep it for its log
@@ -214,6 +216,7 @@ class Benchmark:
                     str(BIN / "lerobot-train"),
                     f"--dataset.repo_id={repo_id_for(dataset)}",
                     f"--dataset.root={dataset}",
+                    video_backend_flag(),
                     f"--output_dir={out}",
                     f"--steps={p.steps}",
                     f"--batch_size={p.batch_size}",

@@ -7,8 +7,8 @@ recorder         rendered replay in the `aloha_rgbd` env, one LeRobotDataset per
 store            crash-safe shards and their merge into the final dataset
 session          one resumable, optionally parallel recording run
 
-Importing the package first imports `lerobot_focal.envs`, which selects EGL on a display-less machine
-before dm_control loads MuJoCo's GL bindings.
+Importing the package first imports `lerobot_focal.envs.headless_gl`, which selects EGL on a display-less
+machine before dm_control loads MuJoCo's GL bindings.
 """
 
-import lerobot_focal.envs  # noqa: F401
+import lerobot_focal.envs.headless_gl  # noqa: F401

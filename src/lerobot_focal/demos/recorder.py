@@ -46,6 +46,7 @@ from lerobot_focal.envs.configuration_aloha_rgbd import (
     depth_key,
 )
 from lerobot_focal.envs.phases import INSERTION, TRANSFER_CUBE
+from lerobot_focal.video_backend import video_backend
 
 logger = logging.getLogger(__name__)
 
@@ -216,6 +217,7 @@ class EpisodeRecorder:
             root=shard_root,
             robot_type=ROBOT_TYPE,
             use_videos=True,
+            video_backend=video_backend(),
             depth_encoder=depth_encoder(),
             # Encode while rendering instead of writing PNGs first. The queue holds a whole episode,
             # so LeRobot's streaming encoder never drops a frame however slow the encoder is.

@@ -27,9 +27,11 @@ forearm_roll, wrist_angle, wrist_rotate, gripper, then the same for the right ar
 and `phase` (number of the paper's phases reached so far, 0-3; see `phases`).
 """
 
-# The package's __init__ has already chosen EGL on a headless machine before MuJoCo is imported here.
 from __future__ import annotations
 
+import lerobot_focal.envs.headless_gl  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
+
+# isort: split
 import weakref
 from typing import Any
 
@@ -108,11 +110,11 @@ class AlohaRGBDEnv(gym.Env):
     def __init__(
         self,
         task: str = TRANSFER_CUBE,
+        *,
         scene: str = "normal",
         cameras: tuple[str, ...] | list[str] = ("top",),
         height: int = 480,
         width: int = 640,
-        *,
         episode_length: int = 400,
         depth_min_m: float = 0.1,
         depth_max_m: float = 3.0,

@@ -13,6 +13,9 @@ uses. `depth_to_millimetres` turns it into LeRobot's depth-camera convention: ui
 Axis legend: H - image height, W - image width.
 """
 
+import lerobot_focal.envs.headless_gl  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
+
+# isort: split
 import atexit
 import weakref
 

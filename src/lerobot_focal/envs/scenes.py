@@ -22,6 +22,9 @@ contacts; the model's statistics (extent, centre) are pinned to gym-aloha's so t
 hence the depth stay identical.
 """
 
+import lerobot_focal.envs.headless_gl  # noqa: F401  (EGL on a headless machine, before MuJoCo loads)
+
+# isort: split
 from dataclasses import dataclass
 
 import mujoco

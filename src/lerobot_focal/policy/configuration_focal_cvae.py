@@ -6,6 +6,7 @@ import it while it parses the command line.
 """
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -118,8 +119,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Feed-forward width inside the MFA blocks.
     mfa_dim_feedforward: int = 1024
     # Size (H, W) of the feature map the relative-position bias table is laid out for; other sizes are
-    # interpolated. (15, 20) is a ResNet map of a 480 x 640 frame.
-    rpe_table_size: tuple[int, int] = (15, 20)
+    # interpolated. None: the RGB trunk's map of the input frames, set by `validate_features()` to
+    # (ceil(H / s), ceil(W / s)) with the trunk's stride s = 32 (16 with
+    # `replace_final_stride_with_dilation`), e.g. (15, 20) for 480 x 640 frames and (4, 5) for 120 x 160.
+    rpe_table_size: tuple[int, int] | None = None
 
     # Saliency attention (III.C): u = saliency_factor * ceil(ln L_Q) queries get full attention.
     saliency_factor: float = 5.0
@@ -211,6 +214,14 @@ class FocalCVAEConfig(PreTrainedConfig):
                 f"`depth_max_valid` must be > `depth_min_valid`. Got depth_max_valid={self.depth_max_valid!r}, "
                 f"depth_min_valid={self.depth_min_valid!r}."
             )
+        if self.rpe_table_size is not None:
+            self.rpe_table_size = tuple(self.rpe_table_size)
+            if len(self.rpe_table_size) != 2 or not all(
+                isinstance(n, int) and n >= 1 for n in self.rpe_table_size
+            ):
+                raise ValueError(
+                    f"`rpe_table_size` must be None or two integers (H, W) >= 1. Got {self.rpe_table_size!r}."
+                )
         if self.focal_min_points < 1:
             raise ValueError(f"`focal_min_points` must be >= 1. Got {self.focal_min_points!r}.")
         if not 0.0 <= self.modality_dropout < 0.5:
@@ -265,8 +276,16 @@ class FocalCVAEConfig(PreTrainedConfig):
     def encoder_feedforward_width(self) -> int:
         return self.encoder_dim_feedforward if self.use_mfa else self.dim_feedforward
 
+    @property
+    def backbone_stride(self) -> int:
+        """Output stride of the ResNet trunks: 32, or 16 with `replace_final_stride_with_dilation`."""
+        return 16 if self.replace_final_stride_with_dilation else 32
+
     def validate_features(self) -> None:
-        """Check the input/output features against the switches; raises ValueError naming what is wrong."""
+        """Check the input/output features against the switches; raises ValueError naming what is wrong.
+
+        Also resolves `rpe_table_size=None` to the RGB trunk's feature map size of the input frames.
+        """
         if not self.rgb_features:
             raise ValueError(
                 "focal_cvae needs at least one RGB camera `observation.images.<cam>` among the input "
@@ -284,6 +303,10 @@ class FocalCVAEConfig(PreTrainedConfig):
         for key, ft in self.rgb_features.items():
             if ft.shape[0] != 3:
                 raise ValueError(f"`{key}` must have 3 channels (C, H, W). Got shape {tuple(ft.shape)}.")
+        if self.rpe_table_size is None:
+            _, height, width = next(iter(shapes))
+            stride = self.backbone_stride
+            self.rpe_table_size = (math.ceil(height / stride), math.ceil(width / stride))
         if self.use_depth and not self.depth_features:
             raise ValueError(
                 "`use_depth=True` needs a depth stream `observation.images.<cam>_depth` for a camera; the "

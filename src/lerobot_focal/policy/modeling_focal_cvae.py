@@ -5,6 +5,7 @@ whose encoder and decoder use saliency (top-u query) attention, with ACT-style a
 card); `FocalCVAE` is the network; the attention blocks live in `lerobot_focal.policy.layers`.
 """
 
+import dataclasses
 from collections import deque
 from typing import NamedTuple
 
@@ -22,10 +23,18 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_focal.policy.configuration_focal_cvae import DEPTH_SUFFIX, OBS_VELOCITY, FocalCVAEConfig
+from lerobot_focal.policy.input_checks import (
+    check_action_chunk,
+    check_camera_frames,
+    check_depth_matches_rgb,
+    refuse_non_finite_actions,
+    refuse_non_finite_loss,
+)
+from lerobot_focal.policy.layers.attention import DenseAttention, InnerAttention
 from lerobot_focal.policy.layers.backbones import ResNetTrunk
 from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
-from lerobot_focal.policy.layers.saliency_attention import DenseAttention, SaliencyAttention
-from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer
+from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
+from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer, LayerSpec
 
 PAPER_CITATION = """@article{shen2025focalcvae,
   title   = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
@@ -67,6 +76,11 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         config.validate_features()
         self.config = config
         self.model = FocalCVAE(config)
+        # (C, H, W) of every camera the network reads: the inference contract (the policy does not resize).
+        self.camera_shapes = {
+            key: tuple(config.input_features[key].shape)
+            for key in (*self.model.rgb_keys, *self.model.depth_keys)
+        }
         self.temporal_ensembler = (
             ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
             if config.temporal_ensemble_coeff is not None
@@ -91,7 +105,7 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         """One action (B, action_dim) per call; the model runs when the queue is empty (or every step with
         temporal ensembling)."""
         self.eval()
-        self._check_inference_inputs(batch)
+        check_camera_frames(batch, self.camera_shapes)
         if self.temporal_ensembler is not None:
             return self.temporal_ensembler.update(self.predict_action_chunk(batch))
         if not self._action_queue:
@@ -107,93 +121,20 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         resize), TypeError for a non-float frame, and RuntimeError instead of returning non-finite actions.
         """
         self.eval()
-        self._check_inference_inputs(batch)
+        check_camera_frames(batch, self.camera_shapes)
         out = self.model(batch, need_attention=self.config.track_modality_attention)
-        if not bool(torch.isfinite(out.actions).all()):
-            bad = int((~torch.isfinite(out.actions)).sum())
-            raise RuntimeError(
-                f"focal_cvae predicted non-finite actions ({bad} of {out.actions.numel()} values NaN/inf); "
-                f"refusing to return them. {self._diagnose_non_finite(batch)}"
-            )
+        refuse_non_finite_actions(out.actions, policy=self, batch=batch)
         self.last_modality_attention = out.modality_attention
         return out.actions
 
-    def _check_inference_inputs(self, batch: dict[str, Tensor]) -> None:
-        """Every camera the network reads must be a float (B, C, H, W) tensor with the configured (C, H, W)."""
-        for key in (*self.model.rgb_keys, *self.model.depth_keys):
-            expected = tuple(self.config.input_features[key].shape)
-            if key not in batch:
-                raise ValueError(
-                    f"`{key}` is missing from the batch: the policy was configured with it, shape (C, H, W) "
-                    f"= {expected}. Got keys {sorted(batch)}."
-                )
-            value = batch[key]
-            if not isinstance(value, Tensor):
-                raise TypeError(
-                    f"`{key}` must be a torch.Tensor (B, C, H, W). Got {type(value).__name__}: pass "
-                    "observations through the policy's preprocessor, which converts numpy arrays and dtypes."
-                )
-            got = tuple(value.shape)
-            if value.ndim != 4 or got[1:] != expected:
-                hint = ""
-                if got == expected:
-                    hint = " It has no batch axis: add one (x[None]) or use the policy's preprocessor."
-                elif value.ndim == 4 and got[1:] == (*expected[1:], expected[0]):
-                    hint = " It looks channel-last (B, H, W, C): permute it to (B, C, H, W)."
-                raise ValueError(
-                    f"`{key}`: the policy was configured for frames of shape (C, H, W) = {expected}, expected "
-                    f"a batch (B, {', '.join(map(str, expected))}); received shape {got}. The policy does not "
-                    f"resize: resize or crop the camera frames to {expected[1]}x{expected[2]}, or train at "
-                    f"the camera's resolution.{hint}"
-                )
-            if not value.is_floating_point():
-                raise TypeError(
-                    f"`{key}` is {value.dtype}; the network takes normalised float frames. Pass observations "
-                    "through the policy's preprocessor: it converts uint8 RGB and integer depth, imputes "
-                    "invalid depth and normalises."
-                )
-
-    def _diagnose_non_finite(self, batch: dict[str, Tensor]) -> str:
-        """Which of the likely causes of a non-finite output holds: non-finite weights, or inputs."""
-        bad_weights = [
-            name
-            for name, tensor in (*self.named_parameters(), *self.named_buffers())
-            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())
-        ]
-        bad_inputs = [
-            key
-            for key, value in batch.items()
-            if isinstance(value, Tensor)
-            and value.is_floating_point()
-            and not bool(torch.isfinite(value).all())
-        ]
-        causes = "Likely causes: corrupted (NaN/inf) weights, or non-finite inputs."
-        found = []
-        if bad_weights:
-            found.append(
-                f"Detected non-finite weights in {len(bad_weights)} tensor(s), e.g. {bad_weights[:3]}: the "
-                "checkpoint is corrupted or training diverged; load a clean checkpoint."
-            )
-        if bad_inputs:
-            found.append(
-                f"Detected non-finite inputs in {sorted(bad_inputs)}: check the sensors and the "
-                "preprocessor (it imputes invalid depth; RGB, state and velocity must be finite)."
-            )
-        if not found:
-            found.append(
-                "Weights and inputs are all finite, so the network overflowed: inputs far outside the "
-                "training range (wrong units or normalisation?)."
-            )
-        return " ".join([causes, *found])
-
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon."""
-        action_dim = self.config.action_feature.shape[0]
-        if ACTION not in batch or batch[ACTION].shape[-1] != action_dim:
-            found = tuple(batch[ACTION].shape) if ACTION in batch else "no `action` key"
-            raise ValueError(
-                f"`{ACTION}` must be (B, chunk_size={self.config.chunk_size}, {action_dim}). Got {found}."
-            )
+        check_action_chunk(
+            batch,
+            action_key=ACTION,
+            chunk_size=self.config.chunk_size,
+            action_dim=self.config.action_feature.shape[0],
+        )
         if self.training and self.config.modality_dropout > 0 and self.model.depth_keys:
             batch = self._drop_modalities(batch)
         out = self.model(batch)
@@ -211,13 +152,11 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             kld = (-0.5 * (1 + out.log_sigma_x2 - out.mu.pow(2) - out.log_sigma_x2.exp())).sum(-1).mean()
             loss_dict["kld_loss"] = kld.item()
             loss = loss + self.config.kl_weight * kld
-        if not bool(torch.isfinite(loss)):
-            terms = ", ".join(f"{name}={value}" for name, value in loss_dict.items())
-            raise RuntimeError(
-                f"focal_cvae training loss is non-finite ({loss.item()}): {terms} "
-                f"(reconstruction_weight={self.config.reconstruction_weight}, "
-                f"kl_weight={self.config.kl_weight}). {self._diagnose_non_finite(batch)}"
-            )
+        weights = {
+            "reconstruction_weight": self.config.reconstruction_weight,
+            "kl_weight": self.config.kl_weight,
+        }
+        refuse_non_finite_loss(loss, loss_dict, weights=weights, policy=self, batch=batch)
         return loss, loss_dict
 
     def _drop_modalities(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
@@ -255,7 +194,7 @@ def _is_backbone(param_name: str) -> bool:
     return param_name.startswith(("model.vision.rgb_backbone", "model.vision.depth_backbone"))
 
 
-def _inner_attention(config: FocalCVAEConfig, site: str) -> nn.Module:
+def _inner_attention(config: FocalCVAEConfig, site: str) -> InnerAttention:
     """Saliency attention where `config.saliency_sites` lists `site`, else dense attention."""
     if config.saliency_at(site):
         return SaliencyAttention(saliency_factor=config.saliency_factor, dropout=config.dropout)
@@ -302,7 +241,7 @@ class RGBDTokenizer(nn.Module):
                 downsample_factor=config.focal_downsample_factor,
                 offset_range_factor=config.focal_offset_range_factor,
                 pconv_n_div=config.pconv_n_div,
-                rpe_table_size=tuple(config.rpe_table_size),
+                rpe_table_size=config.rpe_table_size,
                 min_points=config.focal_min_points,
             )
             self.mfa = MixedFocalAttention(
@@ -391,17 +330,18 @@ class FocalCVAE(nn.Module):
         action_dim = config.action_feature.shape[0]
         proprio_dim = state_dim + (config.velocity_feature.shape[0] if self.use_velocity else 0)
 
+        layer_spec = LayerSpec(
+            heads=config.n_heads,
+            dim_feedforward=config.dim_feedforward,
+            activation=config.feedforward_activation,
+            dropout=config.dropout,
+            pre_norm=config.pre_norm,
+        )
+
         def encoder(num_layers: int, dim_feedforward: int, site: str) -> Encoder:
+            spec = dataclasses.replace(layer_spec, dim_feedforward=dim_feedforward)
             layers = [
-                EncoderLayer(
-                    dim,
-                    attention=_inner_attention(config, site),
-                    heads=config.n_heads,
-                    dim_feedforward=dim_feedforward,
-                    activation=config.feedforward_activation,
-                    dropout=config.dropout,
-                    pre_norm=config.pre_norm,
-                )
+                EncoderLayer(dim, attention=_inner_attention(config, site), spec=spec)
                 for _ in range(num_layers)
             ]
             return Encoder(layers, dim=dim, pre_norm=config.pre_norm)
@@ -431,11 +371,7 @@ class FocalCVAE(nn.Module):
                 dim,
                 self_attention=_inner_attention(config, "decoder_self"),
                 cross_attention=_inner_attention(config, "decoder_cross"),
-                heads=config.n_heads,
-                dim_feedforward=config.dim_feedforward,
-                activation=config.feedforward_activation,
-                dropout=config.dropout,
-                pre_norm=config.pre_norm,
+                spec=layer_spec,
             )
             for _ in range(config.n_decoder_layers)
         )
@@ -481,7 +417,7 @@ class FocalCVAE(nn.Module):
         """Batch keys: `observation.images.<cam>` (B,3,H,W), `observation.images.<cam>_depth` (B,1,H,W)
         when depth is on, `observation.state` (B,S), `observation.velocity` (B,S) if configured, and in
         training `action` (B,k,A) with `action_is_pad` (B,k)."""
-        self._check_images(batch)
+        check_depth_matches_rgb(batch, self.rgb_keys, self.depth_keys)
         state = batch[OBS_STATE]
         batch_size = state.shape[0]
         if self.config.use_vae and self.training:
@@ -515,15 +451,6 @@ class FocalCVAE(nn.Module):
         actions = self.action_head(self.decoder_norm(x))
         share = self._modality_share(cross_weights, cross_active, visual.is_depth) if need_attention else None
         return FocalCVAEOutput(actions, mu, log_sigma_x2, share)
-
-    def _check_images(self, batch: dict[str, Tensor]) -> None:
-        for rgb_key, depth_key in zip(self.rgb_keys, self.depth_keys, strict=False):
-            rgb, depth = batch[rgb_key], batch[depth_key]
-            if depth.shape[-2:] != rgb.shape[-2:] or depth.shape[-3] != 1:
-                raise ValueError(
-                    f"`{depth_key}` must be (B, 1, H, W) with the H, W of `{rgb_key}` {tuple(rgb.shape)}. "
-                    f"Got {tuple(depth.shape)}."
-                )
 
     @staticmethod
     def _modality_share(

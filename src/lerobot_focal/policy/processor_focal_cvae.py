@@ -15,8 +15,9 @@ they were distances would feed the network the largest-magnitude inputs of the i
 loss. Imputing the dataset's mean depth makes them exactly 0 after normalisation - a neutral value.
 """
 
+import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -59,9 +60,21 @@ def _as_real_tensor(key: str, value: Any) -> tuple[torch.Tensor, str]:
     return torch.from_numpy(converted), kind
 
 
+class _ValueStep(ObservationProcessorStep):
+    """An observation step that changes values only: features pass unchanged; its config is its fields."""
+
+    def get_config(self) -> dict[str, Any]:
+        return {f.name: copy.copy(getattr(self, f.name)) for f in fields(self)}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
 @ProcessorStepRegistry.register(name="focal_cvae_input_dtypes")
 @dataclass
-class ConvertInputDtypesProcessorStep(ObservationProcessorStep):
+class ConvertInputDtypesProcessorStep(_ValueStep):
     """Convert every policy input, torch tensor or numpy array of any real dtype, to a float32 tensor.
 
     The one place where dtypes are interpreted, before batching, imputation and normalisation:
@@ -129,23 +142,10 @@ class ConvertInputDtypesProcessorStep(ObservationProcessorStep):
             )
         return rgb if low >= 0.0 and high <= 1.0 else rgb.clamp(0.0, 1.0)  # no copy when in range
 
-    def get_config(self) -> dict[str, Any]:
-        return {
-            "rgb_keys": list(self.rgb_keys),
-            "depth_keys": list(self.depth_keys),
-            "other_keys": list(self.other_keys),
-            "rgb_range_slack": self.rgb_range_slack,
-        }
-
-    def transform_features(
-        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
-    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
-        return features
-
 
 @ProcessorStepRegistry.register(name="focal_cvae_impute_invalid_depth")
 @dataclass
-class ImputeInvalidDepthProcessorStep(ObservationProcessorStep):
+class ImputeInvalidDepthProcessorStep(_ValueStep):
     """Replace invalid depth pixels (<= `min_valid_depth`, > `max_valid_depth` or non-finite) by a
     per-stream fill value.
 
@@ -171,22 +171,10 @@ class ImputeInvalidDepthProcessorStep(ObservationProcessorStep):
             observation[key] = torch.where(valid, depth, torch.full_like(depth, fill))
         return observation
 
-    def get_config(self) -> dict[str, Any]:
-        return {
-            "fill_values": dict(self.fill_values),
-            "min_valid_depth": self.min_valid_depth,
-            "max_valid_depth": self.max_valid_depth,
-        }
-
-    def transform_features(
-        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
-    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
-        return features
-
 
 @ProcessorStepRegistry.register(name="focal_cvae_velocity_batch_dim")
 @dataclass
-class AddVelocityBatchDimProcessorStep(ObservationProcessorStep):
+class AddVelocityBatchDimProcessorStep(_ValueStep):
     """Give a single-frame `observation.velocity` (D,) its batch axis, as LeRobot's batch step does for
     `observation.state` (it knows only the state, env-state and image keys)."""
 
@@ -195,11 +183,6 @@ class AddVelocityBatchDimProcessorStep(ObservationProcessorStep):
         if isinstance(velocity, torch.Tensor) and velocity.dim() == 1:
             observation[OBS_VELOCITY] = velocity.unsqueeze(0)
         return observation
-
-    def transform_features(
-        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
-    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
-        return features
 
 
 def _depth_fill_values(

@@ -161,7 +161,9 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
             contender.policy_type == "focal_cvae" and contender.use_depth
         )
         dataset = view_root(bench.heldout_recording(run.task, run.train_scene), contender.view)
-        curve = offline_curve(bench.train_dir(run), dataset, reads_depth=reads_depth)
+        curve = offline_curve(
+            bench.train_dir(run), dataset, reads_depth=reads_depth, max_frames=bench.preset.offline_frames
+        )
         log.parent.mkdir(parents=True, exist_ok=True)
         with log.open("a") as out:
             out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")

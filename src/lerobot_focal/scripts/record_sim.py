@@ -29,6 +29,7 @@ os.environ.setdefault("SVT_LOG", "1")
 os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
 
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
+from lerobot_focal.video_backend import video_backend  # noqa: E402
 
 TASK_CHOICES = ("transfer_cube", "insertion")
 HUB_PATTERNS = ["meta/*", "data/*", "videos/*"]  # the dataset itself, not the recorder's staging area
@@ -176,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         try:
-            LeRobotDataset(repo_id, root=args.root).push_to_hub(allow_patterns=HUB_PATTERNS)
+            dataset = LeRobotDataset(repo_id, root=args.root, video_backend=video_backend())
+            dataset.push_to_hub(allow_patterns=HUB_PATTERNS)
         except OSError as error:  # network and Hub errors (requests' and huggingface_hub's are OSErrors)
             parser.exit(
                 1,

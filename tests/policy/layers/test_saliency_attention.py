@@ -3,10 +3,8 @@ import math
 import pytest
 import torch
 
+from lerobot_focal.policy.layers.attention import AttentionOutput, DenseAttention, MultiHeadAttention
 from lerobot_focal.policy.layers.saliency_attention import (
-    AttentionOutput,
-    DenseAttention,
-    MultiHeadAttention,
     SaliencyAttention,
     num_active_queries,
     saliency_measure,

@@ -19,7 +19,7 @@ resolution): displacements are measured in normalised coordinates over the same 
 Axis legend: b - batch, c - channels, h/w - RGB map size, h'/w' - depth map size, l - tokens.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 from einops import rearrange
@@ -50,16 +50,9 @@ class FocalSpec:
     min_points: int = 16
 
     def build(self, dim: int, *, dropout: float = 0.0) -> FocalAttention:
-        return FocalAttention(
-            dim,
-            heads=self.heads,
-            downsample_factor=self.downsample_factor,
-            offset_range_factor=self.offset_range_factor,
-            pconv_n_div=self.pconv_n_div,
-            rpe_table_size=self.rpe_table_size,
-            dropout=dropout,
-            min_points=self.min_points,
-        )
+        """A `FocalAttention` of width `dim` with these settings (the fields are its keyword arguments)."""
+        settings = {f.name: getattr(self, f.name) for f in fields(self)}
+        return FocalAttention(dim, **settings, dropout=dropout)
 
 
 class FocalBlock(nn.Module):

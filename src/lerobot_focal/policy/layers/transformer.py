@@ -8,16 +8,38 @@ ablation arms.
 Axes: b - batch, l - query tokens, s - key/value tokens, d - model width, h - heads.
 """
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from lerobot.policies.act.modeling_act import get_activation_fn
 from torch import Tensor, nn
 
-from lerobot_focal.policy.layers.saliency_attention import MultiHeadAttention
+from lerobot_focal.policy.layers.attention import InnerAttention, MultiHeadAttention, MultiHeadAttentionOutput
 
 
 def _with_pos(x: Tensor, pos: Tensor | None) -> Tensor:
     return x if pos is None else x + pos
+
+
+def residual(
+    x: Tensor, sublayer: Callable[[Tensor], Tensor], *, norm: nn.Module, dropout: nn.Module, pre_norm: bool
+) -> Tensor:
+    """One residual sublayer: ``x + dropout(f(norm(x)))`` pre-norm, ``norm(x + dropout(f(x)))`` post-norm.
+
+    Args:
+        x: (b, l, d) tokens.
+        sublayer: f, (b, l, d) -> (b, l, d) (an attention or the feed-forward).
+        norm: the sublayer's LayerNorm.
+        dropout: the dropout on the sublayer's output.
+        pre_norm: where the LayerNorm goes (ACT's `pre_norm`; post-norm by default).
+
+    Returns:
+        (b, l, d) tokens.
+    """
+    if pre_norm:
+        return x + dropout(sublayer(norm(x)))
+    return norm(x + dropout(sublayer(x)))
 
 
 class FeedForward(nn.Module):
@@ -34,28 +56,48 @@ class FeedForward(nn.Module):
         return self.linear2(self.dropout(self.activation(self.linear1(x))))
 
 
-class EncoderLayer(nn.Module):
-    """Self-attention + feed-forward with residuals (post-norm unless `pre_norm`)."""
+@dataclass(frozen=True)
+class LayerSpec:
+    """Settings shared by the encoder and decoder layers (ACT's names and defaults).
 
-    def __init__(
-        self,
-        dim: int,
-        *,
-        attention: nn.Module,
-        heads: int = 8,
-        dim_feedforward: int = 3200,
-        activation: str = "relu",
-        dropout: float = 0.1,
-        pre_norm: bool = False,
-    ):
+    Attributes:
+        heads: h, attention heads.
+        dim_feedforward: hidden width of the feed-forward network.
+        activation: its activation (ACT's `get_activation_fn`: "relu", "gelu" or "glu").
+        dropout: dropout on every residual branch and inside the feed-forward network.
+        pre_norm: LayerNorm before each sublayer; False = after the residual sum (ACT's default).
+    """
+
+    heads: int = 8
+    dim_feedforward: int = 3200
+    activation: str = "relu"
+    dropout: float = 0.1
+    pre_norm: bool = False
+
+    def feed_forward(self, dim: int) -> FeedForward:
+        return FeedForward(
+            dim, hidden_dim=self.dim_feedforward, activation=self.activation, dropout=self.dropout
+        )
+
+
+class EncoderLayer(nn.Module):
+    """Self-attention + feed-forward with residuals (post-norm unless `spec.pre_norm`)."""
+
+    def __init__(self, dim: int, *, attention: InnerAttention, spec: LayerSpec | None = None):
+        """Args:
+        dim: d, the token width.
+        attention: the inner attention of the self-attention (dense or saliency).
+        spec: heads, feed-forward, dropout and norm placement; None = defaults.
+        """
         super().__init__()
-        self.self_attn = MultiHeadAttention(dim, heads=heads, attention=attention)
-        self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation=activation, dropout=dropout)
+        spec = spec or LayerSpec()
+        self.self_attn = MultiHeadAttention(dim, heads=spec.heads, attention=attention)
+        self.ff = spec.feed_forward(dim)
         self.norm1 = nn.LayerNorm(dim)
         self.norm2 = nn.LayerNorm(dim)
-        self.dropout1 = nn.Dropout(dropout)
-        self.dropout2 = nn.Dropout(dropout)
-        self.pre_norm = pre_norm
+        self.dropout1 = nn.Dropout(spec.dropout)
+        self.dropout2 = nn.Dropout(spec.dropout)
+        self.pre_norm = spec.pre_norm
 
     def forward(
         self,
@@ -66,22 +108,15 @@ class EncoderLayer(nn.Module):
         always_active: Tensor | None = None,
     ) -> Tensor:
         """x: (b, l, d); pos: (b or 1, l, d); key_padding_mask: (b, l) True = padded -> (b, l, d)."""
-        skip = x
-        if self.pre_norm:
-            x = self.norm1(x)
-        qk = _with_pos(x, pos)
-        x = self.self_attn(qk, qk, x, key_padding_mask=key_padding_mask, always_active=always_active).out
-        x = skip + self.dropout1(x)
-        if self.pre_norm:
-            skip = x
-            x = self.norm2(x)
-        else:
-            x = self.norm1(x)
-            skip = x
-        x = skip + self.dropout2(self.ff(x))
-        if not self.pre_norm:
-            x = self.norm2(x)
-        return x
+
+        def attend(y: Tensor) -> Tensor:
+            qk = _with_pos(y, pos)
+            return self.self_attn(
+                qk, qk, y, key_padding_mask=key_padding_mask, always_active=always_active
+            ).out
+
+        x = residual(x, attend, norm=self.norm1, dropout=self.dropout1, pre_norm=self.pre_norm)
+        return residual(x, self.ff, norm=self.norm2, dropout=self.dropout2, pre_norm=self.pre_norm)
 
 
 class Encoder(nn.Module):
@@ -118,25 +153,27 @@ class DecoderLayer(nn.Module):
         self,
         dim: int,
         *,
-        self_attention: nn.Module,
-        cross_attention: nn.Module,
-        heads: int = 8,
-        dim_feedforward: int = 3200,
-        activation: str = "relu",
-        dropout: float = 0.1,
-        pre_norm: bool = False,
+        self_attention: InnerAttention,
+        cross_attention: InnerAttention,
+        spec: LayerSpec | None = None,
     ):
+        """Args:
+        dim: d, the token width.
+        self_attention, cross_attention: the inner attentions (dense or saliency) of the two attentions.
+        spec: heads, feed-forward, dropout and norm placement; None = defaults.
+        """
         super().__init__()
-        self.self_attn = MultiHeadAttention(dim, heads=heads, attention=self_attention)
-        self.cross_attn = MultiHeadAttention(dim, heads=heads, attention=cross_attention)
-        self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation=activation, dropout=dropout)
+        spec = spec or LayerSpec()
+        self.self_attn = MultiHeadAttention(dim, heads=spec.heads, attention=self_attention)
+        self.cross_attn = MultiHeadAttention(dim, heads=spec.heads, attention=cross_attention)
+        self.ff = spec.feed_forward(dim)
         self.norm1 = nn.LayerNorm(dim)
         self.norm2 = nn.LayerNorm(dim)
         self.norm3 = nn.LayerNorm(dim)
-        self.dropout1 = nn.Dropout(dropout)
-        self.dropout2 = nn.Dropout(dropout)
-        self.dropout3 = nn.Dropout(dropout)
-        self.pre_norm = pre_norm
+        self.dropout1 = nn.Dropout(spec.dropout)
+        self.dropout2 = nn.Dropout(spec.dropout)
+        self.dropout3 = nn.Dropout(spec.dropout)
+        self.pre_norm = spec.pre_norm
 
     def forward(
         self,
@@ -148,28 +185,18 @@ class DecoderLayer(nn.Module):
         need_weights: bool = False,
     ) -> DecoderLayerOutput:
         """x: (b, l, d) queries; memory: (b, s, d); positions broadcastable to them."""
-        skip = x
-        if self.pre_norm:
-            x = self.norm1(x)
-        qk = _with_pos(x, query_pos)
-        x = skip + self.dropout1(self.self_attn(qk, qk, x).out)
-        if self.pre_norm:
-            skip = x
-            x = self.norm2(x)
-        else:
-            x = self.norm1(x)
-            skip = x
-        cross = self.cross_attn(
-            _with_pos(x, query_pos), _with_pos(memory, memory_pos), memory, need_weights=need_weights
-        )
-        x = skip + self.dropout2(cross.out)
-        if self.pre_norm:
-            skip = x
-            x = self.norm3(x)
-        else:
-            x = self.norm2(x)
-            skip = x
-        x = skip + self.dropout3(self.ff(x))
-        if not self.pre_norm:
-            x = self.norm3(x)
-        return DecoderLayerOutput(out=x, cross_weights=cross.weights, cross_active=cross.active)
+        cross: list[MultiHeadAttentionOutput] = []  # the cross-attention's weights, kept for the output
+
+        def attend_queries(y: Tensor) -> Tensor:
+            qk = _with_pos(y, query_pos)
+            return self.self_attn(qk, qk, y).out
+
+        def attend_memory(y: Tensor) -> Tensor:
+            keys = _with_pos(memory, memory_pos)
+            cross.append(self.cross_attn(_with_pos(y, query_pos), keys, memory, need_weights=need_weights))
+            return cross[0].out
+
+        x = residual(x, attend_queries, norm=self.norm1, dropout=self.dropout1, pre_norm=self.pre_norm)
+        x = residual(x, attend_memory, norm=self.norm2, dropout=self.dropout2, pre_norm=self.pre_norm)
+        x = residual(x, self.ff, norm=self.norm3, dropout=self.dropout3, pre_norm=self.pre_norm)
+        return DecoderLayerOutput(out=x, cross_weights=cross[0].weights, cross_active=cross[0].active)

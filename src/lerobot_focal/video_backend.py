@@ -1,0 +1,54 @@
+"""The video decoder LeRobot uses for the datasets we create and open: PyAV, named explicitly.
+
+Without a backend, LeRobot (`get_safe_default_video_backend`) tries torchcodec; where torchcodec is
+installed but cannot load (its FFmpeg or torch build does not match), every call logs the whole loading
+traceback before it falls back to PyAV. Our datasets, and the `lerobot-train` runs the benchmark starts
+(`--dataset.video_backend`), name PyAV instead, and say so once per process. No heavy imports.
+"""
+
+import contextlib
+import functools
+import logging
+from collections.abc import Iterator
+
+VIDEO_BACKEND = "pyav"
+# The logger of LeRobot's `get_safe_default_video_backend`.
+_PROBE_LOGGER = "lerobot.utils.import_utils"
+
+logger = logging.getLogger(__name__)
+
+
+@functools.cache
+def video_backend() -> str:
+    """LeRobot's `video_backend` for our datasets; the first call logs the choice (one line)."""
+    logger.info(
+        "lerobot-focal: datasets decode their videos with %s (LeRobot's torchcodec is not tried).",
+        VIDEO_BACKEND,
+    )
+    return VIDEO_BACKEND
+
+
+def video_backend_flag() -> str:
+    """The `lerobot-train` flag that names the same backend (and logs the choice like `video_backend`)."""
+    return f"--dataset.video_backend={video_backend()}"
+
+
+class _DropTorchcodecProbe(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "torchcodec" not in record.getMessage()
+
+
+@contextlib.contextmanager
+def quiet_backend_probe() -> Iterator[None]:
+    """Within: LeRobot's torchcodec probe logs nothing.
+
+    For LeRobot tools that open a dataset without a backend argument (`dataset_tools.remove_feature`
+    returns one) when we do not decode through that object; the rest of LeRobot's logging is untouched.
+    """
+    probe_logger = logging.getLogger(_PROBE_LOGGER)
+    quiet = _DropTorchcodecProbe()
+    probe_logger.addFilter(quiet)
+    try:
+        yield
+    finally:
+        probe_logger.removeFilter(quiet)
