@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_focal.demos.recorder import RecordingSpec
 from lerobot_focal.demos.rollout import DemoGenerator
+from lerobot_focal.demos.store import RecordingStore
 from lerobot_focal.scripts.record_sim import main
 
 TINY_ARGS = [
@@ -56,6 +58,25 @@ def test_existing_root_with_other_features_exits_untouched(tiny_recording, capsy
         main([*TINY_ARGS[:-4], "--height", "60", "--width", "64", "--root", str(tiny_recording.root)])
     assert exit_info.value.code == 2
     assert "features differ from the request" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_second_recorder_on_a_busy_root_exits_2_without_a_traceback(tmp_path):
+    root = tmp_path / "busy"
+    # The spec TINY_ARGS ask for (seed 0), so only the lock stands in the way.
+    spec = RecordingSpec(task="transfer_cube", scene="normal", cameras=("top",), height=48, width=64)
+    with RecordingStore(root, spec).open():
+        result = subprocess.run(
+            [sys.executable, "-m", "lerobot_focal.scripts.record_sim", *TINY_ARGS, "--root", str(root)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
+    output = result.stdout + result.stderr
+    assert result.returncode == 2, output[-3000:]
+    assert f"error: Another recorder is writing to {str(root)!r}; wait for it to end." in result.stderr
+    assert "Traceback" not in output
 
 
 def _wait_for(predicate, timeout_s: float, what: str) -> None:

@@ -71,3 +71,37 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
     action = post(chunk[:, 0])
     assert action.shape == (1, 14)
     assert 0 < float(policy.last_modality_attention.depth[0]) < 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        (
+            ["--policy.chunk_size=10", "--policy.n_action_steps=20"],
+            "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions). "
+            "Got n_action_steps=20, chunk_size=10.",
+        ),
+        (
+            ["--policy.temporal_ensemble_coeff=0.01", "--policy.n_action_steps=5"],
+            "`n_action_steps` must be 1 with temporal ensembling (the policy is queried every step). "
+            "Got n_action_steps=5, temporal_ensemble_coeff=0.01.",
+        ),
+        (["--policy.depth_downsample=0"], "`depth_downsample` must be >= 1. Got 0."),
+    ],
+    ids=["n_action_steps>chunk_size", "temporal_ensembling", "depth_downsample=0"],
+)
+def test_lerobot_train_prints_why_the_policy_config_is_invalid(flags, expected):
+    # draccus turns our ValueError into "Couldn't instantiate class FocalCVAEConfig ..." and LeRobot
+    # prints only that; the reason must still reach the terminal. Fails before any dataset is read.
+    cmd = [
+        str(BIN / "lerobot-train"),
+        "--policy.type=focal_cvae",
+        "--dataset.repo_id=local/x",
+        "--policy.push_to_hub=false",
+        *flags,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode != 0, output[-3000:]
+    assert expected in output, output[-3000:]

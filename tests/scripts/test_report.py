@@ -7,7 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench.report import build_report, to_markdown, wilson_interval
+from lerobot_focal.bench import runner
+from lerobot_focal.bench.presets import SMOKE, TASK_IDS
+from lerobot_focal.bench.report import build_report, to_markdown, wilson_interval, write_eval_env
+from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.errors import UserError
 from lerobot_focal.scripts.report import main
 
 
@@ -75,13 +79,137 @@ def test_rows_ordered_by_policy_then_scene_and_missing_task(tmp_path):
 
 def test_bad_layout_and_missing_files_are_explained(tmp_path):
     write_eval_info(tmp_path / "act" / "transfer" / "dim", [1])
-    with pytest.raises(ValueError, match=r"<policy>/<task>/<scene>.*AlohaInsertion-v0"):
+    with pytest.raises(UserError, match=r"<policy>/<task>/<scene>.*AlohaInsertion-v0.*--task TASK --scene"):
         build_report([tmp_path])
-    with pytest.raises(FileNotFoundError, match="neither an eval folder"):
+    with pytest.raises(UserError, match="neither an eval folder"):
         build_report([tmp_path / "nope"])
-    with pytest.raises(FileNotFoundError, match="No eval_info.json"):
+    with pytest.raises(UserError, match="No eval_info.json"):
         (tmp_path / "empty").mkdir()
         build_report([tmp_path / "empty"])
+
+
+def _episodes(rows: list[dict], task: str = "AlohaTransferCube-v0") -> int:
+    return next(iter(rows[0]["tasks"][task].values()))["episodes"]
+
+
+def test_one_evaluation_named_twice_counts_once(tmp_path):
+    run = tmp_path / "act" / "AlohaTransferCube-v0" / "dim"
+    write_eval_info(run, [4, 0])
+    assert _episodes(build_report([run])) == 2
+    assert _episodes(build_report([run, run])) == 2  # the same folder twice
+    assert _episodes(build_report([run, tmp_path])) == 2  # a folder and its parent
+    assert _episodes(build_report([run / "eval_info.json", tmp_path / "act" / ".." / "act"])) == 2
+    write_eval_info(tmp_path / "seed1" / "act" / "AlohaTransferCube-v0" / "dim", [4])
+    assert _episodes(build_report([tmp_path, run])) == 3  # another run of the same cell still pools
+
+
+def test_folder_labels_are_checked_against_eval_env(tmp_path):
+    cube = tmp_path / "act" / "AlohaTransferCube-v0" / "dim"
+    write_eval_info(cube, [4])
+    write_eval_env(cube, "AlohaTransferCube-v0", "dim")
+    assert _episodes(build_report([tmp_path])) == 1
+    moved = tmp_path / "act" / "AlohaInsertion-v0" / "dim"  # a cube evaluation under an insertion folder
+    write_eval_info(moved, [4])
+    write_eval_env(moved, "AlohaTransferCube-v0", "dim")
+    with pytest.raises(
+        UserError,
+        match=r"AlohaInsertion-v0/dim/eval_info.json' is labelled task 'AlohaInsertion-v0', scene 'dim' "
+        r"\(by its folders\), but .*eval_env.json' records that it evaluated task 'AlohaTransferCube-v0'",
+    ):
+        build_report([tmp_path])
+    (moved / "eval_env.json").write_text(json.dumps({"task": "AlohaInsertion-v0", "scene": "shadow"}))
+    with pytest.raises(UserError, match="scene 'shadow'"):
+        build_report([moved])
+
+
+def test_invalid_json_names_its_file(tmp_path):
+    run = tmp_path / "act" / "AlohaTransferCube-v0" / "dim"
+    write_eval_info(run, [4])
+    (run / "eval_info.json").write_text('{"per_task": [')
+    with pytest.raises(UserError, match=r"dim/eval_info.json' is not valid JSON"):
+        build_report([tmp_path])
+    (run / "eval_info.json").write_text("[]")
+    with pytest.raises(UserError, match=r"dim/eval_info.json' must hold a JSON object"):
+        build_report([tmp_path])
+    (run / "eval_info.json").write_text('{"per_task": [{"metrics": {}}]}')
+    with pytest.raises(UserError, match=r"dim/eval_info.json' has no `per_task` metrics with `max_rewards`"):
+        build_report([tmp_path])
+    write_eval_info(run, [4])
+    (run / "eval_env.json").write_text("{")
+    with pytest.raises(UserError, match=r"dim/eval_env.json' is not valid JSON"):
+        build_report([tmp_path])
+
+
+def test_plain_lerobot_eval_folder_needs_task_and_scene(tmp_path):
+    plain = tmp_path / "outputs" / "eval" / "2025-06-01" / "12-00-00_aloha_rgbd_focal_cvae"
+    write_eval_info(plain, [3, 4])
+    with pytest.raises(UserError, match=r"--task TASK --scene SCENE \[--policy-label NAME\]"):
+        build_report([plain])
+    rows = build_report([plain], task="AlohaInsertion-v0", scene="normal", policy="focal_cvae")
+    assert [(r["policy"], r["scene"]) for r in rows] == [("focal_cvae", "normal")]
+    assert rows[0]["tasks"]["AlohaInsertion-v0"]["contact"]["successes"] == 2
+    rows = build_report([plain], task="AlohaInsertion-v0", scene="normal")
+    assert rows[0]["policy"] == "12-00-00_aloha_rgbd_focal_cvae"  # default label: the folder's name
+    # Layout folders keep their own labels beside a labelled plain folder.
+    write_eval_info(tmp_path / "act" / "AlohaTransferCube-v0" / "dim", [4])
+    rows = build_report([plain, tmp_path / "act"], task="AlohaInsertion-v0", scene="normal", policy="p")
+    assert [(r["policy"], r["scene"]) for r in rows] == [("act", "dim"), ("p", "normal")]
+    main([str(plain), "--task", "AlohaInsertion-v0", "--scene", "normal", "--json", str(tmp_path / "r.json")])
+    assert json.loads((tmp_path / "r.json").read_text())["rows"][0]["scene"] == "normal"
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(plain), "--task", "AlohaInsertion-v0"])
+    assert exit_info.value.code == 2
+
+
+def test_eval_stage_records_what_it_evaluated(tmp_path, monkeypatch):
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    stage = next(s for s in bench.plan() if s.kind == "eval")
+
+    def fake_lerobot_eval(cmd, log):
+        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        write_eval_info(out, [4])
+
+    monkeypatch.setattr(runner, "run_logged", fake_lerobot_eval)
+    stage.run(tmp_path / "log")
+    assert stage.done()
+    _, label, task, scene = stage.name.split("/")
+    eval_dir = bench.eval_dir(next(r for r in bench.runs if r.label == label), scene)
+    assert json.loads((eval_dir / "eval_env.json").read_text()) == {"task": TASK_IDS[task], "scene": scene}
+    assert [(r["policy"], r["scene"]) for r in build_report([eval_dir])] == [(label, scene)]
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (["lerobot-focal-report", "{tmp}/empty"], "error: No eval_info.json under"),
+        (
+            ["lerobot-focal-report", "{tmp}/bad"],
+            "bad/act/AlohaTransferCube-v0/dim/eval_info.json' is not valid",
+        ),
+        pytest.param(
+            ["lerobot-focal-bench", "--preset", "smoke", "--report-only", "--work-dir", "{tmp}/bad"],
+            "eval/act/AlohaTransferCube-v0/dim/eval_info.json' is not valid JSON",
+            marks=pytest.mark.slow,
+        ),
+    ],
+    ids=["report-no-eval-info", "report-invalid-json", "bench-report-invalid-json"],
+)
+def test_user_errors_exit_2_without_a_traceback(tmp_path, command, message):
+    (tmp_path / "empty").mkdir()
+    bad = tmp_path / "bad" / "eval" / "act" / "AlohaTransferCube-v0" / "dim"
+    write_eval_info(bad, [4])
+    (bad / "eval_info.json").write_text("{")
+    (tmp_path / "bad" / "act" / "AlohaTransferCube-v0" / "dim").mkdir(parents=True)
+    (tmp_path / "bad" / "act" / "AlohaTransferCube-v0" / "dim" / "eval_info.json").write_text("{")
+    exe = Path(sys.executable).parent / command[0]
+    args = [a.format(tmp=tmp_path) for a in command[1:]]
+    if command[0] == "lerobot-focal-bench":
+        args += ["--output", str(tmp_path / "results")]
+    proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 2, output[-3000:]
+    assert f"{command[0]}: error: " in proc.stderr and message in proc.stderr, output[-3000:]
+    assert "Traceback" not in output
 
 
 def test_main_writes_markdown_and_json(tmp_path):

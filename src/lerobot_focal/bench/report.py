@@ -7,20 +7,32 @@ count and a 95% Wilson score interval; `to_markdown` lays the rows out as the pa
 
 A run is identified by the last three folders of its path, `<policy>/<task>/<scene>`, the layout that
 `examples/eval_aloha_rgbd.sh` writes. Folders given more than once for one (policy, task, scene), e.g.
-runs with different seeds, are pooled. A folder that holds no `eval_info.json` itself is searched
-recursively.
+runs with different seeds, are pooled; one `eval_info.json` reached twice (a folder and its parent, or
+the same folder named twice) counts once. A folder that holds no `eval_info.json` itself is searched
+recursively. An `eval_info.json` outside that layout (a plain `lerobot-eval --output_dir`) is labelled by
+`task` and `scene` (and `policy`, by default its folder's name) when they are given, and refused otherwise.
+
+Where the benchmark's eval stage wrote `eval_env.json` (`{"task": <gym id>, "scene": ...}`) beside
+`eval_info.json`, the labels are checked against it, so an evaluation moved under another task's or
+scene's folder is an error instead of a silently relabelled row.
+
+Input mistakes (no eval_info.json, invalid JSON, a folder outside the layout, labels contradicting
+`eval_env.json`) raise `lerobot_focal.errors.UserError`, which names the file and what to do.
 """
 
 import json
 import math
+import os
 from collections import defaultdict
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import TASKS, phase_names, phases_reached
+from lerobot_focal.errors import UserError
 
 EVAL_INFO = "eval_info.json"
+EVAL_ENV = "eval_env.json"  # what an evaluation ran on, written beside eval_info.json by the bench
 Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 TASK_LABELS = {"AlohaTransferCube-v0": "Cube transfer", "AlohaInsertion-v0": "Insertion"}
 
@@ -59,47 +71,110 @@ def phase_rate(successes: int, episodes: int) -> PhaseRate:
 
 
 def find_eval_infos(paths: list[Path]) -> list[Path]:
-    """`eval_info.json` files of the given run folders (or files), searching folders without one."""
-    found = []
+    """`eval_info.json` files of the given run folders (or files), searching folders without one.
+
+    Each file is listed once (by its resolved path), however many of `paths` reach it."""
+    found: dict[Path, Path] = {}
     for path in paths:
         if path.is_file():
-            found.append(path)
+            candidates = [path]
         elif (path / EVAL_INFO).is_file():
-            found.append(path / EVAL_INFO)
+            candidates = [path / EVAL_INFO]
         elif path.is_dir():
-            found.extend(sorted(path.rglob(EVAL_INFO)))
+            candidates = sorted(path.rglob(EVAL_INFO))
         else:
-            raise FileNotFoundError(f"{str(path)!r} is neither an eval folder nor an {EVAL_INFO}.")
+            raise UserError(f"{str(path)!r} is neither an eval folder nor an {EVAL_INFO}.")
+        for candidate in candidates:
+            found.setdefault(candidate.resolve(), candidate)
     if not found:
-        raise FileNotFoundError(f"No {EVAL_INFO} under {[str(p) for p in paths]}.")
-    return found
+        raise UserError(f"No {EVAL_INFO} under {[str(p) for p in paths]}.")
+    return list(found.values())
 
 
-def run_key(eval_info: Path) -> tuple[str, str, str]:
-    """(policy, task, scene) from a path `.../<policy>/<task>/<scene>/eval_info.json`."""
-    parts = eval_info.parent.parts
-    if len(parts) < 3 or parts[-2] not in TASKS or parts[-1] not in SCENES:
-        raise ValueError(
-            f"{str(eval_info)!r} must lie in a folder `<policy>/<task>/<scene>/` with task one of "
-            f"{list(TASKS)} and scene one of {list(SCENES)}."
+def read_json(path: Path) -> dict:
+    """The JSON object in `path`; a UserError naming the file if it is not one."""
+    try:
+        value = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise UserError(
+            f"{str(path)!r} is not valid JSON ({error}); it may be cut short by an interrupted run. "
+            "Re-run that evaluation or leave its folder out."
+        ) from error
+    if not isinstance(value, dict):
+        raise UserError(f"{str(path)!r} must hold a JSON object. Got {type(value).__name__}.")
+    return value
+
+
+def write_eval_env(folder: Path, task: str, scene: str) -> None:
+    """Record beside `eval_info.json` what an evaluation ran on (`task` a gym id), for `run_key`."""
+    (folder / EVAL_ENV).write_text(json.dumps({"task": task, "scene": scene}) + "\n")
+
+
+def _check_eval_env(eval_info: Path, task: str, scene: str, source: str) -> None:
+    env_file = eval_info.parent / EVAL_ENV
+    if not env_file.is_file():
+        return
+    env = read_json(env_file)
+    if "task" not in env or "scene" not in env:
+        raise UserError(f"{str(env_file)!r} must hold the keys 'task' and 'scene'. Got {sorted(env)}.")
+    if (env["task"], env["scene"]) != (task, scene):
+        raise UserError(
+            f"{str(eval_info)!r} is labelled task {task!r}, scene {scene!r} ({source}), but {str(env_file)!r} "
+            f"records that it evaluated task {env['task']!r}, scene {env['scene']!r}. Move the folder to "
+            f"<policy>/{env['task']}/{env['scene']}/ (or correct the labels) so the row is not mislabelled."
         )
-    return parts[-3], parts[-2], parts[-1]
+
+
+def run_key(
+    eval_info: Path, *, task: str | None = None, scene: str | None = None, policy: str | None = None
+) -> tuple[str, str, str]:
+    """(policy, task, scene) of `.../<policy>/<task>/<scene>/eval_info.json`, checked against
+    `eval_env.json` when present; a file outside that layout takes `task`, `scene` and `policy` (default:
+    its folder's name) when `task` and `scene` are given."""
+    parts = Path(os.path.abspath(eval_info)).parent.parts
+    if len(parts) >= 3 and parts[-2] in TASKS and parts[-1] in SCENES:
+        key, source = (parts[-3], parts[-2], parts[-1]), "by its folders"
+    elif task is not None and scene is not None:
+        key, source = (policy or parts[-1], task, scene), "by --task/--scene"
+    else:
+        raise UserError(
+            f"{str(eval_info)!r} must lie in a folder `<policy>/<task>/<scene>/` with task one of "
+            f"{list(TASKS)} and scene one of {list(SCENES)}. For a plain lerobot-eval output folder, say "
+            "what it evaluated: --task TASK --scene SCENE [--policy-label NAME]."
+        )
+    _check_eval_env(eval_info, key[1], key[2], source)
+    return key
 
 
 def max_rewards(eval_info: Path) -> list[float]:
     """Every episode's highest reward of one `lerobot-eval` run."""
-    info = json.loads(eval_info.read_text())
-    per_task = info.get("per_task")
-    if not per_task:
-        raise ValueError(f"{str(eval_info)!r} has no `per_task` metrics: is it lerobot-eval's {EVAL_INFO}?")
-    return [float(r) for task in per_task for r in task["metrics"]["max_rewards"]]
+    per_task = read_json(eval_info).get("per_task")
+    try:
+        if not per_task:
+            raise KeyError("per_task")
+        return [float(r) for task in per_task for r in task["metrics"]["max_rewards"]]
+    except (KeyError, TypeError, ValueError) as error:
+        raise UserError(
+            f"{str(eval_info)!r} has no `per_task` metrics with `max_rewards` ({error!r}): is it "
+            f"lerobot-eval's {EVAL_INFO}?"
+        ) from error
 
 
-def build_report(paths: list[Path]) -> list[dict]:
-    """Rows (one per policy x scene, sorted) with each task's phase rates, or None where not evaluated."""
+def build_report(
+    paths: list[Path], *, task: str | None = None, scene: str | None = None, policy: str | None = None
+) -> list[dict]:
+    """Rows (one per policy x scene, sorted) with each task's phase rates, or None where not evaluated.
+
+    `task`, `scene` and `policy` label the `eval_info.json` files outside the `<policy>/<task>/<scene>`
+    layout (see `run_key`)."""
+    if task is not None and task not in TASKS:
+        raise UserError(f"`task` must be one of {list(TASKS)}. Got {task!r}.")
+    if scene is not None and scene not in SCENES:
+        raise UserError(f"`scene` must be one of {list(SCENES)}. Got {scene!r}.")
     rewards: dict[tuple[str, str, str], list[float]] = defaultdict(list)
     for eval_info in find_eval_infos(paths):
-        rewards[run_key(eval_info)].extend(max_rewards(eval_info))
+        key = run_key(eval_info, task=task, scene=scene, policy=policy)
+        rewards[key].extend(max_rewards(eval_info))
     rows = []
     for policy, scene in sorted({(p, s) for p, _, s in rewards}, key=lambda k: (k[0], SCENES.index(k[1]))):
         row = {"policy": policy, "scene": scene, "tasks": {}}

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.presets import TASK_IDS, BenchPreset, Run
+from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)
@@ -264,6 +265,7 @@ class Benchmark:
             run_logged(cmd, log)
             if not (partial / "eval_info.json").exists():
                 raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
+            write_eval_env(partial, TASK_IDS[run.task], scene)  # lets the report check the folder labels
             partial.rename(out)
 
         return Stage(

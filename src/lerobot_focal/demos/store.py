@@ -33,6 +33,7 @@ from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
 from lerobot_focal.demos.recorder import RecordingSpec, build_features
+from lerobot_focal.errors import UserError
 
 logger = logging.getLogger(__name__)
 
@@ -126,7 +127,7 @@ class RecordingStore:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError as error:
             handle.close()
-            raise RuntimeError(
+            raise UserError(
                 f"Another recorder is writing to {str(self.root)!r}; wait for it to end."
             ) from error
         self._lock_handle = handle

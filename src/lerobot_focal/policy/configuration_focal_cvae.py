@@ -168,6 +168,18 @@ class FocalCVAEConfig(PreTrainedConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        try:
+            self._check_fields()
+        except ValueError as e:
+            # Under `lerobot-train` / `lerobot-eval`, draccus turns a ValueError raised here into
+            # "Couldn't instantiate class FocalCVAEConfig using the given arguments." and LeRobot prints
+            # only that (draccus.parsers.decoding.decode_dataclass; lerobot.configs.parser.wrap). Logging
+            # the reason first is what puts it on the user's terminal; the ValueError stays the API.
+            logger.error("Invalid focal_cvae config: %s", e)
+            raise
+
+    def _check_fields(self) -> None:
+        """Raise ValueError naming the first invalid field and its value; normalise tuple fields."""
         for name in ("vision_backbone", "depth_backbone"):
             value = getattr(self, name)
             if value not in VALID_BACKBONES:

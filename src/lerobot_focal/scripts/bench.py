@@ -32,6 +32,7 @@ from lerobot_focal.bench.presets import PRESETS, TASK_IDS, Run, get_preset
 from lerobot_focal.bench.results import write_results
 from lerobot_focal.bench.runner import Benchmark, Stage
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.errors import UserError
 
 logger = logging.getLogger("lerobot_focal.bench")
 
@@ -185,7 +186,15 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _run(args, argv)
+    except UserError as error:  # e.g. an eval folder whose labels contradict its eval_env.json
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+
+
+def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     preset = get_preset(args.preset)
     tasks = _subset("--tasks", args.tasks, tuple(TASK_IDS))
     scenes = _subset("--scenes", args.scenes, SCENES)

@@ -29,6 +29,7 @@ os.environ.setdefault("SVT_LOG", "1")
 os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
 
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
+from lerobot_focal.errors import UserError  # noqa: E402
 from lerobot_focal.video_backend import video_backend  # noqa: E402
 
 TASK_CHOICES = ("transfer_cube", "insertion")
@@ -156,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             num_workers=args.num_workers,
             on_progress=on_progress,
         )
-    except ValueError as error:
+    except (UserError, ValueError) as error:  # our checks of the arguments against --root
         parser.exit(2, f"{parser.prog}: error: {error}\n")
     finally:
         for bar in bars.values():

@@ -7,10 +7,18 @@ count and a 95% Wilson score interval, as Markdown (stdout or `--markdown`) and 
 
 A run is identified by the last three folders of its path, `<policy>/<task>/<scene>`, the layout that
 `examples/eval_aloha_rgbd.sh` writes. Folders given more than once for one (policy, task, scene), e.g.
-runs with different seeds, are pooled. A folder that holds no `eval_info.json` itself is searched
-recursively.
+runs with different seeds, are pooled; an eval_info.json reached twice counts once. A folder that holds
+no `eval_info.json` itself is searched recursively. Where `eval_env.json` (written by
+`lerobot-focal-bench`) records what was evaluated, the folder labels must agree with it.
 
     lerobot-focal-report outputs/eval_aloha_rgbd --json outputs/report.json --markdown outputs/report.md
+
+A plain `lerobot-eval` output folder (outside that layout) needs its labels on the command line:
+
+    lerobot-focal-report outputs/eval/2025-06-01/12-00-00_aloha_rgbd_focal_cvae \
+        --task AlohaInsertion-v0 --scene normal --policy-label focal_cvae
+
+Input mistakes print `lerobot-focal-report: error: <message>` and exit with code 2.
 """
 
 import argparse
@@ -19,6 +27,9 @@ import sys
 from pathlib import Path
 
 from lerobot_focal.bench.report import build_report, to_markdown
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import TASKS
+from lerobot_focal.errors import UserError
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -28,8 +39,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("paths", nargs="+", type=Path, help="lerobot-eval output folders (or a root of them)")
     parser.add_argument("--json", type=Path, default=None, help="write the rows as JSON here")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table here instead of stdout")
+    labels = parser.add_argument_group(
+        "labels of eval_info.json files outside the <policy>/<task>/<scene> layout",
+        "Files in the layout keep their folders' labels.",
+    )
+    labels.add_argument("--task", choices=list(TASKS), default=None, help="the gym id that was evaluated")
+    labels.add_argument("--scene", choices=list(SCENES), default=None, help="the scene that was evaluated")
+    labels.add_argument("--policy-label", default=None, help="row label (default: the eval folder's name)")
     args = parser.parse_args(argv)
-    rows = build_report(args.paths)
+    if (args.task is None) != (args.scene is None):
+        parser.error("`--task` and `--scene` go together (they label a plain lerobot-eval folder).")
+    if args.policy_label is not None and args.task is None:
+        parser.error("`--policy-label` needs `--task` and `--scene`.")
+    try:
+        rows = build_report(args.paths, task=args.task, scene=args.scene, policy=args.policy_label)
+    except UserError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
     table = to_markdown(rows)
     if args.markdown is None:
         sys.stdout.write(table)
