@@ -49,6 +49,20 @@ def test_done_stages_are_skipped_failures_recorded_and_dependants_skipped(tmp_pa
     assert calls == ["train/x", "eval/x"]
 
 
+def test_a_stage_without_its_inputs_stays_pending(tmp_path):
+    # e.g. `--only 'offline/*'` before a run has any checkpoint: pending, not failed.
+    calls: list[str] = []
+    inputs = tmp_path / "checkpoint"
+    stage = _stage(tmp_path, "offline/x", needs=["train/x"], calls=calls)
+    stage.ready = inputs.exists
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute([stage])
+    assert calls == [] and not (tmp_path / "work" / "status.json").exists()
+    inputs.write_text("now there")
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute([stage])
+    assert calls == ["offline/x"]
+    assert json.loads((tmp_path / "work" / "status.json").read_text())["offline/x"]["status"] == "done"
+
+
 def test_plan_orders_recordings_before_their_runs(tmp_path):
     names = [s.name for s in Benchmark(SMOKE, SMOKE.runs(), tmp_path).plan()]
     assert names[0] == "record/transfer_cube/normal"

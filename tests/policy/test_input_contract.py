@@ -293,9 +293,7 @@ def test_nan_weights_stop_training_with_the_loss_terms():
     batch["action"] = torch.zeros(2, policy.config.chunk_size, STATE_DIM)
     batch["action_is_pad"] = torch.zeros(2, policy.config.chunk_size, dtype=torch.bool)
     policy.train()
-    with pytest.raises(
-        RuntimeError, match=r"loss is non-finite.*mse_loss=nan, kld_loss=.*non-finite weights"
-    ):
+    with pytest.raises(RuntimeError, match=r"loss is non-finite.*l1_loss=nan, kld_loss=.*non-finite weights"):
         policy(batch)
 
 

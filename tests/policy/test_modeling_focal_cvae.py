@@ -16,8 +16,8 @@ def test_training_step_backward_reaches_every_block(tiny_config):
     policy.train()
     loss, info = policy(make_batch(tiny_config))
     assert loss.ndim == 0 and torch.isfinite(loss)
-    assert set(info) == {"mse_loss", "kld_loss"}
-    assert loss.item() == pytest.approx(info["mse_loss"] + tiny_config.kl_weight * info["kld_loss"], rel=1e-5)
+    assert set(info) == {"l1_loss", "kld_loss"}  # L1 by default (the paper preset sets MSE)
+    assert loss.item() == pytest.approx(info["l1_loss"] + tiny_config.kl_weight * info["kld_loss"], rel=1e-5)
     loss.backward()
     grads = {n: p.grad for n, p in policy.named_parameters() if p.requires_grad}
     for prefix in (
@@ -44,10 +44,15 @@ def test_padded_actions_do_not_change_the_loss(tiny_config):
     assert torch.allclose(loss_a, loss_b)
 
 
-def test_l1_reconstruction_option():
-    config = make_config(reconstruction_loss="l1")
-    _, info = FocalCVAEPolicy(config)(make_batch(config))
-    assert "l1_loss" in info
+def test_mse_reconstruction_option():
+    config = make_config(reconstruction_loss="mse")
+    batch = make_batch(config)
+    policy = FocalCVAEPolicy(config).eval()  # eval: z = 0, no dropout, so the loss is the MSE alone
+    loss, info = policy(batch)
+    assert set(info) == {"mse_loss"}
+    predicted = policy.model(batch).actions
+    valid = ~batch["action_is_pad"]
+    torch.testing.assert_close(loss, (predicted - batch["action"])[valid].square().mean())
 
 
 def test_select_action_runs_the_model_once_per_chunk(monkeypatch):

@@ -237,7 +237,9 @@ def write_results(
         "",
         f"Normalised action L1 (training stats; mean over non-padded chunk entries, z = 0) of every saved "
         f"checkpoint on {preset.heldout_demos} held-out demos per task and training scene (seeds from "
-        f"{preset.heldout_seed}, never trained on), every {FRAME_STRIDE}th frame. Depth blanked: every depth "
+        f"{preset.heldout_seed}, never trained on), every {FRAME_STRIDE}th frame"
+        + (f" ({preset.offline_frames} of them, spread evenly)" if preset.offline_frames else "")
+        + ". Depth blanked: every depth "
         "pixel set to no measurement; a ratio above 1 means the actions depend on depth.",
         "",
     ]

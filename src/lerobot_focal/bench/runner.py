@@ -40,6 +40,9 @@ class Stage:
     done: Callable[[], bool]
     run: Callable[[Path], None]  # gets its log path
     needs: list[str] = field(default_factory=list)
+    # Whether its inputs exist (e.g. checkpoints to score). A stage that is not ready stays pending
+    # instead of failing, so `--only` selections can run before the stages they depend on.
+    ready: Callable[[], bool] | None = None
 
 
 class StageError(RuntimeError):
@@ -291,6 +294,9 @@ class Benchmark:
             if blocked:
                 self._set(stage.name, status="skipped", reason=f"needs failed stage(s) {blocked}")
                 failed.add(stage.name)
+                continue
+            if stage.ready is not None and not stage.ready():
+                tqdm.write(f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
                 continue
             log = self.log(stage.name)
             start = time.time()

@@ -66,10 +66,11 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Where saliency attention replaces dense attention when `use_saliency` is on, among SALIENCY_SITES:
     # the CVAE posterior encoder, the SCS encoder over [z, F_p, F_v], the decoder's self-attention over
     # the action queries and its cross-attention to the memory. The paper says "in the encoder and the
-    # decoder" without naming sub-attentions; the paper preset uses all four. The default leaves out the
-    # decoder cross-attention, the only place where action queries read the scene: with chunk 50 its
-    # u = 20 of 50 queries per head attend and the other 30 get one mean of the memory, which cost the
-    # most held-out accuracy of all sites (README, "Where saliency applies").
+    # decoder" without naming sub-attentions; the paper preset lists all four. The default leaves out the
+    # decoder cross-attention, the only place where action queries read the scene (at chunk 50, 30 of
+    # the 50 queries of every head would get one mean of the memory). Measured with the held-out action
+    # error at 1000 steps (README, "Choosing the settings"): saliency in the other three sites costs
+    # nothing against dense attention (0.118 vs 0.122).
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self")
 
     # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
@@ -148,7 +149,9 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Loss (eq. 4-6): kl_weight * KL + reconstruction_weight * reconstruction, padded actions excluded.
     kl_weight: float = 10.0
     reconstruction_weight: float = 1.0
-    reconstruction_loss: Literal["mse", "l1"] = "mse"
+    # "l1" (ACT's) by default: at 1000 steps it gave a 10% lower held-out action error than the paper's
+    # "mse" (0.118 vs 0.130, README "Choosing the settings"); the paper preset sets "mse".
+    reconstruction_loss: Literal["mse", "l1"] = "l1"
     # Training only: probability, per sample, that a whole modality (all RGB cameras, or all depth
     # maps) is replaced by "no measurement" (0 after normalisation); never both at once. Makes the
     # policy use depth when colour alone would do. 0 = off (the paper).

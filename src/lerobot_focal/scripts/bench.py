@@ -156,6 +156,11 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
         entry = load().get(run.task, {}).get(run.label)
         return bool(steps) and entry is not None and entry["steps"] == steps
 
+    def ready(run: Run) -> bool:
+        view = get_contender(run.contender).view
+        heldout = view_root(bench.heldout_recording(run.task, run.train_scene), view)
+        return bool(checkpoint_steps(bench.train_dir(run))) and (heldout / "meta" / "info.json").exists()
+
     def score(run: Run, log: Path) -> None:
         contender = get_contender(run.contender)
         reads_depth = contender.view == "depth_rgb" or (
@@ -179,6 +184,7 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
             lambda run=run: done(run),
             lambda log, run=run: score(run, log),
             needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run)],
+            ready=lambda run=run: ready(run),
         )
         for run in bench.runs
     ]

@@ -84,7 +84,7 @@ def test_group_norm_trunk_normalises_per_sample():
 
 def test_depth_stem_without_weights_is_initialised_like_torchvision():
     torch.manual_seed(0)
-    stem = ResNetTrunk(in_channels=1).body.conv1.weight
+    stem = ResNetTrunk(in_channels=1).body.conv1.weight.detach()
     # Kaiming normal, fan-out mode: std = sqrt(2 / (64 * 7 * 7)) = 0.0253; PyTorch's default would be 0.083.
     assert stem.shape == (64, 1, 7, 7)
     assert abs(float(stem.std()) - (2 / (64 * 49)) ** 0.5) < 0.002
