@@ -21,7 +21,6 @@ Input mistakes (no eval_info.json, invalid JSON, a folder outside the layout, la
 """
 
 import json
-import math
 import os
 from collections import defaultdict
 from dataclasses import asdict, dataclass
@@ -33,7 +32,6 @@ from lerobot_focal.errors import UserError
 
 EVAL_INFO = "eval_info.json"
 EVAL_ENV = "eval_env.json"  # what an evaluation ran on, written beside eval_info.json by the bench
-Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 TASK_LABELS = {"AlohaTransferCube-v0": "Cube transfer", "AlohaInsertion-v0": "Insertion"}
 
 
@@ -48,21 +46,20 @@ class PhaseRate:
     ci_high: float
 
 
-def wilson_interval(successes: int, episodes: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion, as fractions in [0, 1].
+def wilson_interval(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion, as fractions in [0, 1] (scipy's `binomtest`).
 
     Unlike the normal approximation it stays inside [0, 1] and is informative at 0% or 100% with the
     small episode counts of simulated evaluation (e.g. 0 of 50 -> [0, 7.1%]).
     """
+    from scipy.stats import binomtest
+
     if episodes < 1:
         raise ValueError(f"`episodes` must be positive. Got {episodes!r}.")
     if not 0 <= successes <= episodes:
         raise ValueError(f"`successes` must be in [0, {episodes}]. Got {successes!r}.")
-    p = successes / episodes
-    denom = 1 + z**2 / episodes
-    centre = (p + z**2 / (2 * episodes)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / episodes + z**2 / (4 * episodes**2))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    interval = binomtest(successes, episodes).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(interval.low), float(interval.high)
 
 
 def phase_rate(successes: int, episodes: int) -> PhaseRate:
