@@ -12,6 +12,7 @@ D = h * d the token width.
 """
 
 import math
+from abc import abstractmethod
 from typing import NamedTuple
 
 import torch
@@ -148,11 +149,14 @@ class InnerAttention(nn.Module):
             )
         return self.attend(q, k, v, valid=valid, always_active=always_active, need_weights=need_weights)
 
+    @abstractmethod
     def attend(
         self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor, always_active: Tensor | None, need_weights: bool
     ) -> AttentionOutput:
-        """The attention itself on checked inputs; `valid` (B, L_K) bool marks the keys that may be attended."""
-        raise NotImplementedError
+        """The attention itself on checked inputs; `valid` (B, L_K) bool marks the keys that may be attended.
+
+        Each subclass (dense, saliency) implements it; the base class only checks the inputs.
+        """
 
 
 class DenseAttention(InnerAttention):
