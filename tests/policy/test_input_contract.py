@@ -214,6 +214,14 @@ def test_dtype_step_saves_and_loads_with_the_pipeline(tmp_path):
     assert torch.allclose(loaded(obs)[DEPTH], torch.tensor((1100 - DEPTH_MEAN) / DEPTH_STD))
 
 
+def _assert_inference_refuses(policy, batch, pattern: str) -> None:
+    """Both inference entry points raise ValueError matching `pattern` (queue emptied first)."""
+    for call in (policy.predict_action_chunk, policy.select_action):
+        policy.reset()
+        with pytest.raises(ValueError, match=pattern):
+            call(batch)
+
+
 @pytest.mark.parametrize(
     ("key", "bad_shape", "expected", "hint"),
     [
@@ -236,10 +244,7 @@ def test_inference_refuses_frames_of_another_shape(key, bad_shape, expected, hin
         rf"`{key}`.*\(C, H, W\) = \({', '.join(map(str, expected))}\).*received shape "
         rf"\({', '.join(map(str, bad_shape))}\)\. The policy does not resize.*{hint}"
     )
-    for call in (policy.predict_action_chunk, policy.select_action):
-        policy.reset()
-        with pytest.raises(ValueError, match=pattern):
-            call(batch)
+    _assert_inference_refuses(policy, batch, pattern)
 
 
 def test_a_policy_trained_at_48x64_refuses_50x66_frames():
@@ -247,10 +252,7 @@ def test_a_policy_trained_at_48x64_refuses_50x66_frames():
     obs = {RGB: np.zeros((3, 50, 66), np.uint8), DEPTH: np.full((1, 50, 66), 1000, np.uint16)}
     batch = pre({**obs, STATE: np.zeros(STATE_DIM), VELOCITY: np.zeros(STATE_DIM)})
     pattern = r"`observation\.images\.top`.*\(3, 48, 64\).*\(1, 3, 50, 66\)\. The policy does not resize"
-    for call in (policy.predict_action_chunk, policy.select_action):
-        policy.reset()
-        with pytest.raises(ValueError, match=pattern):
-            call(batch)
+    _assert_inference_refuses(policy, batch, pattern)
 
 
 def test_inference_refuses_integer_frames_and_missing_cameras():
