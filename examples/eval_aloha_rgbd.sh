@@ -29,10 +29,21 @@ BATCH_SIZE=${BATCH_SIZE:-2}
 OUT=${OUT:-outputs/eval_aloha_rgbd}
 CONFIGS="$(cd "$(dirname "$0")/.." && pwd)/configs/env"
 
-declare -A TASK_IDS=([transfer_cube]=AlohaTransferCube-v0 [insertion]=AlohaInsertion-v0)
+# Short task name -> gym-aloha task id, from the package's one table (lerobot_focal.constants.TASK_IDS).
+task_id_of() {
+  python - "$1" <<'PY'
+import sys
+
+from lerobot_focal.constants import TASK_IDS
+
+if sys.argv[1] not in TASK_IDS:
+    sys.exit(f"unknown task {sys.argv[1]!r}; valid: {', '.join(TASK_IDS)}")
+print(TASK_IDS[sys.argv[1]])
+PY
+}
 
 for task in $TASKS; do
-  task_id=${TASK_IDS[$task]:?unknown task $task, valid: ${!TASK_IDS[*]}}
+  task_id=$(task_id_of "$task") || exit 2
   for scene in $SCENES; do
     preset="$CONFIGS/${task}_${SIZE}_${scene}.yaml"
     [[ -f $preset ]] || { echo "no preset $preset" >&2; exit 2; }

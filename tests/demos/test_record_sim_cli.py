@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +16,9 @@ from lerobot_focal.demos.recorder import RecordingSpec
 from lerobot_focal.demos.rollout import DemoGenerator
 from lerobot_focal.demos.store import RecordingStore
 from lerobot_focal.scripts.record_sim import main
+from tests.demos.conftest import REPO_ID
+
+BIN = Path(sys.executable).parent
 
 TINY_ARGS = [
     "--task",
@@ -153,3 +157,27 @@ def test_push_to_hub_goes_through_lerobot_after_recording(tiny_recording):
     assert result.returncode == 1, result.stderr[-3000:]
     assert "(0 recorded now" in result.stderr
     assert "the dataset is complete in" in result.stderr and "OfflineModeIsEnabled" in result.stderr
+
+
+@pytest.mark.slow
+def test_lerobot_dataset_viz_saves_a_recording(tiny_recording, tmp_path):
+    """LeRobot's own viewer (the `viz` extra: rerun-sdk) reads our RGB-D recording and writes an .rrd."""
+    out = tmp_path / "rrd"
+    proc = subprocess.run(
+        [
+            str(BIN / "lerobot-dataset-viz"),
+            f"--repo-id={REPO_ID}",
+            f"--root={tiny_recording.root}",
+            "--episode-index=0",
+            "--save=1",
+            f"--output-dir={out}",
+            "--num-workers=0",
+            "--batch-size=100",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (rrd,) = out.glob("*.rrd")
+    assert rrd.stat().st_size > 10_000  # RGB, depth, state and action of every frame

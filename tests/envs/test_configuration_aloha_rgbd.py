@@ -16,7 +16,9 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env_config
 from lerobot.envs.utils import preprocess_observation
 
-from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES, AlohaRGBDEnvConfig
+from lerobot_focal.envs.env_presets import PRESET_SIZES, all_presets, preset_yaml, write_presets
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -76,8 +78,28 @@ def test_presets_decode_to_valid_configs(preset):
     cfg = draccus.decode(EnvConfig, yaml.safe_load(preset.read_text())["env"])
     task, size, scene = re.fullmatch(r"(transfer_cube|insertion)_(\d+x\d+)_(\w+)", preset.stem).groups()
     assert isinstance(cfg, AlohaRGBDEnvConfig)
-    assert cfg.task == {"transfer_cube": "AlohaTransferCube-v0", "insertion": "AlohaInsertion-v0"}[task]
+    assert cfg.task == TASK_IDS[task]
     assert cfg.scene == scene and f"{cfg.observation_height}x{cfg.observation_width}" == size
+
+
+def test_env_presets_are_current():
+    """configs/env/ holds exactly the generated presets (run scripts/generate_env_presets.py if not)."""
+    on_disk = {p.name: p.read_text() for p in (REPO / "configs" / "env").glob("*.yaml")}
+    generated = all_presets()
+    assert sorted(on_disk) == sorted(generated)
+    stale = [name for name, text in generated.items() if on_disk[name] != text]
+    assert not stale, f"stale presets, run `python scripts/generate_env_presets.py`: {stale}"
+    assert len(generated) == len(TASK_IDS) * len(PRESET_SIZES) * len(SCENES)
+
+
+def test_write_presets_reports_foreign_files_and_keeps_them(tmp_path):
+    (tmp_path / "my_own.yaml").write_text("env: {type: aloha_rgbd}\n")
+    written, stale = write_presets(tmp_path)
+    assert len(written) == len(all_presets()) and stale == [tmp_path / "my_own.yaml"]
+    assert (tmp_path / "my_own.yaml").read_text() == "env: {type: aloha_rgbd}\n"
+    assert write_presets(tmp_path)[0] == []  # nothing rewritten when current
+    with pytest.raises(ValueError, match=r"`scene` must be one of"):
+        preset_yaml("transfer_cube", 120, 160, "foggy")
 
 
 def _policy_batch(cfg, vec, obs):

@@ -20,11 +20,11 @@ import torch
 from tqdm import tqdm
 
 from lerobot_focal.bench.contenders import DatasetView
+from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.envs.depth_codec import depth_to_rgb8
 from lerobot_focal.video_backend import quiet_backend_probe, video_backend
 
 logger = logging.getLogger(__name__)
-DEPTH_SUFFIX = "_depth"
 
 
 def repo_id_for(root: Path) -> str:

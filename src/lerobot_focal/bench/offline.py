@@ -22,8 +22,9 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from lerobot_focal.bench.datasets import DEPTH_SUFFIX, repo_id_for
+from lerobot_focal.bench.datasets import repo_id_for
 from lerobot_focal.bench.measure import load_checkpoint
+from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.video_backend import video_backend
 
 FRAME_STRIDE = 5

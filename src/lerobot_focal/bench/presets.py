@@ -8,10 +8,7 @@ each of its evaluation scenes.
 from dataclasses import dataclass, field, replace
 
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
-from lerobot_focal.envs.phases import INSERTION, TRANSFER_CUBE
 
-# Recorder task names (lerobot-focal-record-sim --task) -> gym-aloha task ids (--env.task).
-TASK_IDS = {"transfer_cube": TRANSFER_CUBE, "insertion": INSERTION}
 PAPER_CONTENDERS = ("act", "act_depth", "focal_cvae")
 ABLATIONS = ("baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "focal_cvae")
 PERCEPTION_SCENES = ("normal", "dim", "shadow", "background_color")
@@ -72,6 +69,9 @@ class BenchPreset:
     lr: float = 1e-4
     eval_episodes: int = 20
     eval_batch_size: int = 1
+    # Whether `eval_batch_size` envs run in worker processes (--eval.use_async_envs); LeRobot's default,
+    # and LeRobot falls back to one in-process env at batch 1.
+    eval_async_envs: bool = True
     # Steps per evaluation episode (gym-aloha's 400 unless a preset shortens it).
     episode_length: int = 400
     num_workers: int = 1
@@ -92,6 +92,9 @@ class BenchPreset:
     # 200 frames x 50 actions x 14 joints = 140k action entries; a focal_cvae checkpoint takes about
     # 30 s on one core at 120x160 (normal and depth-blanked).
     offline_frames: int | None = 200
+    # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
+    # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
+    publish: bool = True
 
     def runs(
         self,
@@ -116,6 +119,7 @@ class BenchPreset:
 SMOKE = BenchPreset(
     name="smoke",
     description="proves the pipeline end to end in a few minutes on CPU; its numbers mean nothing",
+    publish=False,
     tasks=("transfer_cube",),
     contenders=PAPER_CONTENDERS,
     eval_scenes=("normal", "background_color"),
@@ -230,7 +234,40 @@ CPU_PILOT = replace(
     curve_points=2,
 )
 
-PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU)}
+# One GPU window of about 15 minutes in all (one H100, 16 CPU cores, start-up included), run by
+# `scripts/gpu_window.sh`: data on the cores, both contenders trained side by side on the one GPU, then
+# 50 evaluation episodes per scene in async envs. The cpu preset's demos, image size and widths (ModelSize),
+# so its rows compare with the cpu preset's; only the batch, the steps and the evaluation grow.
+GPU_WINDOW = replace(
+    CPU,
+    name="gpu_window",
+    description="ACT vs focal_cvae at the cpu preset's sizes in one 15-minute window of one GPU and 16 cores",
+    contenders=("act", "focal_cvae"),
+    eval_scenes=("normal", "background_color"),
+    extra_train_scenes={},
+    # An estimate, not a measurement (no GPU was available to this project): LeRobot documents ACT at
+    # about 100k steps in 1.5 h on an A100 (18 steps/s; batch 8, 480x640, width 512), and focal_cvae
+    # took 2.0x ACT's time per step on the CPU (1.21 vs 0.60 s). At 120x160 and these widths a step of
+    # batch 32 is launch- and loader-bound rather than compute-bound, so assume ACT's rate for ACT and
+    # about 8 steps/s for focal_cvae sharing the GPU with it: 3000 steps in about 6.5 min (ACT about 3),
+    # 96k samples, 4.8 epochs of the 20k demo frames (the cpu preset: 32k). Steps are a multiple of
+    # curve_points: checkpoints every 500 steps, as in the cpu preset.
+    steps=3000,
+    batch_size=32,
+    lr=1e-4,
+    eval_episodes=50,
+    # 5 rounds of 10 worker processes per scene; ACT's evaluation overlaps focal_cvae's training, so
+    # 10 env workers + 6 loader workers leave the 16 cores about full.
+    eval_batch_size=10,
+    eval_async_envs=True,
+    num_workers=6,
+    device="cuda",
+    # 642 s of CPU time for 50 demos at 120x160 (README) over 14 recorders: about a minute.
+    record_workers=14,
+    curve_points=6,
+)
+
+PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU, GPU_WINDOW)}
 
 
 def get_preset(name: str) -> BenchPreset:

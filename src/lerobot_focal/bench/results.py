@@ -10,17 +10,32 @@ import json
 import platform
 from pathlib import Path
 
-import matplotlib
+from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.offline import FRAME_STRIDE
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset
+from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
+from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import TASKS, phase_names
+from lerobot_focal.errors import UserError
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
-from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
-from lerobot_focal.bench.offline import FRAME_STRIDE  # noqa: E402
-from lerobot_focal.bench.presets import ABLATIONS, TASK_IDS, BenchPreset  # noqa: E402
-from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown  # noqa: E402
-from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
-from lerobot_focal.envs.phases import TASKS, phase_names  # noqa: E402
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend; matplotlib comes with the `bench` extra.
+
+    The bench calls this before its first stage, so a missing extra is reported before hours of work.
+    """
+    try:
+        import matplotlib
+    except ModuleNotFoundError as error:
+        raise UserError(
+            "lerobot-focal-bench draws its plots with matplotlib, which is not installed. Install the "
+            "bench extra: pip install 'lerobot_policy_focal_cvae[bench]' (or `pip install matplotlib`)."
+        ) from error
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _contender_of(label: str) -> str:
@@ -80,7 +95,7 @@ def offline_table(curves: dict[str, dict]) -> str:
 def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> None:
     """Held-out normalised action L1 vs training step, one panel per task; dashed: depth blanked."""
     tasks = [t for t, curves in offline.items() if curves]
-    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 3.8), squeeze=False)
+    fig, axes = pyplot().subplots(1, len(tasks), figsize=(6 * len(tasks), 3.8), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=True):
         for i, (label, c) in enumerate(offline[task].items()):
             color = f"C{i % 10}"
@@ -102,13 +117,13 @@ def _save_figure(fig, path: Path) -> None:
     """Write `fig` to `path` (PNG, 120 dpi) and free it."""
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
+    pyplot().close(fig)
 
 
 def plot_phase_success(rows: list[dict], path: Path) -> None:
     """Grouped bars: final-phase success (with 95% interval) per scene and policy, one panel per task."""
     tasks = [t for t in TASKS if any(r["tasks"].get(t) for r in rows)]
-    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 3.6), squeeze=False)
+    fig, axes = pyplot().subplots(1, len(tasks), figsize=(6 * len(tasks), 3.6), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=True):
         final = phase_names(task)[-1]
         task_rows = [r for r in rows if r["tasks"].get(task)]
@@ -137,7 +152,7 @@ def plot_phase_success(rows: list[dict], path: Path) -> None:
 
 def plot_attention(episodes: list[dict], path: Path) -> None:
     """Fig. 5: depth vs RGB share of the decoder's cross-attention over one episode per scene."""
-    fig, axes = plt.subplots(1, len(episodes), figsize=(5 * len(episodes), 3.2), squeeze=False)
+    fig, axes = pyplot().subplots(1, len(episodes), figsize=(5 * len(episodes), 3.2), squeeze=False)
     for ax, ep in zip(axes[0], episodes, strict=True):
         depth = ep["depth_share"]
         steps = range(len(depth))

@@ -11,6 +11,7 @@ stage that was cut. A stage that fails is recorded with its log and the benchmar
 that do not depend on it.
 """
 
+import fcntl
 import json
 import logging
 import os
@@ -25,8 +26,9 @@ from tqdm import tqdm
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
-from lerobot_focal.bench.presets import TASK_IDS, BenchPreset, Run
+from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.report import write_eval_env
+from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)
@@ -262,6 +264,7 @@ class Benchmark:
                 f"--env.depth_as_rgb={str(contender.view == 'depth_rgb').lower()}",
                 f"--eval.n_episodes={p.eval_episodes}",
                 f"--eval.batch_size={min(p.eval_batch_size, p.eval_episodes)}",
+                f"--eval.use_async_envs={str(p.eval_async_envs).lower()}",
                 f"--output_dir={partial}",
                 "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
             ]
@@ -322,9 +325,13 @@ class Benchmark:
         stage selections (`--only`) at the same time keep each other's entries."""
         self.status[name] = fields
         self.status_file.parent.mkdir(parents=True, exist_ok=True)
-        on_disk = json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
-        on_disk[name] = fields
-        self.status = on_disk
-        tmp = self.status_file.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(on_disk, indent=2))
-        tmp.replace(self.status_file)
+        # The lock makes read-modify-write one step: two processes finishing stages at the same moment
+        # would otherwise each write the file they read, and one entry would be lost.
+        with self.status_file.with_suffix(".lock").open("a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            on_disk = json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
+            on_disk[name] = fields
+            self.status = on_disk
+            tmp = self.status_file.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(on_disk, indent=2))
+            tmp.replace(self.status_file)

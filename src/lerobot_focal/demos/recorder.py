@@ -33,7 +33,8 @@ from lerobot.configs.video import DepthEncoderConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from lerobot_focal.demos.rollout import EPISODE_LENGTH, SUCCESS_REWARD, TASKS, DemoGenerator
+from lerobot_focal.constants import DEPTH_MAX_M, SUCCESS_REWARD, TASK_IDS
+from lerobot_focal.demos.rollout import EPISODE_LENGTH, TASKS, DemoGenerator
 from lerobot_focal.envs.configuration_aloha_rgbd import (
     ALOHA_FPS,
     CAMERAS,
@@ -45,16 +46,11 @@ from lerobot_focal.envs.configuration_aloha_rgbd import (
     VELOCITY_KEY,
     depth_key,
 )
-from lerobot_focal.envs.phases import INSERTION, TRANSFER_CUBE
 from lerobot_focal.video_backend import video_backend
 
 logger = logging.getLogger(__name__)
 
-ENV_TASK_IDS = {"transfer_cube": TRANSFER_CUBE, "insertion": INSERTION}
 ROBOT_TYPE = "aloha"
-# The env's default depth working range (AlohaRGBDEnv: depth_min_m=0.1, depth_max_m=3.0): depth outside
-# it already reads 0, so the quantiser needs codes for [0, 3] m only.
-DEPTH_MAX_M = 3.0
 IMAGE_NAMES = ["height", "width", "channels"]
 
 
@@ -98,7 +94,7 @@ class RecordingSpec:
 
     @property
     def env_task(self) -> str:
-        return ENV_TASK_IDS[self.task]
+        return TASK_IDS[self.task]
 
     @property
     def description(self) -> str:
@@ -188,7 +184,7 @@ class EpisodeRecorder:
             height=spec.height,
             width=spec.width,
             episode_length=spec.episode_length,
-            depth_max_m=DEPTH_MAX_M,
+            depth_max_m=DEPTH_MAX_M,  # the env's range: depth beyond it reads 0, so no codes are wasted
         )
 
     def close(self) -> None:

@@ -32,16 +32,15 @@ from dm_control.suite import base
 from gym_aloha.constants import ASSETS_DIR, DT, START_ARM_POSE
 from gym_aloha.tasks.sim import InsertionTask, TransferCubeTask
 from gym_aloha.tasks.sim_end_effector import InsertionEndEffectorTask, TransferCubeEndEffectorTask
-from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 
+from lerobot_focal.constants import ARM_QPOS_DIM, SUCCESS_REWARD, TASK_IDS
 from lerobot_focal.demos.scripted_policy import insertion_waypoints, transfer_cube_waypoints
 from lerobot_focal.demos.waypoints import Waypoint, interpolate, validate_trajectory
+from lerobot_focal.envs import aloha_rgbd_env
 
 TaskName = Literal["transfer_cube", "insertion"]
 
-SUCCESS_REWARD = 4  # both gym-aloha tasks: 4 = cube transferred / peg touches the pin
 EPISODE_LENGTH = 400  # control steps (8 s at 50 Hz), gym-aloha's and ACT's episode length
-NUM_ROBOT_QPOS = 16  # 2 x (6 arm joints + 2 finger slides); object free joints follow
 # Stiff weld: impedance 0.95-0.99 (stock: 0.25) with the stock 0.01 s time constant.
 WELD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
@@ -52,46 +51,48 @@ class TaskSpec:
 
     Attributes:
         name: task name used on the command line.
-        ee_xml: end-effector MJCF file name in gym-aloha's assets.
-        joint_xml: joint-space MJCF file name in gym-aloha's assets.
         ee_task: factory of the dm_control end-effector task (only `before_step`, `get_qpos`,
             `initialize_robots` are used).
         joint_task: factory of the dm_control joint-space task (only `before_step`, `get_reward`).
-        sample_object_poses: seed -> initial object poses, (7,) per object, concatenated; gym-aloha's
-            own sampler, so seed s gives the same scene as gym-aloha's env reset with seed s.
         waypoints: (init_left, init_right, object_poses) -> (left, right) waypoints.
     """
 
     name: str
-    ee_xml: str
-    joint_xml: str
     ee_task: Callable[[], base.Task]
     joint_task: Callable[[], base.Task]
-    sample_object_poses: Callable[[int], np.ndarray]
     waypoints: Callable[
         [np.ndarray, np.ndarray, np.ndarray], tuple[tuple[Waypoint, ...], tuple[Waypoint, ...]]
     ]
+
+    def sample_object_poses(self, seed: int) -> np.ndarray:
+        """Initial object poses for `seed`, (7,) per object, concatenated: gym-aloha's own sampler, so
+        seed s gives the same scene as the env's reset with seed s."""
+        return aloha_rgbd_env.sample_object_poses(TASK_IDS[self.name], seed)
+
+    @property
+    def ee_xml(self) -> str:
+        """End-effector (mocap) MJCF file of this task in gym-aloha's assets."""
+        return f"bimanual_viperx_end_effector_{self.name}.xml"
+
+    @property
+    def joint_xml(self) -> str:
+        """Joint-space MJCF file of this task in gym-aloha's assets."""
+        return f"bimanual_viperx_{self.name}.xml"
 
 
 TASKS: dict[str, TaskSpec] = {
     "transfer_cube": TaskSpec(
         name="transfer_cube",
-        ee_xml="bimanual_viperx_end_effector_transfer_cube.xml",
-        joint_xml="bimanual_viperx_transfer_cube.xml",
         ee_task=TransferCubeEndEffectorTask,
         joint_task=TransferCubeTask,
-        sample_object_poses=lambda seed: sample_box_pose(seed),
         waypoints=lambda left, right, poses: transfer_cube_waypoints(
             init_left=left, init_right=right, cube_pose=poses[:7]
         ),
     ),
     "insertion": TaskSpec(
         name="insertion",
-        ee_xml="bimanual_viperx_end_effector_insertion.xml",
-        joint_xml="bimanual_viperx_insertion.xml",
         ee_task=InsertionEndEffectorTask,
         joint_task=InsertionTask,
-        sample_object_poses=lambda seed: np.concatenate(sample_insertion_pose(seed)),
         waypoints=lambda left, right, poses: insertion_waypoints(
             init_left=left, init_right=right, peg_pose=poses[:7], socket_pose=poses[7:14]
         ),
@@ -152,7 +153,7 @@ class EndEffectorSim:
         """
         with self.physics.reset_context():
             self.task.initialize_robots(self.physics)
-            self.physics.data.qpos[NUM_ROBOT_QPOS : NUM_ROBOT_QPOS + len(object_poses)] = object_poses
+            self.physics.data.qpos[ARM_QPOS_DIM : ARM_QPOS_DIM + len(object_poses)] = object_poses
         data = self.physics.data
         left = np.concatenate([data.mocap_pos[0], data.mocap_quat[0]])
         right = np.concatenate([data.mocap_pos[1], data.mocap_quat[1]])
@@ -198,9 +199,9 @@ class JointSim:
             The highest reward reached (0-4).
         """
         with self.physics.reset_context():
-            self.physics.data.qpos[:NUM_ROBOT_QPOS] = START_ARM_POSE
+            self.physics.data.qpos[:ARM_QPOS_DIM] = START_ARM_POSE
             self.physics.data.ctrl[:] = START_ARM_POSE
-            self.physics.data.qpos[NUM_ROBOT_QPOS : NUM_ROBOT_QPOS + len(object_poses)] = object_poses
+            self.physics.data.qpos[ARM_QPOS_DIM : ARM_QPOS_DIM + len(object_poses)] = object_poses
         max_reward = 0
         for action in actions:
             self.task.before_step(action, self.physics)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_focal.demos.waypoints import Quat, Waypoint, as_quat, as_vec3, axis_angle_quat, quat_mul
+from lerobot_focal.demos.waypoints import Quat, Vec3, Waypoint, as_quat, as_vec3, axis_angle_quat, quat_mul
 
 GRIPPER_OPEN = 1.0
 GRIPPER_CLOSED = 0.0  # unnormalises below the finger ctrlrange, i.e. the fingers close as far as they can
@@ -134,22 +134,21 @@ def insertion_waypoints(
     left_final = _offset(meet, (-INSERTION_FINAL_DX, 0.0, 0.0))
     right_align = _offset(meet, (INSERTION_PRE_MEET_DX, 0.0, PEG_LIFT_DZ))
     right_final = _offset(meet, (INSERTION_FINAL_DX, 0.0, PEG_LIFT_DZ))
-    left = (
-        _start(init_left),
-        Waypoint(t=120, xyz=_offset(socket, up), quat=left_quat, gripper=GRIPPER_OPEN),  # above the socket
-        Waypoint(t=170, xyz=socket_grasp, quat=left_quat, gripper=GRIPPER_OPEN),  # descend
-        Waypoint(t=220, xyz=socket_grasp, quat=left_quat, gripper=GRIPPER_CLOSED),  # close
-        Waypoint(t=285, xyz=left_align, quat=left_quat, gripper=GRIPPER_CLOSED),  # lift and align
-        Waypoint(t=340, xyz=left_final, quat=left_quat, gripper=GRIPPER_CLOSED),  # insert
-        Waypoint(t=400, xyz=left_final, quat=left_quat, gripper=GRIPPER_CLOSED),  # hold
-    )
-    right = (
-        _start(init_right),
-        Waypoint(t=120, xyz=_offset(peg, up), quat=right_quat, gripper=GRIPPER_OPEN),  # above the peg
-        Waypoint(t=170, xyz=peg_grasp, quat=right_quat, gripper=GRIPPER_OPEN),  # descend
-        Waypoint(t=220, xyz=peg_grasp, quat=right_quat, gripper=GRIPPER_CLOSED),  # close
-        Waypoint(t=285, xyz=right_align, quat=right_quat, gripper=GRIPPER_CLOSED),  # lift and align
-        Waypoint(t=340, xyz=right_final, quat=right_quat, gripper=GRIPPER_CLOSED),  # insert
-        Waypoint(t=400, xyz=right_final, quat=right_quat, gripper=GRIPPER_CLOSED),  # hold
-    )
+    left = _pick_and_insert(init_left, left_quat, _offset(socket, up), socket_grasp, left_align, left_final)
+    right = _pick_and_insert(init_right, right_quat, _offset(peg, up), peg_grasp, right_align, right_final)
     return left, right
+
+
+def _pick_and_insert(
+    init: np.ndarray, quat: Quat, above: Vec3, grasp: Vec3, align: Vec3, final: Vec3
+) -> tuple[Waypoint, ...]:
+    """One arm's insertion schedule: both arms grasp at the same steps and meet at the same steps."""
+    return (
+        _start(init),
+        Waypoint(t=120, xyz=above, quat=quat, gripper=GRIPPER_OPEN),  # above the object
+        Waypoint(t=170, xyz=grasp, quat=quat, gripper=GRIPPER_OPEN),  # descend
+        Waypoint(t=220, xyz=grasp, quat=quat, gripper=GRIPPER_CLOSED),  # close
+        Waypoint(t=285, xyz=align, quat=quat, gripper=GRIPPER_CLOSED),  # lift and align
+        Waypoint(t=340, xyz=final, quat=quat, gripper=GRIPPER_CLOSED),  # insert
+        Waypoint(t=400, xyz=final, quat=quat, gripper=GRIPPER_CLOSED),  # hold
+    )

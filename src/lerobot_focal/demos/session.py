@@ -20,8 +20,9 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+from lerobot_focal.constants import SUCCESS_REWARD
 from lerobot_focal.demos.recorder import EpisodeRecorder, RecordingSpec
-from lerobot_focal.demos.rollout import SUCCESS_REWARD, DemoGenerator
+from lerobot_focal.demos.rollout import DemoGenerator
 from lerobot_focal.demos.store import RecordingStore
 
 logger = logging.getLogger(__name__)

@@ -46,6 +46,14 @@ from gym_aloha.tasks.sim import InsertionTask, TransferCubeTask
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 from gymnasium import spaces
 
+from lerobot_focal.constants import (
+    ARM_QPOS_DIM,
+    DEPTH_MAX_M,
+    DEPTH_MIN_M,
+    INSERTION,
+    SUCCESS_REWARD,
+    TRANSFER_CUBE,
+)
 from lerobot_focal.envs.configuration_aloha_rgbd import (
     ALOHA_DOF,
     ALOHA_FPS,
@@ -56,12 +64,10 @@ from lerobot_focal.envs.configuration_aloha_rgbd import (
     VELOCITY_KEY,
     depth_key,
 )
-from lerobot_focal.envs.phases import INSERTION, SUCCESS_REWARD, TRANSFER_CUBE, check_task, highest_phase
+from lerobot_focal.envs.phases import check_task, highest_phase
 from lerobot_focal.envs.rendering import RGBDRenderer, depth_to_millimetres, mask_depth_range
 from lerobot_focal.envs.scenes import build_model, corrupt_depth
 
-# qpos[:16] are the arms (8 each: 6 joints and 2 fingers); the objects' free joints follow.
-N_ARM_QPOS = len(START_ARM_POSE)
 POSE_SIZE = 7  # position (3) + quaternion (4) per free object
 N_OBJECTS = {TRANSFER_CUBE: 1, INSERTION: 2}
 SEED_SPACE = 2**31 - 1
@@ -77,9 +83,9 @@ class _PosedTaskMixin:
 
     def initialize_episode(self, physics: Physics) -> None:
         with physics.reset_context():
-            physics.named.data.qpos[:N_ARM_QPOS] = START_ARM_POSE
+            physics.named.data.qpos[:ARM_QPOS_DIM] = START_ARM_POSE
             np.copyto(physics.data.ctrl, START_ARM_POSE)
-            physics.data.qpos[N_ARM_QPOS:] = self.object_pose
+            physics.data.qpos[ARM_QPOS_DIM:] = self.object_pose
         # Skip the parents' `initialize_episode` (it reads BOX_POSE) but keep dm_control's base hook.
         self.after_step(physics)
 
@@ -102,6 +108,14 @@ _POSE_SAMPLERS = {
 }
 
 
+def sample_object_poses(task: str, seed: int) -> np.ndarray:
+    """Initial object poses of gym-aloha task id `task` for `seed`: (7 * objects,) float64, position and
+    quaternion per object (cube; or peg then socket), from gym-aloha's own samplers seeded with `seed`.
+    """
+    check_task(task)
+    return np.asarray(_POSE_SAMPLERS[task](seed), dtype=np.float64)
+
+
 class AlohaRGBDEnv(gym.Env):
     """RGB-D ALOHA sim env (see the module docstring for observations and info)."""
 
@@ -116,8 +130,8 @@ class AlohaRGBDEnv(gym.Env):
         height: int = 480,
         width: int = 640,
         episode_length: int = 400,
-        depth_min_m: float = 0.1,
-        depth_max_m: float = 3.0,
+        depth_min_m: float = DEPTH_MIN_M,
+        depth_max_m: float = DEPTH_MAX_M,
         shadow_map_size: int | None = None,
         multisampling: int | None = None,
         render_observations: bool = True,
@@ -166,7 +180,7 @@ class AlohaRGBDEnv(gym.Env):
         )
         self.physics = Physics.from_model(core.MjModel(model))
         self._task = _TASK_CLASSES[task]()
-        self._task.object_pose = self.physics.data.qpos[N_ARM_QPOS:].copy()
+        self._task.object_pose = self.physics.data.qpos[ARM_QPOS_DIM:].copy()
         self._control = control.Environment(
             self.physics, self._task, time_limit=float("inf"), control_timestep=DT, flat_observation=False
         )
@@ -218,7 +232,7 @@ class AlohaRGBDEnv(gym.Env):
         pose = (options or {}).get("object_pose")
         expected = (N_OBJECTS[self.task] * POSE_SIZE,)
         if pose is None:
-            pose = _POSE_SAMPLERS[self.task](pose_seed)
+            pose = sample_object_poses(self.task, pose_seed)
         pose = np.asarray(pose, dtype=np.float64)
         if pose.shape != expected:
             raise ValueError(

@@ -29,14 +29,21 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from lerobot_focal.envs.phases import TASKS, TRANSFER_CUBE, check_task
+from lerobot_focal.constants import (
+    DEPTH_MAX_M,
+    DEPTH_MIN_M,
+    DEPTH_SUFFIX,
+    INSERTION,
+    OBS_VELOCITY,
+    TASKS,
+    TRANSFER_CUBE,
+)
+from lerobot_focal.envs.phases import check_task
 
 if TYPE_CHECKING:
     import gymnasium as gym
     from lerobot.processor import PolicyProcessorPipeline
 
-OBS_VELOCITY = "observation.velocity"
-DEPTH_SUFFIX = "_depth"
 # Env observation keys (see the table above).
 STATE_KEY = "agent_pos"
 VELOCITY_KEY = "velocity"
@@ -54,7 +61,7 @@ MAX_DEPTH_MM = 65535
 
 TASK_DESCRIPTIONS = {
     TRANSFER_CUBE: "Pick up the cube with the right arm and hand it over to the left arm.",
-    "AlohaInsertion-v0": "Pick up the peg and the socket with one arm each and insert the peg into the socket.",
+    INSERTION: "Pick up the peg and the socket with one arm each and insert the peg into the socket.",
 }
 
 
@@ -85,8 +92,8 @@ class AlohaRGBDEnvConfig(EnvConfig):
     observation_width: int = 640
     # Depth outside [depth_min_m, depth_max_m] (metres, along the optical axis) reads 0 = no measurement,
     # as a real sensor's working range; the far plane (nothing hit) is always outside it.
-    depth_min_m: float = 0.1
-    depth_max_m: float = 3.0
+    depth_min_m: float = DEPTH_MIN_M
+    depth_max_m: float = DEPTH_MAX_M
     # Deliver each depth map as an 8-bit 3-channel image in [0, 1] (`envs.depth_codec`) instead of
     # millimetres: how LeRobot's ACT, which reads only 3-channel images, gets depth in the "ACT + depth"
     # baseline. The benchmark's depth-as-RGB dataset view uses the same encoding.

@@ -10,9 +10,10 @@ of 0.01 m.
 
 import numpy as np
 
+from lerobot_focal.constants import MIN_VALID_DEPTH_MM
+
 DEPTH_RGB_NEAR_MM = 300.0
 DEPTH_RGB_FAR_MM = 1500.0
-MIN_VALID_DEPTH_MM = 10.0
 
 
 def depth_to_rgb8(

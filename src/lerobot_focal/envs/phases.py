@@ -19,12 +19,7 @@ This module imports nothing heavy: the report command uses it without MuJoCo.
 
 from types import MappingProxyType
 
-TRANSFER_CUBE = "AlohaTransferCube-v0"
-INSERTION = "AlohaInsertion-v0"
-TASKS = (TRANSFER_CUBE, INSERTION)
-
-# gym-aloha's highest reward: the task is solved (and the episode terminates) when a step scores it.
-SUCCESS_REWARD = 4
+from lerobot_focal.constants import INSERTION, SUCCESS_REWARD, TASKS, TRANSFER_CUBE
 
 # Ordered (phase name, lowest reward that reaches it) per task.
 PHASES: MappingProxyType[str, tuple[tuple[str, int], ...]] = MappingProxyType(

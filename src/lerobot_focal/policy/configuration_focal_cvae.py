@@ -14,9 +14,8 @@ from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTr
 from lerobot.optim import AdamWConfig
 from lerobot.utils.constants import OBS_STATE
 
-OBS_VELOCITY = "observation.velocity"
-DEPTH_SUFFIX = "_depth"
-VALID_BACKBONES = ("resnet18", "resnet34", "resnet50")
+from lerobot_focal.constants import DEPTH_SUFFIX, MIN_VALID_DEPTH_MM, OBS_VELOCITY, RESNET_NAMES
+
 # Attentions that saliency attention may replace (`saliency_sites`).
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
@@ -93,7 +92,7 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Depth readings at or below this value (in the dataset's depth unit, mm by default) or non-finite
     # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
     # LeRobot's depth-video quantiser stores as its depth_min of 0.01 m, hence 10 mm.
-    depth_min_valid: float = 10.0
+    depth_min_valid: float = MIN_VALID_DEPTH_MM
     # Readings above this (same unit) are no measurement either: float overflow or sensor error codes,
     # which normalised would overflow the depth trunk. 1e6 mm = 1 km; uint16's 65535 stays valid.
     depth_max_valid: float = 1e6
@@ -185,8 +184,8 @@ class FocalCVAEConfig(PreTrainedConfig):
         """Raise ValueError naming the first invalid field and its value; normalise tuple fields."""
         for name in ("vision_backbone", "depth_backbone"):
             value = getattr(self, name)
-            if value not in VALID_BACKBONES:
-                raise ValueError(f"`{name}` must be one of {VALID_BACKBONES}. Got {value!r}.")
+            if value not in RESNET_NAMES:
+                raise ValueError(f"`{name}` must be one of {RESNET_NAMES}. Got {value!r}.")
         if self.n_action_steps > self.chunk_size:
             raise ValueError(
                 "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions). "

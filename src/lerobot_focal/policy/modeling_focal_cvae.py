@@ -22,7 +22,8 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
-from lerobot_focal.policy.configuration_focal_cvae import DEPTH_SUFFIX, OBS_VELOCITY, FocalCVAEConfig
+from lerobot_focal.constants import DEPTH_SUFFIX, OBS_VELOCITY
+from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.input_checks import (
     check_action_chunk,
     check_camera_frames,
@@ -435,7 +436,9 @@ class FocalCVAE(nn.Module):
         memory = torch.cat(
             [self.latent_proj(latent).unsqueeze(1), self.proprio_mlp(proprio).unsqueeze(1), visual.tokens], 1
         )  # (B, 2 + N, D)
-        memory_pos = torch.cat([self.memory_1d_pos, visual.pos], 1)  # (1, 2 + N, D)
+        # Concatenated as (L, D) rows, so memory_1d_pos gets a gradient with its own strides: a slice of a
+        # (1, 2 + N, D) gradient keeps stride (2 + N) * D on the size-1 axis, which DDP's buckets warn about.
+        memory_pos = torch.cat([self.memory_1d_pos[0], visual.pos[0]]).unsqueeze(0)  # (1, 2 + N, D)
         always_active = torch.zeros(memory.shape[1], dtype=torch.bool, device=memory.device)
         always_active[:2] = True  # z and F_p condition every action: never replace them by the mean
         memory = self.encoder(memory, pos=memory_pos, always_active=always_active)

@@ -31,7 +31,8 @@ from lerobot.processor import (
 )
 from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
 
-from lerobot_focal.policy.configuration_focal_cvae import OBS_VELOCITY, FocalCVAEConfig
+from lerobot_focal.constants import MIN_VALID_DEPTH_MM, OBS_VELOCITY
+from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 
 
 def _as_real_tensor(key: str, value: Any) -> tuple[torch.Tensor, str]:
@@ -159,7 +160,7 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
     """
 
     fill_values: dict[str, float] = field(default_factory=dict)
-    min_valid_depth: float = 10.0
+    min_valid_depth: float = MIN_VALID_DEPTH_MM
     max_valid_depth: float = 1e6
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:

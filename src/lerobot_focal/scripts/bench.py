@@ -10,9 +10,10 @@ It records (or reuses) scripted RGB-D demonstrations with `lerobot-focal-record-
 contender with `lerobot-train`, evaluates each checkpoint with `lerobot-eval` on `aloha_rgbd` in every
 requested scene, scores every saved checkpoint on held-out demonstrations (normalised action L1, with and
 without depth: the learning curves), measures cost and the modality attention share, and writes `results.md`,
-`results.json` and plots to `--output` (default `docs/benchmarks/<preset>`). Work files (datasets,
-checkpoints, eval folders, logs, status.json) live in `--work-dir` (default `outputs/bench/<preset>`);
-started again with the same arguments it resumes from what is finished.
+`results.json` and plots to `--output` (default `docs/benchmarks/<preset>`; for the smoke preset, whose
+numbers mean nothing, `<work dir>/report`). Work files (datasets, checkpoints, eval folders, logs,
+status.json) live in `--work-dir` (default `outputs/bench/<preset>`); started again with the same
+arguments it resumes from what is finished.
 """
 
 import argparse
@@ -28,9 +29,10 @@ from lerobot_focal.bench.contenders import CONTENDERS, get_contender
 from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
 from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
-from lerobot_focal.bench.presets import PRESETS, TASK_IDS, Run, get_preset
-from lerobot_focal.bench.results import write_results
+from lerobot_focal.bench.presets import PRESETS, Run, get_preset
+from lerobot_focal.bench.results import pyplot, write_results
 from lerobot_focal.bench.runner import Benchmark, Stage
+from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.errors import UserError
 
@@ -57,7 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--contenders", nargs="+", default=None, help=f"subset of {list(CONTENDERS)}")
     parser.add_argument(
-        "--output", type=Path, default=None, help="results folder (default docs/benchmarks/<preset>)"
+        "--output",
+        type=Path,
+        default=None,
+        help="results folder (default docs/benchmarks/<preset>; for smoke <work dir>/report)",
     )
     parser.add_argument(
         "--work-dir", type=Path, default=None, help="work folder (default outputs/bench/<preset>)"
@@ -201,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
+    pyplot()  # the plots need the bench extra: say so now, not after hours of stages
     preset = get_preset(args.preset)
     tasks = _subset("--tasks", args.tasks, tuple(TASK_IDS))
     scenes = _subset("--scenes", args.scenes, SCENES)
@@ -209,7 +215,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     if not runs:
         raise SystemExit("Nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
     work = args.work_dir or Path("outputs/bench") / preset.name
-    out = args.output or Path("docs/benchmarks") / preset.name
+    out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
     measurements_file = work / "measurements.json"
     offline_file = work / "offline.json"

@@ -24,7 +24,8 @@ from torch import Tensor, nn
 from torchvision.models._utils import IntermediateLayerGetter
 from torchvision.ops.misc import FrozenBatchNorm2d
 
-RESNET_NAMES: Final = ("resnet18", "resnet34", "resnet50")
+from lerobot_focal.constants import RESNET_NAMES
+
 DILATABLE_NAMES: Final = ("resnet50",)
 TrunkNorm = Literal["frozen_batch_norm", "batch_norm", "group_norm"]
 TRUNK_NORMS: Final = ("frozen_batch_norm", "batch_norm", "group_norm")

@@ -127,16 +127,11 @@ class Encoder(nn.Module):
         self.layers = nn.ModuleList(layers)
         self.norm = nn.LayerNorm(dim) if pre_norm else nn.Identity()
 
-    def forward(
-        self,
-        x: Tensor,
-        *,
-        pos: Tensor | None = None,
-        key_padding_mask: Tensor | None = None,
-        always_active: Tensor | None = None,
-    ) -> Tensor:
+    def forward(self, x: Tensor, **layer_inputs: Tensor | None) -> Tensor:
+        """x: (b, l, d) -> (b, l, d); `layer_inputs` (pos, key_padding_mask, always_active) reach every
+        layer unchanged, as `EncoderLayer.forward` documents them."""
         for layer in self.layers:
-            x = layer(x, pos=pos, key_padding_mask=key_padding_mask, always_active=always_active)
+            x = layer(x, **layer_inputs)
         return self.norm(x)
 
 
