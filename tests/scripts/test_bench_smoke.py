@@ -1,7 +1,10 @@
-"""`lerobot-focal-bench --preset smoke` end to end through the real CLIs, then resumed."""
+"""`lerobot-focal-bench --preset smoke` end to end through the real CLIs, then resumed; and killed with
+SIGKILL at three stages and restarted, to the same tables."""
 
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -12,10 +15,8 @@ import pytest
 BIN = Path(sys.executable).parent
 
 
-@pytest.mark.slow
-def test_smoke_benchmark_end_to_end_and_resume(tmp_path):
-    work, out = tmp_path / "work", tmp_path / "out"
-    cmd = [
+def smoke_cmd(work: Path, out: Path) -> list[str]:
+    return [
         str(BIN / "lerobot-focal-bench"),
         "--preset",
         "smoke",
@@ -24,9 +25,22 @@ def test_smoke_benchmark_end_to_end_and_resume(tmp_path):
         "--output",
         str(out),
     ]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
+    """One uninterrupted smoke benchmark: (work dir, output dir, command, its stderr)."""
+    root = tmp_path_factory.mktemp("smoke")
+    work, out = root / "work", root / "out"
+    cmd = smoke_cmd(work, out)
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stderr[-4000:]
+    return work, out, cmd, proc.stderr
 
+
+@pytest.mark.slow
+def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
+    work, out, cmd, _ = smoke_run
     results = json.loads((out / "results.json").read_text())
     rows = {(r["policy"], r["scene"]) for r in results["phase_success"]}
     assert rows == {
@@ -85,3 +99,63 @@ def test_smoke_benchmark_end_to_end_and_resume(tmp_path):
     assert again.returncode == 0, again.stderr[-4000:]
     assert train_log.stat().st_size == size
     assert json.loads((out / "results.json").read_text())["offline"] == offline
+
+
+def _done_stages(stderr: str) -> list[str]:
+    """Stages a bench process reported finished ("done: <stage> in N s")."""
+    return [line.split()[1] for line in stderr.splitlines() if line.startswith("done: ")]
+
+
+def _tables(results: dict) -> dict:
+    """results.json without what a rerun may change: timings, costs and the status log."""
+    return {
+        k: v
+        for k, v in results.items()
+        if k not in ("measurements", "status", "machine", "command", "stage_seconds")
+    }
+
+
+@pytest.mark.slow
+def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_run, tmp_path):
+    """SIGKILL (the bench and every child: recorder, lerobot-train, lerobot-eval) while recording, while
+    training and while evaluating; each restart with the same command resumes, no stage is completed
+    twice, and the final tables equal the uninterrupted run's."""
+    _, reference_out, _, reference_stderr = smoke_run
+    work, out = tmp_path / "work", tmp_path / "out"
+    cmd = smoke_cmd(work, out)
+    logs = work / "logs"
+    # Kill once the stage's log has content, i.e. its command has started: mid-recording, mid-training
+    # (ACT + depth, after ACT has finished) and mid-evaluation (focal_cvae, after the other evaluations).
+    kill_points = [
+        logs / "record_transfer_cube_normal.log",
+        logs / "train_act_depth_transfer_cube.log",
+        logs / "eval_focal_cvae_transfer_cube_normal.log",
+    ]
+    done: list[str] = []
+    for marker in kill_points:
+        stderr_file = tmp_path / f"stderr-{marker.stem}.txt"
+        with stderr_file.open("w") as stderr:
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+            deadline = time.time() + 900
+            while not (marker.exists() and marker.stat().st_size > 0):
+                assert proc.poll() is None, f"the bench ended before {marker.name} began"
+                assert time.time() < deadline, f"no {marker.name} after 900 s"
+                time.sleep(0.2)
+            time.sleep(1.0)  # let the stage's command get going
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        assert proc.returncode == -signal.SIGKILL
+        done += _done_stages(stderr_file.read_text())
+        status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
+        assert marker.stem not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
+
+    final = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
+    assert final.returncode == 0, final.stderr[-4000:]
+    done += _done_stages(final.stderr)
+
+    # Every stage finished exactly once over the four processes, and the same stages as without kills.
+    assert sorted(done) == sorted(set(done)), f"stages completed twice: {sorted(done)}"
+    assert sorted(done) == sorted(_done_stages(reference_stderr))
+    results = json.loads((out / "results.json").read_text())
+    assert all(s["status"] == "done" for s in results["status"].values())
+    assert _tables(results) == _tables(json.loads((reference_out / "results.json").read_text()))
