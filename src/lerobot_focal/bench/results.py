@@ -74,21 +74,35 @@ def _fmt(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
+def _act_label(label: str) -> str:
+    """The LeRobot ACT run trained on the same demonstrations as run `label` ("x@scene" -> "act@scene")."""
+    _, at, scene = label.partition("@")
+    return f"act{at}{scene}"
+
+
 def offline_table(curves: dict[str, dict]) -> str:
-    """Rows = runs, columns = checkpoint steps (held-out normalised action L1), then the ratio
-    depth-blanked / normal at each run's last step."""
+    """Rows = runs, columns = checkpoint steps (held-out normalised action L1), then at each run's last
+    step: the ratio to LeRobot ACT trained on the same demonstrations (at that step), and the ratio
+    depth-blanked / normal."""
     if not curves:
         return "_No checkpoint was scored._\n"
     steps = sorted({s for c in curves.values() for s in c["steps"]})
     lines = [
-        "| run | " + " | ".join(f"step {s}" for s in steps) + " | depth blanked / normal (last step) |",
-        "|---|" + "---|" * (len(steps) + 1),
+        "| run | "
+        + " | ".join(f"step {s}" for s in steps)
+        + " | vs ACT, same demos (last step) | depth blanked / normal (last step) |",
+        "|---|" + "---|" * (len(steps) + 2),
     ]
     for label, c in curves.items():
         by_step = dict(zip(c["steps"], c["action_l1"], strict=True))
-        last, blanked = c["action_l1"][-1], c["action_l1_depth_blanked"][-1]
+        last_step, last, blanked = c["steps"][-1], c["action_l1"][-1], c["action_l1_depth_blanked"][-1]
+        act = curves.get(_act_label(label))
+        act_last = dict(zip(act["steps"], act["action_l1"], strict=True)).get(last_step) if act else None
+        vs_act = f"{last / act_last:.2f}x" if act_last and label != _act_label(label) else "-"
         ratio = f"{blanked / last:.2f}x" if blanked is not None and last else "- (no depth)"
-        lines.append(f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {ratio} |")
+        lines.append(
+            f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {vs_act} | {ratio} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -108,6 +122,7 @@ def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> Non
                 ax.plot(xs, ys, "o--", color=color, alpha=0.7, label=f"{label}, depth blanked")
         ax.set_xlabel("training step")
         ax.set_ylabel("held-out action L1 (normalised)")
+        # Each run is scored on held-out demos of its own training scene ("x@scene": that scene's).
         ax.set_title(f"{TASK_LABELS.get(TASK_IDS.get(task, task), task)}: held-out demonstrations")
         ax.legend(fontsize=7)
     _save_figure(fig, path)
