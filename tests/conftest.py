@@ -5,3 +5,9 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Fast tests first: a broken unit shows in seconds, before the minutes of real CLI runs (`slow`).
+    The sort is stable, so each group keeps pytest's order."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is not None)
