@@ -216,7 +216,10 @@ class FocalAttention(nn.Module):
 
         # Queries from every position; offsets from the queries pooled to the reference grid.
         q = self.to_q(rearrange(x, "b c h w -> b (h w) c"))  # (b, i, c)
-        q_map = rearrange(q, "b (h w) c -> b c h w", h=h, w=w)
+        # contiguous(): the rearranged map is channels-last in memory, and oneDNN's convolution backward
+        # then returns the offset convolutions' weight gradients channels-last too, against the
+        # parameters' own layout (DDP's "Grad strides do not match bucket view strides").
+        q_map = rearrange(q, "b (h w) c -> b c h w", h=h, w=w).contiguous()
         raw = self.offset_net(F.adaptive_avg_pool2d(q_map, (grid_h, grid_w)))  # (b, 2g, Hg, Wg)
         raw = rearrange(raw, "b (g xy) gh gw -> b g gh gw xy", g=g, xy=2)
         scale = offset_scale(grid_h, grid_w, device=x.device, dtype=x.dtype)
