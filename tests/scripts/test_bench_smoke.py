@@ -158,4 +158,15 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
     assert sorted(done) == sorted(_done_stages(reference_stderr))
     results = json.loads((out / "results.json").read_text())
     assert all(s["status"] == "done" for s in results["status"].values())
-    assert _tables(results) == _tables(json.loads((reference_out / "results.json").read_text()))
+    reference = json.loads((reference_out / "results.json").read_text())
+    assert {k: v for k, v in _tables(results).items() if k != "offline"} == {
+        k: v for k, v in _tables(reference).items() if k != "offline"
+    }
+    # Held-out errors of retrained checkpoints agree to float noise (measured: 1e-9 relative).
+    assert results["offline"].keys() == reference["offline"].keys()
+    for label, curve in reference["offline"].items():
+        got = results["offline"][label]
+        assert got["steps"] == curve["steps"]
+        for key in ("action_l1", "action_l1_depth_blanked"):
+            expected = [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]]
+            assert got[key] == expected, (label, key)
