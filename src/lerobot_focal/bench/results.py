@@ -6,6 +6,7 @@ the same report restricted to the ablation rows; efficiency and the attention ep
 ({task: {run label: curve}}) written by the offline stages.
 """
 
+import functools
 import json
 import platform
 from pathlib import Path
@@ -20,6 +21,7 @@ from lerobot_focal.envs.phases import TASKS, phase_names
 from lerobot_focal.errors import UserError
 
 
+@functools.cache
 def pyplot():
     """matplotlib's pyplot on the file-only Agg backend; matplotlib comes with the `bench` extra.
 
