@@ -149,7 +149,7 @@ SMOKE = BenchPreset(
 
 CPU = BenchPreset(
     name="cpu",
-    description="transfer cube at 120x160 on 2 CPU cores (about four hours, resumable)",
+    description="transfer cube at 120x160 on 2 CPU cores (about twelve hours, resumable)",
     tasks=("transfer_cube",),
     # focal_cvae first: a sitting that ends early still holds the policy under test and its main rival.
     contenders=("focal_cvae", "act", "act_depth"),
@@ -158,11 +158,15 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    # 4000 steps of 0.54 s (focal_cvae at batch 8 here): 36 min per contender, 1.6 epochs of the demos.
-    steps=4000,
+    # The budget: 12k steps, the most issue 9 allows, because LeRobot ACT's rollout curve (the `curve/*`
+    # stages) must show where ACT transfers in half the episodes. A step takes 0.6 s (ACT) and 1.2 s
+    # (focal_cvae) on one core: 2 and 4 hours per contender, 4.8 epochs of the 20k demo frames.
+    steps=12_000,
+    # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
+    curve_points=24,
     batch_size=8,
     lr=1e-4,
-    eval_episodes=20,
+    eval_episodes=30,
     size=ModelSize(
         dim_model=256,
         n_heads=8,
