@@ -6,8 +6,15 @@ against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per ca
 
     python benchmarks/efficiency.py                          # 480x640, 1 and 3 RGB-D cameras
     python benchmarks/efficiency.py --height 120 --width 160 --cameras 1 --repeats 5
+    python benchmarks/efficiency.py --preset cpu --train-step --cameras 1     # the cpu preset's settings
 
-How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter, median
+`--preset` builds every contender with that benchmark preset's widths and focal_cvae settings (loss,
+saliency sites, depth resolution: `lerobot_focal.bench.contenders`), at its image size unless
+--height/--width are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
+`--train-step` adds the median forward + backward + AdamW step at the training batch size.
+
+How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter plus our
+grid_sample formula, median
 latency of `predict_action_chunk` at batch 1 on the CPU after a warm-up call). Inputs are random tensors
 of the policies' feature shapes; the cost does not depend on their values.
 """
@@ -23,7 +30,9 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 
-from lerobot_focal.bench.efficiency import inference_cost
+from lerobot_focal.bench.contenders import get_contender
+from lerobot_focal.bench.efficiency import inference_cost, train_step_time
+from lerobot_focal.bench.presets import PRESETS, get_preset
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 
@@ -47,7 +56,9 @@ def _features(cameras: int, height: int, width: int, depth: Callable[[str], dict
     return features
 
 
-def build_contenders(cameras: int, height: int, width: int, focal_overrides: dict) -> list[Contender]:
+def build_contenders(
+    cameras: int, height: int, width: int, act_fields: dict, focal_fields: dict
+) -> list[Contender]:
     """ACT (RGB), ACT + depth (depth as a 3-channel stream) and focal_cvae on the same frames."""
     output = {"action": PolicyFeature(FeatureType.ACTION, (STATE_DIM,))}
 
@@ -59,12 +70,12 @@ def build_contenders(cameras: int, height: int, width: int, focal_overrides: dic
 
     contenders = []
     for name, depth in (("ACT (RGB)", lambda cam: {}), ("ACT + depth", depth_3ch)):
-        config = ACTConfig(pretrained_backbone_weights=None, device="cpu")
+        config = ACTConfig(**{"pretrained_backbone_weights": None, "device": "cpu", **act_fields})
         config.input_features = _features(cameras, height, width, depth)
         config.output_features = output
         contenders.append(Contender(name, ACTPolicy(config).eval()))
 
-    focal = FocalCVAEConfig(device="cpu", **focal_overrides)
+    focal = FocalCVAEConfig(**{"device": "cpu", **focal_fields})
     focal.input_features = _features(cameras, height, width, depth_1ch)
     focal.input_features["observation.velocity"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
     focal.output_features = output
@@ -72,23 +83,33 @@ def build_contenders(cameras: int, height: int, width: int, focal_overrides: dic
     return contenders
 
 
-def measure(contender: Contender, repeats: int) -> dict[str, float]:
-    return inference_cost(contender.policy, repeats)
+def measure(contender: Contender, repeats: int, train_batch: int | None) -> dict[str, float]:
+    cost = inference_cost(contender.policy, repeats)
+    if train_batch:
+        cost["train_step_s"] = train_step_time(contender.policy, train_batch, repeats=max(1, repeats // 2))
+    return cost
 
 
 def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) -> str:
     ref = rows[reference]
+    train = all("train_step_s" in r for r in rows.values())
+    header = (
+        "| contender | params (M) | GFLOPs | latency (ms) | FLOPs vs ACT + depth | latency vs ACT + depth |"
+    )
     lines = [
         f"### {title}",
         "",
-        "| contender | params (M) | GFLOPs | latency (ms) | FLOPs vs ACT + depth | latency vs ACT + depth |",
-        "|---|---|---|---|---|---|",
+        header + (" train step (s) | train step vs ACT + depth |" if train else ""),
+        "|---|---|---|---|---|---|" + ("---|---|" if train else ""),
     ]
     for name, r in rows.items():
-        lines.append(
-            f"| {name} | {r['params_m']:.1f} | {r['gflops']:.1f} | {r['latency_ms']:.0f} | "
+        line = (
+            f"| {name} | {r['params_m']:.1f} | {r['gflops']:.2f} | {r['latency_ms']:.0f} | "
             f"{r['gflops'] / ref['gflops']:.2f}x | {r['latency_ms'] / ref['latency_ms']:.2f}x |"
         )
+        if train:
+            line += f" {r['train_step_s']:.2f} | {r['train_step_s'] / ref['train_step_s']:.2f}x |"
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -96,8 +117,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--height", type=int, default=480)
-    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument(
+        "--preset", choices=list(PRESETS), default=None, help="contender settings of this bench preset"
+    )
+    parser.add_argument("--height", type=int, default=None, help="default 480, or the preset's")
+    parser.add_argument("--width", type=int, default=None, help="default 640, or the preset's")
+    parser.add_argument(
+        "--train-step", action="store_true", help="also time a training step at the preset's batch (or 8)"
+    )
     parser.add_argument(
         "--cameras", type=int, nargs="+", default=[1, 3], choices=range(1, len(CAMERA_NAMES) + 1)
     )
@@ -119,18 +146,29 @@ def main() -> None:
         field, _, value = item.partition("=")
         overrides[field] = json.loads(value)
 
+    preset = get_preset(args.preset) if args.preset else None
+    height = args.height or (preset.height if preset else 480)
+    width = args.width or (preset.width if preset else 640)
+    act_fields, focal_fields = {}, {}
+    if preset:  # the preset's device is where it trains; these timings are CPU ones
+        act_fields = {**get_contender("act").policy_fields(preset), "device": "cpu"}
+        focal_fields = {**get_contender("focal_cvae").policy_fields(preset), "device": "cpu"}
+    focal_fields.update(overrides)
+    train_batch = (preset.batch_size if preset else 8) if args.train_step else None
     results = {}
     print(
-        f"CPU threads: {torch.get_num_threads()}, torch {torch.__version__}, batch 1, {args.height}x{args.width}"
+        f"CPU threads: {torch.get_num_threads()}, torch {torch.__version__}, batch 1, {height}x{width}, "
+        f"settings: {f'preset {preset.name}' if preset else 'defaults'}"
+        + (f", train step at batch {train_batch}" if train_batch else "")
     )
     for cameras in args.cameras:
         rows = {}
-        for contender in build_contenders(cameras, args.height, args.width, overrides):
-            rows[contender.name] = measure(contender, args.repeats)
+        for contender in build_contenders(cameras, height, width, act_fields, focal_fields):
+            rows[contender.name] = measure(contender, args.repeats, train_batch)
             print(f"  measured {contender.name} with {cameras} camera(s): {rows[contender.name]}", flush=True)
         results[f"{cameras}_cameras"] = rows
         print()
-        print(format_table(f"{cameras} RGB-D camera(s), {args.height}x{args.width}", rows, "ACT + depth"))
+        print(format_table(f"{cameras} RGB-D camera(s), {height}x{width}", rows, "ACT + depth"))
         print()
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))

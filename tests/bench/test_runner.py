@@ -1,6 +1,7 @@
 """Stage bookkeeping of the benchmark: resume from what is done, report failures, skip dependants."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -110,3 +111,37 @@ def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
     with pytest.raises(runner.StageError, match="stopped at step 0"):
         stages["train/focal_cvae/transfer_cube"].run(tmp_path / "log")
     assert f"--save_freq={SMOKE.steps // SMOKE.curve_points}" in commands[-1]
+
+
+def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_path, monkeypatch):
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    curve = [n for n in stages if n.startswith("curve/")]
+    assert curve == ["curve/act/transfer_cube/2", "curve/act/transfer_cube/4"]  # ACT only, normal demos
+    names = list(stages)
+    assert names.index("train/act/transfer_cube") < names.index(curve[0]) < names.index(curve[1])
+
+    stage = stages["curve/act/transfer_cube/2"]
+    assert stage.needs == ["train/act/transfer_cube"] and not stage.ready() and not stage.done()
+    act = next(r for r in bench.runs if r.contender == "act")
+    model = bench.train_dir(act) / "checkpoints" / "000002" / "pretrained_model"
+    model.mkdir(parents=True)
+    (model / "config.json").write_text("{}")
+    assert stage.ready()
+
+    out = bench.curve_dir(act, 2)
+    commands = []
+
+    def fake_eval(cmd, log):  # what lerobot-eval leaves behind
+        commands.append(cmd)
+        partial = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        partial.mkdir(parents=True)
+        (partial / "eval_info.json").write_text("{}")
+
+    monkeypatch.setattr(runner, "run_logged", fake_eval)
+    stage.run(tmp_path / "log")
+    (cmd,) = commands
+    assert f"--policy.path={model}" in cmd and "--env.scene=normal" in cmd
+    assert f"--eval.n_episodes={SMOKE.rollout_curve_episodes}" in cmd and "--seed=100000" in cmd
+    assert out == tmp_path / "curve" / "000002" / "act" / "AlohaTransferCube-v0" / "normal"
+    assert stage.done() and json.loads((out / "eval_env.json").read_text())["scene"] == "normal"

@@ -353,3 +353,26 @@ def test_model_card_names_focal_cvae_and_cites_the_paper(tiny_config, monkeypatc
     assert "focal_cvae" in card.content
     assert "Focal-CVAE" in card.text and "@article{shen2025focalcvae" in card.text
     assert "This is a **focal_cvae** policy trained with" not in card.text
+
+
+@pytest.mark.parametrize("stages,uniform_depth", [(4, 4 / 16), (3, 12 / 24)])
+def test_three_depth_stages_give_depth_as_many_tokens_as_rgb_at_half_resolution(stages, uniform_depth):
+    # 96 x 128 frames: RGB map 3 x 4; depth at 48 x 64 gives 2 x 2 after layer4, 3 x 4 after layer3.
+    config = make_config(depth_downsample=2, depth_backbone_stages=stages)
+    policy = FocalCVAEPolicy(config)
+    assert policy.model.vision.depth_backbone.out_channels == (512 if stages == 4 else 256)
+    policy.predict_action_chunk(make_batch(config, with_action=False))
+    assert policy.last_modality_attention.uniform_depth == pytest.approx(uniform_depth)
+    loss, _ = policy.forward(make_batch(config))
+    loss.backward()
+    assert (
+        torch.isfinite(loss)
+        and policy.model.vision.depth_backbone.body.layer3[0].conv1.weight.grad.abs().sum() > 0
+    )
+
+
+def test_three_depth_stages_and_dilation_are_refused_together():
+    with pytest.raises(ValueError, match="depth_backbone_stages=4 with it"):
+        make_config(
+            depth_backbone_stages=3, replace_final_stride_with_dilation=True, vision_backbone="resnet50"
+        )

@@ -75,6 +75,16 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert "Held-out action error" in markdown and "| focal_cvae | " in markdown
     assert (out / "phase_success.png").stat().st_size > 0 and (out / "attention_share.png").stat().st_size > 0
     assert (out / "learning_curves.png").stat().st_size > 0
+    # ACT's rollout curve at both checkpoints, the budget read from it, and focal_cvae's Fisher cells.
+    curve = results["rollout_curve"]["AlohaTransferCube-v0"]
+    assert [p["step"] for p in curve] == [2, 4] and all(p["rates"]["touched"]["episodes"] == 1 for p in curve)
+    assert results["budget"]["AlohaTransferCube-v0"]["step"] in (2, 4)
+    assert {(c["rival"], c["scene"]) for c in results["comparisons"]} == {
+        (r, s) for r in ("act", "act_depth") for s in ("normal", "background_color")
+    }
+    assert all(0 < v["p"] <= 1 for c in results["comparisons"] for v in c["phases"].values())
+    assert "Budget: the rollout curve" in markdown and "focal_cvae against its rivals" in markdown
+    assert (out / "rollout_curve.png").stat().st_size > 0
     assert all(s["status"] == "done" for s in results["status"].values())
 
     # Started again with the same arguments, nothing is redone.

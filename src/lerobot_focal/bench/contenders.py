@@ -48,40 +48,47 @@ class Contender:
     # Further `lerobot-train` flags of this variant (e.g. LeRobot's image augmentation).
     extra_flags: tuple[str, ...] = ()
 
-    def train_flags(self, preset: BenchPreset) -> list[str]:
-        """`--policy.*` flags: same widths, chunk, learning rate and device for every contender."""
+    def policy_fields(self, preset: BenchPreset) -> dict[str, object]:
+        """Config fields of this contender's policy: same widths, chunk, learning rate and device for
+        every contender (also what `benchmarks/efficiency.py --preset` builds)."""
         size = preset.size
-        flags = [
-            f"--policy.type={self.policy_type}",
-            f"--policy.device={preset.device}",
-            "--policy.push_to_hub=false",
-            "--policy.pretrained_backbone_weights=null",
-            f"--policy.dim_model={size.dim_model}",
-            f"--policy.n_heads={size.n_heads}",
-            f"--policy.dim_feedforward={size.dim_feedforward}",
-            f"--policy.n_vae_encoder_layers={size.n_vae_encoder_layers}",
-            f"--policy.latent_dim={size.latent_dim}",
-            f"--policy.chunk_size={size.chunk_size}",
-            f"--policy.n_action_steps={size.chunk_size}",
-            f"--policy.optimizer_lr={preset.lr}",
-            f"--policy.optimizer_lr_backbone={preset.lr}",
-            f"--policy.vision_backbone={size.backbone}",
-        ]
-        flags += self.extra_flags
+        fields: dict[str, object] = {
+            "device": preset.device,
+            "pretrained_backbone_weights": None,
+            "dim_model": size.dim_model,
+            "n_heads": size.n_heads,
+            "dim_feedforward": size.dim_feedforward,
+            "n_vae_encoder_layers": size.n_vae_encoder_layers,
+            "latent_dim": size.latent_dim,
+            "chunk_size": size.chunk_size,
+            "n_action_steps": size.chunk_size,
+            "optimizer_lr": preset.lr,
+            "optimizer_lr_backbone": preset.lr,
+            "vision_backbone": size.backbone,
+        }
         if self.policy_type == "act":
-            return [*flags, f"--policy.n_encoder_layers={size.n_encoder_layers}"]
-        return [
-            *flags,
-            f"--policy.depth_backbone={size.backbone}",
-            f"--policy.use_depth={str(self.use_depth).lower()}",
-            f"--policy.use_mfa={str(self.use_mfa).lower()}",
-            f"--policy.use_saliency={str(self.use_saliency).lower()}",
+            return {**fields, "n_encoder_layers": size.n_encoder_layers}
+        return {
+            **fields,
+            "depth_backbone": size.backbone,
+            "use_depth": self.use_depth,
+            "use_mfa": self.use_mfa,
+            "use_saliency": self.use_saliency,
             # Without MFA the encoder is ACT's, with ACT's layer count; with MFA one SCS layer.
-            f"--policy.n_encoder_layers_without_mfa={size.n_encoder_layers}",
-            f"--policy.mfa_dim_feedforward={size.mfa_dim_feedforward}",
-            f"--policy.encoder_dim_feedforward={size.encoder_dim_feedforward}",
-            f"--policy.depth_downsample={size.depth_downsample}",
-            *(f"--policy.{name}={_flag_value(value)}" for name, value in self.focal_settings(preset).items()),
+            "n_encoder_layers_without_mfa": size.n_encoder_layers,
+            "mfa_dim_feedforward": size.mfa_dim_feedforward,
+            "encoder_dim_feedforward": size.encoder_dim_feedforward,
+            "depth_downsample": size.depth_downsample,
+            **self.focal_settings(preset),
+        }
+
+    def train_flags(self, preset: BenchPreset) -> list[str]:
+        """`lerobot-train` flags: the policy type and `policy_fields` as `--policy.*`, then extra flags."""
+        return [
+            f"--policy.type={self.policy_type}",
+            "--policy.push_to_hub=false",
+            *(f"--policy.{name}={_flag_value(value)}" for name, value in self.policy_fields(preset).items()),
+            *self.extra_flags,
         ]
 
     def focal_settings(self, preset: BenchPreset) -> dict[str, object]:
@@ -92,6 +99,8 @@ class Contender:
 
 
 def _flag_value(value: object) -> str:
+    if value is None:
+        return "null"
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, tuple | list):
@@ -145,6 +154,15 @@ CONTENDERS = {
             "focal_cvae",
             "rgbd",
             overrides={"modality_dropout": 0.2},
+        ),
+        # Depth at half resolution through layer3 only: as many depth tokens as RGB at an eighth of the
+        # RGB trunk's FLOPs and a quarter of its weights (the cheap depth path of the paper's Table 7).
+        Contender(
+            "focal_cvae_depth_stage3",
+            "Focal-CVAE, half-resolution 3-stage depth trunk",
+            "focal_cvae",
+            "rgbd",
+            overrides={"depth_downsample": 2, "depth_backbone_stages": 3},
         ),
         # LeRobot's image augmentation (brightness, contrast, saturation, hue, sharpness) skips depth maps.
         Contender(

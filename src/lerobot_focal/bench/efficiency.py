@@ -1,7 +1,9 @@
 """Cost of a policy on fixed inputs (paper Table 7): parameters, inference FLOPs, latency, train step time.
 
-FLOPs come from `torch.utils.flop_counter` (matmuls and convolutions; grid_sample and elementwise ops are
-not counted). Latency is the median wall time of `predict_action_chunk` at batch 1 after one warm-up call;
+FLOPs come from `torch.utils.flop_counter` (matmuls, convolutions, attention), which has no formula for
+`grid_sample`, the core of focal attention: `grid_sample_flop` adds one (bilinear: 7 FLOPs per sampled
+value and channel, 10 per sampled point for its 4 weights). Elementwise ops are not counted, for any
+contender. Latency is the median wall time of `predict_action_chunk` at batch 1 after one warm-up call;
 the train step is forward + backward + AdamW step at the training batch size.
 """
 
@@ -27,12 +29,28 @@ def synthetic_batch(
     return batch
 
 
+def grid_sample_flop(input_shape, grid_shape, *args, out_shape=None, **kwargs) -> int:
+    """FLOPs of bilinear `grid_sampler_2d`: input (N, C, H, W), grid (N, Ho, Wo, 2).
+
+    Each output value is w00*f00 + w01*f01 + w10*f10 + w11*f11: 4 multiplications and 3 additions per
+    channel. The 4 weights of a point come from its fractional coordinates (unnormalise x and y: 2
+    multiply-adds; fractions and their complements: 4; weight products: 4), shared by the channels.
+    """
+    n, c = input_shape[0], input_shape[1]
+    points = grid_shape[1] * grid_shape[2]
+    return n * points * (7 * c + 10)
+
+
+# Counted on top of torch's own formulas (see the module docstring).
+EXTRA_FLOP_FORMULAS = {torch.ops.aten.grid_sampler_2d: grid_sample_flop}
+
+
 def inference_cost(policy: PreTrainedPolicy, repeats: int = 5) -> dict[str, float]:
     """Parameters (M), GFLOPs and median latency (ms) of one `predict_action_chunk` at batch 1."""
     policy.eval()
     batch = synthetic_batch(policy.config, 1, with_action=False)
     with torch.no_grad():
-        counter = FlopCounterMode(display=False)
+        counter = FlopCounterMode(display=False, custom_mapping=EXTRA_FLOP_FORMULAS)
         with counter:
             policy.predict_action_chunk(batch)
         policy.predict_action_chunk(batch)  # warm-up

@@ -92,9 +92,27 @@ class BenchPreset:
     # 200 frames x 50 actions x 14 joints = 140k action entries; a focal_cvae checkpoint takes about
     # 30 s on one core at 120x160 (normal and depth-blanked).
     offline_frames: int | None = 200
+    # The rollout curve that chooses the budget (issue 9): `rollout_curve_contender`'s normal-trained
+    # checkpoints at these steps, each rolled out in `rollout_curve_episodes` normal-scene episodes
+    # (`curve/*` stages; the steps must be checkpoint steps, multiples of steps // curve_points).
+    rollout_curve_steps: tuple[int, ...] = ()
+    rollout_curve_contender: str = "act"
+    rollout_curve_episodes: int = 20
+    # The share of normal-scene episodes the curve's contender must transfer (the last phase) at the
+    # budget: the report names the smallest curve step that reaches it, or the best one.
+    rollout_curve_target: float = 0.5
     # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
     # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
     publish: bool = True
+
+    def __post_init__(self):
+        save_freq = max(1, self.steps // self.curve_points)
+        off_grid = [s for s in self.rollout_curve_steps if s % save_freq or not 0 < s <= self.steps]
+        if off_grid:
+            raise ValueError(
+                f"Preset {self.name!r}: `rollout_curve_steps` must be checkpoint steps (multiples of "
+                f"steps // curve_points = {save_freq}, up to steps = {self.steps}). Got {off_grid}."
+            )
 
     def runs(
         self,
@@ -145,6 +163,8 @@ SMOKE = BenchPreset(
     attention_scenes=("normal", "background_color"),
     heldout_demos=1,
     curve_points=2,
+    rollout_curve_steps=(2, 4),
+    rollout_curve_episodes=1,
 )
 
 CPU = BenchPreset(
@@ -164,6 +184,7 @@ CPU = BenchPreset(
     steps=12_000,
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
     curve_points=24,
+    rollout_curve_steps=(2000, 4000, 6000, 8000, 10_000, 12_000),
     batch_size=8,
     lr=1e-4,
     eval_episodes=30,
@@ -221,6 +242,7 @@ CPU_ABLATION = replace(
     contenders=ABLATIONS,
     eval_scenes=("normal", "background_color"),
     extra_train_scenes=dict.fromkeys(ABLATIONS, ("background_color",)),
+    rollout_curve_steps=(),
 )
 
 # Choosing focal_cvae's settings cheaply: the cpu preset's data and sizes, 1000 steps, variants side by
@@ -231,11 +253,19 @@ CPU_PILOT = replace(
     CPU,
     name="cpu_pilot",
     description="focal_cvae variants vs ACT at 1000 steps on the cpu preset's data, for the held-out signal",
-    contenders=("act", "focal_cvae", "focal_cvae_dense", "focal_cvae_all_sites", "focal_cvae_mse"),
+    contenders=(
+        "act",
+        "focal_cvae",
+        "focal_cvae_dense",
+        "focal_cvae_all_sites",
+        "focal_cvae_mse",
+        "focal_cvae_depth_stage3",
+    ),
     eval_scenes=("normal",),
     extra_train_scenes={},
     steps=1000,
     curve_points=2,
+    rollout_curve_steps=(),
 )
 
 # One GPU window of about 15 minutes in all (one H100, 16 CPU cores, start-up included), run by
@@ -269,6 +299,7 @@ GPU_WINDOW = replace(
     # 642 s of CPU time for 50 demos at 120x160 (README) over 14 recorders: about a minute.
     record_workers=14,
     curve_points=6,
+    rollout_curve_steps=(),
 )
 
 PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU, GPU_WINDOW)}

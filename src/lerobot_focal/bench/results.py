@@ -15,6 +15,14 @@ from lerobot_focal.bench.contenders import CONTENDERS
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
+from lerobot_focal.bench.verdict import (
+    SIGNIFICANCE,
+    choose_budget,
+    compare_cells,
+    comparison_table,
+    read_rollout_curve,
+    rollout_curve_table,
+)
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import TASKS, phase_names
@@ -167,6 +175,28 @@ def plot_phase_success(rows: list[dict], path: Path) -> None:
     _save_figure(fig, path)
 
 
+def plot_rollout_curve(curve: dict[str, list[dict]], target: float, path: Path) -> None:
+    """Each phase's success (95% interval) of the curve contender vs training step; dotted: the target."""
+    fig, axes = pyplot().subplots(1, len(curve), figsize=(6 * len(curve), 3.6), squeeze=False)
+    for ax, (task, points) in zip(axes[0], curve.items(), strict=True):
+        steps = [p["step"] for p in points]
+        for name in phase_names(task):
+            rates = [p["rates"][name] for p in points]
+            ys = [r["percent"] for r in rates]
+            errs = [
+                [y - r["ci_low"] for y, r in zip(ys, rates, strict=True)],
+                [r["ci_high"] - y for y, r in zip(ys, rates, strict=True)],
+            ]
+            ax.errorbar(steps, ys, yerr=errs, marker="o", capsize=2, label=name)
+        ax.axhline(100 * target, color="grey", linestyle=":", label=f"target {100 * target:.0f}%")
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("training step")
+        ax.set_ylabel("success (%), normal scene")
+        ax.set_title(f"{TASK_LABELS[task]}: rollouts per checkpoint")
+        ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
 def plot_attention(episodes: list[dict], path: Path) -> None:
     """Fig. 5: depth vs RGB share of the decoder's cross-attention over one episode per scene."""
     fig, axes = pyplot().subplots(1, len(episodes), figsize=(5 * len(episodes), 3.2), squeeze=False)
@@ -251,6 +281,33 @@ def write_results(
         "",
         to_markdown(rows) if rows else "_No evaluation finished._\n",
     ]
+    cells = compare_cells(rows)
+    if cells:
+        md += [
+            "## focal_cvae against its rivals, cell by cell",
+            "",
+            "Same training demonstrations (`x` against `act`, `x@scene` against `act@scene`), same "
+            "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "
+            f"at p < {SIGNIFICANCE}.",
+            "",
+            comparison_table(cells),
+        ]
+    curve = read_rollout_curve(work, preset)
+    if preset.rollout_curve_steps:
+        md += [
+            "## Budget: the rollout curve",
+            "",
+            f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
+            f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000). "
+            f"The budget is the smallest step at which it transfers in at least "
+            f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does; every "
+            f"contender is trained for {preset.steps} steps.",
+            "",
+            rollout_curve_table(curve, preset),
+        ]
+        if curve:
+            plot_rollout_curve(curve, preset.rollout_curve_target, out / "rollout_curve.png")
+            md += ["![rollout curve](rollout_curve.png)", ""]
     ablation_rows = [r for r in rows if _contender_of(r["policy"]) in ABLATIONS]
     if len({_contender_of(r["policy"]) for r in ablation_rows}) > 1:
         md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
@@ -322,6 +379,12 @@ def write_results(
                 "machine": machine_description(),
                 "stage_seconds": wall_s,
                 "phase_success": rows,
+                "comparisons": cells,
+                "rollout_curve": curve,
+                "budget": {
+                    task: choose_budget(points, task, preset.rollout_curve_target)
+                    for task, points in curve.items()
+                },
                 "measurements": measurements,
                 "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),
                 "status": status,

@@ -38,7 +38,7 @@ BIN = Path(sys.executable).parent
 @dataclass
 class Stage:
     name: str
-    kind: str  # record | view | train | eval | measure
+    kind: str  # record | view | train | eval (final checkpoint or a rollout-curve point) | measure
     done: Callable[[], bool]
     run: Callable[[Path], None]  # gets its log path
     needs: list[str] = field(default_factory=list)
@@ -121,6 +121,9 @@ class Benchmark:
                 if view != "rgbd":
                     add(self._view_stage(run.task, run.train_scene, view, heldout=heldout))
             add(self._train_stage(run))
+            if run.contender == self.preset.rollout_curve_contender and run.train_scene == "normal":
+                for step in self.preset.rollout_curve_steps:
+                    add(self._curve_stage(run, step))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))
         return stages
@@ -242,45 +245,70 @@ class Benchmark:
             f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= p.steps, run_train, needs
         )
 
+    def curve_dir(self, run: Run, step: int) -> Path:
+        # <step>/<policy>/<task>/normal: the report's layout under one folder per checkpoint step.
+        return self.work / "curve" / f"{step:06d}" / run.label / TASK_IDS[run.task] / "normal"
+
     def _eval_stage(self, run: Run, scene: str) -> Stage:
-        p = self.preset
         out = self.eval_dir(run, scene)
-        contender = get_contender(run.contender)
-
-        def run_eval(log: Path) -> None:
-            partial = out.with_name(f"{out.name}.partial")
-            if partial.exists():
-                partial.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
-            cmd = [
-                str(BIN / "lerobot-eval"),
-                f"--policy.path={self.checkpoint(run)}",
-                f"--policy.device={p.device}",
-                "--env.type=aloha_rgbd",
-                f"--env.task={TASK_IDS[run.task]}",
-                f"--env.scene={scene}",
-                f"--env.observation_height={p.height}",
-                f"--env.observation_width={p.width}",
-                f"--env.episode_length={p.episode_length}",
-                f"--env.depth_as_rgb={str(contender.view == 'depth_rgb').lower()}",
-                f"--eval.n_episodes={p.eval_episodes}",
-                f"--eval.batch_size={min(p.eval_batch_size, p.eval_episodes)}",
-                f"--eval.use_async_envs={str(p.eval_async_envs).lower()}",
-                f"--output_dir={partial}",
-                "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
-            ]
-            run_logged(cmd, log)
-            if not (partial / "eval_info.json").exists():
-                raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
-            write_eval_env(partial, TASK_IDS[run.task], scene)  # lets the report check the folder labels
-            partial.rename(out)
-
         return Stage(
             f"eval/{run.label}/{run.task}/{scene}",
             "eval",
             lambda: (out / "eval_info.json").exists(),
-            run_eval,
+            lambda log: self._lerobot_eval(
+                self.checkpoint(run), run, scene, out, self.preset.eval_episodes, log
+            ),
             needs=[f"train/{run.label}/{run.task}"],
         )
+
+    def _curve_stage(self, run: Run, step: int) -> Stage:
+        """Rollouts of the checkpoint at `step` in the normal scene: one point of the rollout curve that
+        chooses the budget. Ready as soon as training has saved that checkpoint."""
+        out = self.curve_dir(run, step)
+        checkpoint = self.train_dir(run) / "checkpoints" / f"{step:06d}" / "pretrained_model"
+        return Stage(
+            f"curve/{run.label}/{run.task}/{step}",
+            "eval",
+            lambda: (out / "eval_info.json").exists(),
+            lambda log: self._lerobot_eval(
+                checkpoint, run, "normal", out, self.preset.rollout_curve_episodes, log
+            ),
+            needs=[f"train/{run.label}/{run.task}"],
+            ready=(checkpoint / "config.json").exists,
+        )
+
+    def _lerobot_eval(
+        self, checkpoint: Path, run: Run, scene: str, out: Path, episodes: int, log: Path
+    ) -> None:
+        """`lerobot-eval` of `checkpoint` in `scene` into `out`, through a `.partial` folder, so a folder
+        holding eval_info.json is always a finished evaluation."""
+        p = self.preset
+        contender = get_contender(run.contender)
+        partial = out.with_name(f"{out.name}.partial")
+        if partial.exists():
+            partial.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
+        cmd = [
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={checkpoint}",
+            f"--policy.device={p.device}",
+            "--env.type=aloha_rgbd",
+            f"--env.task={TASK_IDS[run.task]}",
+            f"--env.scene={scene}",
+            f"--env.observation_height={p.height}",
+            f"--env.observation_width={p.width}",
+            f"--env.episode_length={p.episode_length}",
+            f"--env.depth_as_rgb={str(contender.view == 'depth_rgb').lower()}",
+            f"--eval.n_episodes={episodes}",
+            f"--eval.batch_size={min(p.eval_batch_size, episodes)}",
+            f"--eval.use_async_envs={str(p.eval_async_envs).lower()}",
+            f"--output_dir={partial}",
+            "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
+        ]
+        run_logged(cmd, log)
+        if not (partial / "eval_info.json").exists():
+            raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
+        write_eval_env(partial, TASK_IDS[run.task], scene)  # lets the report check the folder labels
+        partial.rename(out)
 
     # Execution ---------------------------------------------------------------------------------------
     def execute(self, stages: list[Stage]) -> None:

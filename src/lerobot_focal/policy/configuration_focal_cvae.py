@@ -89,6 +89,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
     # quarter; the focal cross-attention handles the smaller depth map. 1 = full resolution.
     depth_downsample: int = 2
+    # Residual stages of the depth trunk: 4 (up to layer4, like the RGB trunk) or 3 (up to layer3:
+    # stride 16, 256 channels for resnet18, 2.8 M instead of 11.2 M weights). With depth_downsample=2,
+    # 3 stages give the depth map the RGB map's size (H / 32) at an eighth of the RGB trunk's FLOPs.
+    depth_backbone_stages: int = 4
     # Depth readings at or below this value (in the dataset's depth unit, mm by default) or non-finite
     # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
     # LeRobot's depth-video quantiser stores as its depth_min of 0.01 m, hence 10 mm.
@@ -207,6 +211,13 @@ class FocalCVAEConfig(PreTrainedConfig):
             raise ValueError(
                 f"`dim_model` must be divisible by `n_heads`. Got dim_model={self.dim_model}, "
                 f"n_heads={self.n_heads}."
+            )
+        if self.depth_backbone_stages not in (3, 4):
+            raise ValueError(f"`depth_backbone_stages` must be 3 or 4. Got {self.depth_backbone_stages!r}.")
+        if self.replace_final_stride_with_dilation and self.depth_backbone_stages != 4:
+            raise ValueError(
+                "`replace_final_stride_with_dilation` dilates layer4, which `depth_backbone_stages=3` "
+                "leaves out: use depth_backbone_stages=4 with it."
             )
         for name in ("depth_downsample", "focal_downsample_factor", "chunk_size", "n_decoder_layers"):
             if getattr(self, name) < 1:

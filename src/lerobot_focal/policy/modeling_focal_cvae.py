@@ -221,19 +221,20 @@ class RGBDTokenizer(nn.Module):
         self.depth_downsample = config.depth_downsample
         dim = config.dim_model
 
-        def trunk(name: str, in_channels: int) -> ResNetTrunk:
+        def trunk(name: str, in_channels: int, stages: int = 4) -> ResNetTrunk:
             return ResNetTrunk(
                 name=name,
                 in_channels=in_channels,
                 weights=config.pretrained_backbone_weights,
                 replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
                 norm=config.trunk_norm,
+                stages=stages,
             )
 
         self.rgb_backbone = trunk(config.vision_backbone, 3)
         self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
         if self.use_depth:
-            self.depth_backbone = trunk(config.depth_backbone, 1)
+            self.depth_backbone = trunk(config.depth_backbone, 1, config.depth_backbone_stages)
             self.depth_proj = nn.Conv2d(self.depth_backbone.out_channels, dim, kernel_size=1)
         self.pos_2d = ACTSinusoidalPositionEmbedding2d(dim // 2)
         if self.use_mfa:

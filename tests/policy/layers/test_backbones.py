@@ -29,7 +29,28 @@ def test_dilation_halves_the_downsampling():
         ResNetTrunk(name="resnet18", replace_final_stride_with_dilation=True)
 
 
+@pytest.mark.parametrize("name,channels,weight_share", [("resnet18", 256, 0.26), ("resnet50", 1024, 0.37)])
+def test_three_stage_trunk_stops_after_layer3(name, channels, weight_share):
+    torch.manual_seed(0)
+    full = ResNetTrunk(name=name, in_channels=1)
+    cut = ResNetTrunk(name=name, in_channels=1, stages=3)
+    cut.body.load_state_dict({k: v for k, v in full.body.state_dict().items() if not k.startswith("layer4")})
+    x = torch.randn(2, 1, 60, 80)
+    features = cut(x)
+    assert (cut.out_channels, cut.downsampling) == (channels, 16) and features.shape == (2, channels, 4, 5)
+    assert "layer4" not in dict(cut.body.named_children())
+    # The same network as the full trunk's first three stages: its layer4 input.
+    body = full.body
+    stem = body.maxpool(body.relu(body.bn1(body.conv1(x))))
+    torch.testing.assert_close(features, body.layer3(body.layer2(body.layer1(stem))))
+    assert sum(p.numel() for p in cut.parameters()) < weight_share * sum(p.numel() for p in full.parameters())
+
+
 def test_bad_arguments_raise():
+    with pytest.raises(ValueError, match="`stages` must be 3 or 4. Got 2"):
+        ResNetTrunk(stages=2)
+    with pytest.raises(ValueError, match="needs `stages=4`"):
+        ResNetTrunk(name="resnet50", replace_final_stride_with_dilation=True, stages=3)
     with pytest.raises(ValueError, match=r"resnet18.*resnet34.*resnet50.*Got 'resnet19'"):
         ResNetTrunk(name="resnet19")
     with pytest.raises(ValueError, match="expects"):

@@ -1,6 +1,7 @@
 """ResNet trunks for the RGB stream (3 channels) and the depth stream (1 channel).
 
-Built like LeRobot ACT's backbone: a torchvision ResNet cut after ``layer4`` with torchvision's
+Built like LeRobot ACT's backbone: a torchvision ResNet cut after ``layer4`` (or, with ``stages=3``,
+after ``layer3``: stride 16, half the channels, a quarter of resnet18's weights) with torchvision's
 ``IntermediateLayerGetter`` (no average pooling, no classifier). For inputs with other than 3 channels
 (depth maps) the stem convolution is replaced; with pretrained weights its filters start as the RGB
 filters summed over colour channels (divided by the channel count), so a grey image gets the same
@@ -41,7 +42,8 @@ def _norm_layer(norm: TrunkNorm) -> type[nn.Module] | partial:
 
 
 class ResNetTrunk(nn.Module):
-    """torchvision ResNet up to ``layer4``: (B, C_in, H, W) -> (B, out_channels, H / 32, W / 32)."""
+    """torchvision ResNet up to ``layer<stages>``: (B, C_in, H, W) -> (B, out_channels, H / s, W / s),
+    s = 2 ** (stages + 1): 32 after ``layer4``, 16 after ``layer3``."""
 
     def __init__(
         self,
@@ -51,6 +53,7 @@ class ResNetTrunk(nn.Module):
         weights: str | None = None,
         replace_final_stride_with_dilation: bool = False,
         norm: TrunkNorm = "frozen_batch_norm",
+        stages: int = 4,
     ):
         """Args:
         name: torchvision ResNet, one of ``RESNET_NAMES``.
@@ -60,12 +63,17 @@ class ResNetTrunk(nn.Module):
         replace_final_stride_with_dilation: dilate ``layer4`` instead of striding it (output H / 16);
             resnet50 only.
         norm: the trunk's normalisation layers, one of ``TRUNK_NORMS`` (see the module docstring).
+        stages: residual stages kept, 3 or 4 (``layer3`` or ``layer4`` is the output).
         """
         super().__init__()
         if name not in RESNET_NAMES:
             raise ValueError(f"`name` must be one of {list(RESNET_NAMES)}. Got {name!r}.")
         if norm not in TRUNK_NORMS:
             raise ValueError(f"`norm` must be one of {list(TRUNK_NORMS)}. Got {norm!r}.")
+        if stages not in (3, 4):
+            raise ValueError(f"`stages` must be 3 or 4. Got {stages!r}.")
+        if replace_final_stride_with_dilation and stages != 4:
+            raise ValueError("`replace_final_stride_with_dilation` dilates `layer4`: it needs `stages=4`.")
         if in_channels < 1:
             raise ValueError(f"`in_channels` must be >= 1. Got {in_channels!r}.")
         if replace_final_stride_with_dilation and name not in DILATABLE_NAMES:
@@ -89,16 +97,17 @@ class ResNetTrunk(nn.Module):
         if in_channels != 3:
             model.conv1 = _stem_for_channels(model.conv1, in_channels, pretrained=weights is not None)
         self.in_channels = in_channels
-        self.out_channels: int = model.fc.in_features
-        self.downsampling: int = 16 if replace_final_stride_with_dilation else 32
-        self.body = IntermediateLayerGetter(model, return_layers={"layer4": "feature_map"})
+        # Every ResNet stage doubles the channels: layer3 has half of layer4's (fc's input).
+        self.out_channels: int = model.fc.in_features // 2 ** (4 - stages)
+        self.downsampling: int = 16 if replace_final_stride_with_dilation else 2 ** (stages + 1)
+        self.body = IntermediateLayerGetter(model, return_layers={f"layer{stages}": "feature_map"})
 
     def forward(self, x: Tensor) -> Tensor:
         """Args:
             x: (B, C_in, H, W) images.
 
         Returns:
-            (B, out_channels, ceil(H / 32), ceil(W / 32)) feature map (H / 16 with dilation).
+            (B, out_channels, ceil(H / s), ceil(W / s)) feature map, s = ``downsampling``.
         """
         if x.dim() != 4 or x.shape[1] != self.in_channels:
             raise ValueError(f"ResNetTrunk expects (B, {self.in_channels}, H, W). Got {tuple(x.shape)}.")

@@ -1,0 +1,170 @@
+"""What the benchmark's rollouts can and cannot tell: the budget from ACT's rollout curve, and focal_cvae
+against its rivals cell by cell with a two-sided Fisher exact test.
+
+Both read the phase rows of `lerobot_focal.bench.report.build_report` (one row per policy x scene, each
+task's phases as `PhaseRate` dicts: successes, episodes, percent, 95% Wilson interval).
+"""
+
+from pathlib import Path
+
+from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.report import TASK_LABELS, build_report
+from lerobot_focal.envs.phases import TASKS, phase_names
+
+# p below this is called a difference in the tables' words; the p-values themselves are always printed.
+SIGNIFICANCE = 0.05
+
+
+def read_rollout_curve(work: Path, preset: BenchPreset) -> dict[str, list[dict]]:
+    """{gym task id: [{"step": s, "rates": {phase: PhaseRate dict}}, ...] by step} of the finished
+    `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`); the label is the curve
+    contender's normal-trained run."""
+    curve: dict[str, list[dict]] = {}
+    for step_dir in sorted((work / "curve").glob("[0-9]*")):
+        if not any(step_dir.glob("*/*/normal/eval_info.json")):
+            continue
+        for row in build_report([step_dir]):
+            if row["policy"] != preset.rollout_curve_contender:
+                continue
+            for task, rates in row["tasks"].items():
+                if rates is not None:
+                    curve.setdefault(task, []).append({"step": int(step_dir.name), "rates": rates})
+    return {task: sorted(points, key=lambda p: p["step"]) for task, points in curve.items()}
+
+
+def choose_budget(points: list[dict], task: str, target: float) -> dict:
+    """The smallest step whose last phase (the task's success) reaches `target` (a fraction), or, if none
+    does, the step with the highest success rate (the smallest of equals); `reached` says which."""
+    if not points:
+        raise ValueError(f"No rollout-curve point for {task}: run the `curve/*` stages first.")
+    final = phase_names(task)[-1]
+    for point in points:
+        rate = point["rates"][final]
+        if rate["successes"] >= target * rate["episodes"]:
+            return {"step": point["step"], "reached": True, "rate": rate}
+    best = max(points, key=lambda p: (p["rates"][final]["percent"], -p["step"]))
+    return {"step": best["step"], "reached": False, "rate": best["rates"][final]}
+
+
+def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset) -> str:
+    """Per task: one row per curve step with every phase as `rate [95% CI]`, then the budget line."""
+    if not curve:
+        return "_No rollout-curve point finished._\n"
+    lines = []
+    for task, points in curve.items():
+        names = phase_names(task)
+        lines += [
+            f"| {TASK_LABELS[task]}: step | " + " | ".join(f"{n} %" for n in names) + " | n |",
+            "|---|" + "---|" * (len(names) + 1),
+        ]
+        for point in points:
+            cells = [_rate(point["rates"][n]) for n in names]
+            lines.append(
+                f"| {point['step']} | " + " | ".join(cells) + f" | {point['rates'][names[0]]['episodes']} |"
+            )
+        choice = choose_budget(points, task, preset.rollout_curve_target)
+        target = f"{100 * preset.rollout_curve_target:.0f}%"
+        if choice["reached"]:
+            verdict = f"smallest step where {names[-1]} reaches {target}: **{choice['step']}**"
+        else:
+            verdict = (
+                f"no step up to {points[-1]['step']} reaches {target} {names[-1]}; the best is "
+                f"**{choice['step']}** ({choice['rate']['percent']:.0f}%)"
+            )
+        lines += ["", f"{preset.rollout_curve_contender}, {TASK_LABELS[task]}: {verdict}.", ""]
+    return "\n".join(lines)
+
+
+def fisher_p(a: dict, b: dict) -> float:
+    """Two-sided Fisher exact p-value of two PhaseRate dicts (successes of episodes)."""
+    from scipy.stats import fisher_exact
+
+    table = [
+        [a["successes"], a["episodes"] - a["successes"]],
+        [b["successes"], b["episodes"] - b["successes"]],
+    ]
+    return float(fisher_exact(table, alternative="two-sided").pvalue)
+
+
+def _training_tag(label: str) -> str:
+    return label.partition("@")[2]
+
+
+def _contender(label: str) -> str:
+    return label.partition("@")[0]
+
+
+def compare_cells(
+    rows: list[dict], contender: str = "focal_cvae", rivals: tuple[str, ...] = ("act", "act_depth")
+) -> list[dict]:
+    """`contender` against each rival trained on the same demonstrations (same `@scene` tag), in every
+    evaluation scene both were run in: per task and phase, both rates and the Fisher p-value."""
+    by_key = {(r["policy"], r["scene"]): r for r in rows}
+    cells = []
+    for row in rows:
+        if _contender(row["policy"]) != contender:
+            continue
+        tag = _training_tag(row["policy"])
+        for rival in rivals:
+            rival_label = f"{rival}@{tag}" if tag else rival
+            other = by_key.get((rival_label, row["scene"]))
+            if other is None:
+                continue
+            for task in TASKS:
+                mine, theirs = row["tasks"].get(task), other["tasks"].get(task)
+                if mine is None or theirs is None:
+                    continue
+                phases = {
+                    name: {
+                        "contender": mine[name]["percent"],
+                        "rival": theirs[name]["percent"],
+                        "p": fisher_p(mine[name], theirs[name]),
+                    }
+                    for name in phase_names(task)
+                }
+                cells.append(
+                    {
+                        "contender": row["policy"],
+                        "rival": rival_label,
+                        "scene": row["scene"],
+                        "task": task,
+                        "episodes": (
+                            next(iter(mine.values()))["episodes"],
+                            next(iter(theirs.values()))["episodes"],
+                        ),
+                        "phases": phases,
+                    }
+                )
+    return cells
+
+
+def _rate(rate: dict) -> str:
+    return f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
+
+
+def comparison_table(cells: list[dict]) -> str:
+    """One row per (contender, rival, scene, task): each phase as `contender % vs rival % (p)`, and a
+    verdict: which phases differ at p < SIGNIFICANCE, in whose favour, or that the data cannot tell."""
+    if not cells:
+        return "_No cell has both focal_cvae and a rival evaluated._\n"
+    lines = [
+        "| focal_cvae run | rival | scene | task | phases: focal_cvae % vs rival % (Fisher p) | n | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cell in cells:
+        phases = "; ".join(
+            f"{name} {v['contender']:.0f} vs {v['rival']:.0f} (p={v['p']:.2f})"
+            for name, v in cell["phases"].items()
+        )
+        differ = [
+            f"{name}: {'focal_cvae' if v['contender'] > v['rival'] else cell['rival']} better"
+            for name, v in cell["phases"].items()
+            if v["p"] < SIGNIFICANCE
+        ]
+        verdict = "; ".join(differ) if differ else "no phase differs (data cannot tell)"
+        n = f"{cell['episodes'][0]} / {cell['episodes'][1]}"
+        lines.append(
+            f"| {cell['contender']} | {cell['rival']} | {cell['scene']} | {TASK_LABELS[cell['task']]} | {phases} "
+            f"| {n} | {verdict} |"
+        )
+    return "\n".join(lines) + "\n"

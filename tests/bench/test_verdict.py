@@ -1,0 +1,99 @@
+"""The budget rule on the rollout curve and the cell-by-cell Fisher comparison of results.md."""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from lerobot_focal.bench.presets import CPU, SMOKE
+from lerobot_focal.bench.report import phase_rate
+from lerobot_focal.bench.verdict import choose_budget, compare_cells, comparison_table, fisher_p
+from lerobot_focal.constants import TRANSFER_CUBE
+from lerobot_focal.envs.phases import phase_names
+
+CUBE = TRANSFER_CUBE
+
+
+def _rates(*successes: int, episodes: int = 20) -> dict:
+    return {name: vars(phase_rate(k, episodes)) for name, k in zip(phase_names(CUBE), successes, strict=True)}
+
+
+def _fisher_two_sided(a: int, n1: int, b: int, n2: int) -> float:
+    """Reference: sum of the hypergeometric probabilities no larger than the observed table's."""
+    total, successes = n1 + n2, a + b
+
+    def prob(k: int) -> float:
+        return math.comb(n1, k) * math.comb(n2, successes - k) / math.comb(total, successes)
+
+    observed = prob(a)
+    ks = range(max(0, successes - n2), min(n1, successes) + 1)
+    return sum(prob(k) for k in ks if prob(k) <= observed * (1 + 1e-7))
+
+
+@pytest.mark.parametrize("a,b", [(15, 5), (3, 0), (10, 10), (0, 6)])
+def test_fisher_p_matches_the_hypergeometric_sum(a, b):
+    p = fisher_p(vars(phase_rate(a, 20)), vars(phase_rate(b, 30)))
+    assert p == pytest.approx(_fisher_two_sided(a, 20, b, 30), rel=1e-9)
+
+
+def test_budget_is_the_first_step_reaching_the_target_else_the_best():
+    points = [
+        {"step": 2000, "rates": _rates(8, 2, 1)},
+        {"step": 4000, "rates": _rates(15, 9, 10)},  # 10 of 20 = 50%: reaches it
+        {"step": 6000, "rates": _rates(18, 14, 14)},
+    ]
+    assert choose_budget(points, CUBE, 0.5)["step"] == 4000
+    assert choose_budget(points, CUBE, 0.5)["reached"] is True
+    # 70% is reached only at 6000; 80% never: the best step, the earlier of equals.
+    assert choose_budget(points, CUBE, 0.7)["step"] == 6000
+    points.append({"step": 8000, "rates": _rates(18, 14, 14)})
+    best = choose_budget(points, CUBE, 0.8)
+    assert (best["step"], best["reached"], best["rate"]["successes"]) == (6000, False, 14)
+    with pytest.raises(ValueError, match="No rollout-curve point"):
+        choose_budget([], CUBE, 0.5)
+
+
+def test_curve_steps_must_be_checkpoint_steps():
+    assert set(CPU.rollout_curve_steps) <= set(range(500, CPU.steps + 1, 500))
+    with pytest.raises(ValueError, match="multiples of steps // curve_points = 500"):
+        replace(CPU, rollout_curve_steps=(2000, 2250))
+    with pytest.raises(ValueError, match="up to steps = 4"):
+        replace(SMOKE, rollout_curve_steps=(6,))
+
+
+def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
+    def row(policy, scene, *successes):
+        return {
+            "policy": policy,
+            "scene": scene,
+            "tasks": {CUBE: _rates(*successes), "AlohaInsertion-v0": None},
+        }
+
+    rows = [
+        row("act", "normal", 10, 4, 2),
+        row("act", "dim", 6, 1, 0),
+        row("act_depth", "normal", 12, 6, 3),
+        row("focal_cvae", "normal", 18, 14, 12),
+        row("focal_cvae", "dim", 7, 2, 1),
+        row("act@background_color", "background_color", 9, 3, 1),
+        row("focal_cvae@background_color", "background_color", 10, 4, 2),
+        row("focal_cvae@dim", "dim", 1, 1, 1),  # no ACT trained on dim demos: no cell
+    ]
+    cells = compare_cells(rows)
+    keys = [(c["contender"], c["rival"], c["scene"]) for c in cells]
+    assert keys == [
+        ("focal_cvae", "act", "normal"),
+        ("focal_cvae", "act_depth", "normal"),
+        ("focal_cvae", "act", "dim"),
+        ("focal_cvae@background_color", "act@background_color", "background_color"),
+    ]
+    normal = cells[0]["phases"]
+    assert normal["transferred"]["p"] == pytest.approx(_fisher_two_sided(12, 20, 2, 20), rel=1e-9)
+    assert (normal["transferred"]["contender"], normal["transferred"]["rival"]) == (60.0, 10.0)
+
+    table = comparison_table(cells).splitlines()
+    assert table[2].endswith(
+        "| 20 / 20 | touched: focal_cvae better; lifted: focal_cvae better; transferred: focal_cvae better |"
+    )
+    assert table[4].endswith("| no phase differs (data cannot tell) |")  # dim: 1 vs 0 of 20
+    assert "transferred 60 vs 10 (p=0.00)" in table[2]
