@@ -11,7 +11,8 @@ policy:
   vision_backbone: resnet18
   depth_backbone: resnet18
   pretrained_backbone_weights: null
-  depth_downsample: 1  # at 120x160 a half-resolution depth map leaves a 2x3 ResNet map
+  depth_downsample: 2  # half-resolution depth through layer3 only: a 4x5 map, as RGB's at 120x160
+  depth_backbone_stages: 3
   backbone_norm: auto  # group norm: the trunks train from scratch
   dim_model: 256
   n_heads: 8

@@ -82,4 +82,5 @@ def test_cpu_policy_yaml_equals_the_cpu_preset():
         if name not in ignored and getattr(from_yaml, name) != getattr(from_bench, name)
     }
     assert not differ, f"focal_cvae_cpu.yaml vs the cpu preset (yaml, bench): {differ}"
-    assert from_bench.depth_downsample == 1 and from_bench.reconstruction_loss == "l1"
+    assert (from_bench.depth_downsample, from_bench.depth_backbone_stages) == (2, 3)
+    assert from_bench.reconstruction_loss == "l1"

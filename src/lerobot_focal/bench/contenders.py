@@ -79,6 +79,7 @@ class Contender:
             "mfa_dim_feedforward": size.mfa_dim_feedforward,
             "encoder_dim_feedforward": size.encoder_dim_feedforward,
             "depth_downsample": size.depth_downsample,
+            "depth_backbone_stages": size.depth_backbone_stages,
             **self.focal_settings(preset),
         }
 
@@ -155,14 +156,14 @@ CONTENDERS = {
             "rgbd",
             overrides={"modality_dropout": 0.2},
         ),
-        # Depth at half resolution through layer3 only: as many depth tokens as RGB at an eighth of the
-        # RGB trunk's FLOPs and a quarter of its weights (the cheap depth path of the paper's Table 7).
+        # The cpu preset's earlier depth path: full-resolution depth through all four ResNet stages (as
+        # many tokens as RGB too, at the RGB trunk's cost).
         Contender(
-            "focal_cvae_depth_stage3",
-            "Focal-CVAE, half-resolution 3-stage depth trunk",
+            "focal_cvae_depth_full",
+            "Focal-CVAE, full-resolution 4-stage depth trunk",
             "focal_cvae",
             "rgbd",
-            overrides={"depth_downsample": 2, "depth_backbone_stages": 3},
+            overrides={"depth_downsample": 1, "depth_backbone_stages": 4},
         ),
         # LeRobot's image augmentation (brightness, contrast, saturation, hue, sharpness) skips depth maps.
         Contender(

@@ -43,8 +43,10 @@ class ModelSize:
     # focal_cvae only: widths of the MFA blocks and of its SCS encoder when MFA is on.
     mfa_dim_feedforward: int = 1024
     encoder_dim_feedforward: int = 1024
-    # focal_cvae only: depth area-downsampling before its ResNet (see FocalCVAEConfig.depth_downsample).
+    # focal_cvae only: depth area-downsampling before its ResNet and the ResNet's stages (see
+    # FocalCVAEConfig.depth_downsample and .depth_backbone_stages).
     depth_downsample: int = 2
+    depth_backbone_stages: int = 4
     backbone: str = "resnet18"
     # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
     # MSE, saliency in every attention; variants in bench/contenders.py override them).
@@ -197,9 +199,12 @@ CPU = BenchPreset(
         chunk_size=50,
         mfa_dim_feedforward=512,
         encoder_dim_feedforward=512,
-        # At 120x160 the RGB ResNet map is 4x5; depth at half resolution would give 2x3 (6 depth
-        # tokens against 20): full resolution gives depth as many tokens as RGB.
-        depth_downsample=1,
+        # At 120x160 the RGB ResNet map is 4x5. Depth at half resolution through layer4 would give 2x3
+        # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at an
+        # eighth of the RGB trunk's FLOPs. Pilot at 1000 steps (README): held-out L1 0.1175 against
+        # 0.1179 with full-resolution depth through layer4, 0.65x its train step time.
+        depth_downsample=2,
+        depth_backbone_stages=3,
         reconstruction_loss="l1",
         saliency_sites=("vae_encoder", "encoder", "decoder_self"),
     ),
@@ -259,7 +264,7 @@ CPU_PILOT = replace(
         "focal_cvae_dense",
         "focal_cvae_all_sites",
         "focal_cvae_mse",
-        "focal_cvae_depth_stage3",
+        "focal_cvae_depth_full",
     ),
     eval_scenes=("normal",),
     extra_train_scenes={},

@@ -210,12 +210,14 @@ class Benchmark:
         def run_train(log: Path) -> None:
             if out.exists() and trained_steps() > 0:
                 config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
-                # --steps lets a preset with a larger budget extend a finished run.
+                # --steps lets a preset with a larger budget extend a finished run; --output_dir keeps
+                # a moved or renamed work dir writing its checkpoints where they are now.
                 cmd = [
                     str(BIN / "lerobot-train"),
                     f"--config_path={config}",
                     "--resume=true",
                     f"--steps={p.steps}",
+                    f"--output_dir={out}",
                     video_backend_flag(),
                 ]
             else:
