@@ -6,11 +6,11 @@ against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per ca
 
     python benchmarks/efficiency.py                          # 480x640, 1 and 3 RGB-D cameras
     python benchmarks/efficiency.py --height 120 --width 160 --cameras 1 --repeats 5
-    python benchmarks/efficiency.py --preset cpu --train-step --cameras 1     # the cpu preset's settings
+    python benchmarks/efficiency.py --preset cpu --train-step --cameras 1 --sizes 120x160 480x640
 
 `--preset` builds every contender with that benchmark preset's widths and focal_cvae settings (loss,
-saliency sites, depth resolution: `lerobot_focal.bench.contenders`), at its image size unless
---height/--width are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
+saliency sites, depth path: `lerobot_focal.bench.contenders`), at its image size unless --sizes (or
+--height/--width) are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
 `--train-step` adds the median forward + backward + AdamW step at the training batch size.
 
 How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter plus our
@@ -113,6 +113,13 @@ def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) 
     return "\n".join(lines)
 
 
+def _parse_size(text: str) -> tuple[int, int]:
+    height, sep, width = text.partition("x")
+    if not (sep and height.isdigit() and width.isdigit()):
+        raise SystemExit(f"--sizes takes HEIGHTxWIDTH values such as 120x160. Got {text!r}.")
+    return int(height), int(width)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -122,6 +129,13 @@ def main() -> None:
     )
     parser.add_argument("--height", type=int, default=None, help="default 480, or the preset's")
     parser.add_argument("--width", type=int, default=None, help="default 640, or the preset's")
+    parser.add_argument(
+        "--sizes",
+        nargs="+",
+        default=None,
+        metavar="HxW",
+        help="several image sizes in one run, e.g. 120x160 480x640",
+    )
     parser.add_argument(
         "--train-step", action="store_true", help="also time a training step at the preset's batch (or 8)"
     )
@@ -147,8 +161,15 @@ def main() -> None:
         overrides[field] = json.loads(value)
 
     preset = get_preset(args.preset) if args.preset else None
-    height = args.height or (preset.height if preset else 480)
-    width = args.width or (preset.width if preset else 640)
+    if args.sizes:
+        sizes = [_parse_size(size) for size in args.sizes]
+    else:
+        sizes = [
+            (
+                args.height or (preset.height if preset else 480),
+                args.width or (preset.width if preset else 640),
+            )
+        ]
     act_fields, focal_fields = {}, {}
     if preset:  # the preset's device is where it trains; these timings are CPU ones
         act_fields = {**get_contender("act").policy_fields(preset), "device": "cpu"}
@@ -157,19 +178,23 @@ def main() -> None:
     train_batch = (preset.batch_size if preset else 8) if args.train_step else None
     results = {}
     print(
-        f"CPU threads: {torch.get_num_threads()}, torch {torch.__version__}, batch 1, {height}x{width}, "
+        f"CPU threads: {torch.get_num_threads()}, torch {torch.__version__}, inference at batch 1, "
         f"settings: {f'preset {preset.name}' if preset else 'defaults'}"
         + (f", train step at batch {train_batch}" if train_batch else "")
     )
-    for cameras in args.cameras:
-        rows = {}
-        for contender in build_contenders(cameras, height, width, act_fields, focal_fields):
-            rows[contender.name] = measure(contender, args.repeats, train_batch)
-            print(f"  measured {contender.name} with {cameras} camera(s): {rows[contender.name]}", flush=True)
-        results[f"{cameras}_cameras"] = rows
-        print()
-        print(format_table(f"{cameras} RGB-D camera(s), {height}x{width}", rows, "ACT + depth"))
-        print()
+    tables = []
+    for height, width in sizes:
+        for cameras in args.cameras:
+            rows = {}
+            for contender in build_contenders(cameras, height, width, act_fields, focal_fields):
+                rows[contender.name] = measure(contender, args.repeats, train_batch)
+                print(
+                    f"  {height}x{width}, {cameras} camera(s), {contender.name}: {rows[contender.name]}",
+                    flush=True,
+                )
+            results[f"{height}x{width}/{cameras}_cameras"] = rows
+            tables.append(format_table(f"{cameras} RGB-D camera(s), {height}x{width}", rows, "ACT + depth"))
+    print("\n\n".join(["", *tables, ""]))
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
 

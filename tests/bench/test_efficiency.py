@@ -1,5 +1,6 @@
 """FLOP counting of the cost table: grid_sample, which torch's counter skips, is counted by our formula."""
 
+import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812 (torch's convention)
 from torch.utils.flop_counter import FlopCounterMode
@@ -31,3 +32,30 @@ def test_focal_cvae_cost_includes_its_sampling():
     with_sampling = _flops(lambda: policy.predict_action_chunk(batch), EXTRA_FLOP_FORMULAS)
     assert with_sampling > without > 0
     assert inference_cost(policy, repeats=1)["gflops"] * 1e9 == with_sampling
+
+
+@pytest.mark.slow
+def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "efficiency.py"
+    out = tmp_path / "cost.json"
+    cmd = [sys.executable, str(script), "--preset", "smoke", "--sizes", "48x64", "64x96", "--cameras", "1"]
+    cmd += ["--repeats", "1", "--train-step", "--threads", "1", "--json", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = json.loads(out.read_text())
+    assert list(results) == ["48x64/1_cameras", "64x96/1_cameras"]
+    for rows in results.values():
+        assert list(rows) == ["ACT (RGB)", "ACT + depth", "focal_cvae"]
+        assert all(r["gflops"] > 0 and r["latency_ms"] > 0 and r["train_step_s"] > 0 for r in rows.values())
+        assert rows["ACT + depth"]["gflops"] > rows["ACT (RGB)"]["gflops"]  # a second ResNet pass
+    # More pixels, more convolution FLOPs, for every contender.
+    small, large = results.values()
+    assert all(large[name]["gflops"] > small[name]["gflops"] for name in small)
+    assert "train step vs ACT + depth" in proc.stdout and "64x96" in proc.stdout
+    bad = subprocess.run([sys.executable, str(script), "--sizes", "120by160"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "HEIGHTxWIDTH" in bad.stderr
