@@ -145,3 +145,22 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
     assert f"--eval.n_episodes={SMOKE.rollout_curve_episodes}" in cmd and "--seed=100000" in cmd
     assert out == tmp_path / "curve" / "000002" / "act" / "AlohaTransferCube-v0" / "normal"
     assert stage.done() and json.loads((out / "eval_env.json").read_text())["scene"] == "normal"
+
+
+def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monkeypatch):
+    # e.g. a work dir moved or a run renamed since it started: checkpoints keep going where they are.
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    act = next(r for r in bench.runs if r.contender == "act")
+    last = bench.train_dir(act) / "checkpoints" / "last"
+    (last / "training_state").mkdir(parents=True)
+    (last / "training_state" / "training_step.json").write_text(json.dumps({"step": 2}))
+    commands = []
+    monkeypatch.setattr(runner, "run_logged", lambda cmd, log: commands.append(cmd))
+    stage = {s.name: s for s in bench.plan()}["train/act/transfer_cube"]
+    assert not stage.done()
+    with pytest.raises(runner.StageError, match="stopped at step 2 of 4"):
+        stage.run(tmp_path / "log")
+    (cmd,) = commands
+    assert "--resume=true" in cmd and f"--steps={SMOKE.steps}" in cmd
+    assert f"--output_dir={bench.train_dir(act)}" in cmd
+    assert f"--config_path={last / 'pretrained_model' / 'train_config.json'}" in cmd
