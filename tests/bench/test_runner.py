@@ -164,3 +164,13 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
     assert "--resume=true" in cmd and f"--steps={SMOKE.steps}" in cmd
     assert f"--output_dir={bench.train_dir(act)}" in cmd
     assert f"--config_path={last / 'pretrained_model' / 'train_config.json'}" in cmd
+
+
+def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    act = next(r for r in bench.runs if r.contender == "act")
+    checkpoints = bench.train_dir(act) / "checkpoints"
+    (checkpoints / "last" / "pretrained_model").mkdir(parents=True)
+    assert bench.checkpoint(act) == checkpoints / "last" / "pretrained_model"  # no budget checkpoint yet
+    (checkpoints / f"{SMOKE.steps:06d}" / "pretrained_model").mkdir(parents=True)
+    assert bench.checkpoint(act) == checkpoints / "000004" / "pretrained_model"

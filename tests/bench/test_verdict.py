@@ -53,12 +53,16 @@ def test_budget_is_the_first_step_reaching_the_target_else_the_best():
         choose_budget([], CUBE, 0.5)
 
 
-def test_curve_steps_must_be_checkpoint_steps():
-    assert set(CPU.rollout_curve_steps) <= set(range(500, CPU.steps + 1, 500))
+def test_curve_steps_are_checkpoint_steps_and_the_curve_run_trains_to_the_last():
+    assert all(step % (CPU.steps // CPU.curve_points) == 0 for step in CPU.rollout_curve_steps)
     with pytest.raises(ValueError, match="multiples of steps // curve_points = 500"):
         replace(CPU, rollout_curve_steps=(2000, 2250))
-    with pytest.raises(ValueError, match="up to steps = 4"):
-        replace(SMOKE, rollout_curve_steps=(6,))
+    with pytest.raises(ValueError, match="positive multiples"):
+        replace(SMOKE, rollout_curve_steps=(0, 2))
+    runs = {r.label: r for r in CPU.runs()}
+    # ACT on normal demos trains on to the curve's last step; every other run stops at the budget.
+    assert CPU.train_steps(runs["act"]) == max(CPU.rollout_curve_steps) > CPU.steps
+    assert {CPU.train_steps(runs[label]) for label in runs if label != "act"} == {CPU.steps}
 
 
 def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():

@@ -96,7 +96,8 @@ class BenchPreset:
     offline_frames: int | None = 200
     # The rollout curve that chooses the budget (issue 9): `rollout_curve_contender`'s normal-trained
     # checkpoints at these steps, each rolled out in `rollout_curve_episodes` normal-scene episodes
-    # (`curve/*` stages; the steps must be checkpoint steps, multiples of steps // curve_points).
+    # (`curve/*` stages; the steps must be checkpoint steps, multiples of steps // curve_points). That
+    # run trains to the last curve step if it lies beyond `steps`; it is evaluated at `steps`.
     rollout_curve_steps: tuple[int, ...] = ()
     rollout_curve_contender: str = "act"
     rollout_curve_episodes: int = 20
@@ -109,12 +110,18 @@ class BenchPreset:
 
     def __post_init__(self):
         save_freq = max(1, self.steps // self.curve_points)
-        off_grid = [s for s in self.rollout_curve_steps if s % save_freq or not 0 < s <= self.steps]
+        off_grid = [s for s in self.rollout_curve_steps if s % save_freq or s <= 0]
         if off_grid:
             raise ValueError(
-                f"Preset {self.name!r}: `rollout_curve_steps` must be checkpoint steps (multiples of "
-                f"steps // curve_points = {save_freq}, up to steps = {self.steps}). Got {off_grid}."
+                f"Preset {self.name!r}: `rollout_curve_steps` must be checkpoint steps (positive multiples "
+                f"of steps // curve_points = {save_freq}). Got {off_grid}."
             )
+
+    def train_steps(self, run: Run) -> int:
+        """Steps `run` trains for: `steps`, or the last rollout-curve step for the curve's run."""
+        if run.contender == self.rollout_curve_contender and run.train_scene == "normal":
+            return max(self.steps, *self.rollout_curve_steps)
+        return self.steps
 
     def runs(
         self,
@@ -171,7 +178,7 @@ SMOKE = BenchPreset(
 
 CPU = BenchPreset(
     name="cpu",
-    description="transfer cube at 120x160 on 2 CPU cores (about twelve hours, resumable)",
+    description="transfer cube at 120x160 on 2 CPU cores (about ten hours, resumable)",
     tasks=("transfer_cube",),
     # focal_cvae first: a sitting that ends early still holds the policy under test and its main rival.
     contenders=("focal_cvae", "act", "act_depth"),
@@ -180,12 +187,13 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    # The budget: 12k steps, the most issue 9 allows, because LeRobot ACT's rollout curve (the `curve/*`
-    # stages) must show where ACT transfers in half the episodes. A step takes 0.6 s (ACT) and 1.2 s
-    # (focal_cvae) on one core: 2 and 4 hours per contender, 4.8 epochs of the 20k demo frames.
-    steps=12_000,
+    # The budget: 8000 steps, the smallest rollout-curve step at which LeRobot ACT transfers in at least
+    # half of 20 normal episodes (README: 40% at 6000, 90% at 8000; ACT trains on to 12k for the curve).
+    # A step takes about 0.8 s (ACT) and 1.0 s (focal_cvae) on one core beside another run: about two
+    # hours per contender, 3.2 epochs of the 20k demo frames.
+    steps=8000,
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
-    curve_points=24,
+    curve_points=16,
     rollout_curve_steps=(2000, 4000, 6000, 8000, 10_000, 12_000),
     batch_size=8,
     lr=1e-4,

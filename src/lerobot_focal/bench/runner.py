@@ -93,6 +93,10 @@ class Benchmark:
         return self.work / "train" / run.label / TASK_IDS[run.task]
 
     def checkpoint(self, run: Run) -> Path:
+        """The checkpoint at the preset's budget (the curve's run trains beyond it), else the last one."""
+        at_budget = self.train_dir(run) / "checkpoints" / f"{self.preset.steps:06d}" / "pretrained_model"
+        if at_budget.is_dir():
+            return at_budget
         return self.train_dir(run) / "checkpoints" / "last" / "pretrained_model"
 
     def eval_dir(self, run: Run, scene: str) -> Path:
@@ -197,6 +201,7 @@ class Benchmark:
     def _train_stage(self, run: Run) -> Stage:
         contender = get_contender(run.contender)
         p = self.preset
+        steps = p.train_steps(run)
         out = self.train_dir(run)
         step_file = out / "checkpoints" / "last" / "training_state" / "training_step.json"
         dataset = view_root(self.recording(run.task, run.train_scene), contender.view)
@@ -216,7 +221,7 @@ class Benchmark:
                     str(BIN / "lerobot-train"),
                     f"--config_path={config}",
                     "--resume=true",
-                    f"--steps={p.steps}",
+                    f"--steps={steps}",
                     f"--output_dir={out}",
                     video_backend_flag(),
                 ]
@@ -229,7 +234,7 @@ class Benchmark:
                     f"--dataset.root={dataset}",
                     video_backend_flag(),
                     f"--output_dir={out}",
-                    f"--steps={p.steps}",
+                    f"--steps={steps}",
                     f"--batch_size={p.batch_size}",
                     f"--num_workers={p.num_workers}",
                     # Checkpoints at curve_points steps: the points of the held-out learning curve.
@@ -240,11 +245,11 @@ class Benchmark:
                     *contender.train_flags(p),
                 ]
             run_logged(cmd, log)
-            if trained_steps() < p.steps:
-                raise StageError(f"lerobot-train stopped at step {trained_steps()} of {p.steps}; log {log}")
+            if trained_steps() < steps:
+                raise StageError(f"lerobot-train stopped at step {trained_steps()} of {steps}; log {log}")
 
         return Stage(
-            f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= p.steps, run_train, needs
+            f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= steps, run_train, needs
         )
 
     def curve_dir(self, run: Run, step: int) -> Path:
