@@ -63,6 +63,8 @@ def test_curve_steps_are_checkpoint_steps_and_the_curve_run_trains_to_the_last()
     # ACT on normal demos trains on to the curve's last step; every other run stops at the budget.
     assert CPU.train_steps(runs["act"]) == max(CPU.rollout_curve_steps) > CPU.steps
     assert {CPU.train_steps(runs[label]) for label in runs if label != "act"} == {CPU.steps}
+    no_curve = replace(CPU, rollout_curve_steps=())  # e.g. the gpu presets: ACT stops at the budget too
+    assert no_curve.train_steps(runs["act"]) == CPU.steps
 
 
 def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():

@@ -120,7 +120,7 @@ class BenchPreset:
     def train_steps(self, run: Run) -> int:
         """Steps `run` trains for: `steps`, or the last rollout-curve step for the curve's run."""
         if run.contender == self.rollout_curve_contender and run.train_scene == "normal":
-            return max(self.steps, *self.rollout_curve_steps)
+            return max((self.steps, *self.rollout_curve_steps))
         return self.steps
 
     def runs(
@@ -208,9 +208,9 @@ CPU = BenchPreset(
         mfa_dim_feedforward=512,
         encoder_dim_feedforward=512,
         # At 120x160 the RGB ResNet map is 4x5. Depth at half resolution through layer4 would give 2x3
-        # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at an
-        # eighth of the RGB trunk's FLOPs. Pilot at 1000 steps (README): held-out L1 0.1175 against
-        # 0.1179 with full-resolution depth through layer4, 0.65x its train step time.
+        # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at under
+        # a fifth of the RGB trunk's FLOPs (0.26 vs 1.43 G). Pilot at 1000 steps (README): held-out L1
+        # 0.1175 against 0.1179 with full-resolution depth through layer4, at about 0.65x its step time.
         depth_downsample=2,
         depth_backbone_stages=3,
         reconstruction_loss="l1",

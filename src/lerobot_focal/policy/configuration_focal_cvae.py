@@ -91,7 +91,7 @@ class FocalCVAEConfig(PreTrainedConfig):
     depth_downsample: int = 2
     # Residual stages of the depth trunk: 4 (up to layer4, like the RGB trunk) or 3 (up to layer3:
     # stride 16, 256 channels for resnet18, 2.8 M instead of 11.2 M weights). With depth_downsample=2,
-    # 3 stages give the depth map the RGB map's size (H / 32) at an eighth of the RGB trunk's FLOPs.
+    # 3 stages give the depth map the RGB map's size (H / 32) at under a fifth of the RGB trunk's FLOPs.
     depth_backbone_stages: int = 4
     # Depth readings at or below this value (in the dataset's depth unit, mm by default) or non-finite
     # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
