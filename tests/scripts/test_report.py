@@ -164,7 +164,7 @@ def test_plain_lerobot_eval_folder_needs_task_and_scene(tmp_path):
 
 def test_eval_stage_records_what_it_evaluated(tmp_path, monkeypatch):
     bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
-    stage = next(s for s in bench.plan() if s.kind == "eval")
+    stage = next(s for s in bench.plan() if s.name.startswith("eval/"))  # not a rollout-curve point
 
     def fake_lerobot_eval(cmd, log):
         out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
