@@ -34,3 +34,5 @@ DEPTH_MAX_M: Final = 3.0
 
 # torchvision ResNets that both trunks (RGB and the 1-channel depth one) can be built from.
 RESNET_NAMES: Final = ("resnet18", "resnet34", "resnet50")
+# Residual stages a ResNet trunk may keep: up to layer3 or layer4.
+RESNET_STAGES: Final = (3, 4)

@@ -29,6 +29,18 @@ class Run:
         return self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
 
 
+def contender_of(label: str) -> str:
+    """The contender of a run label ("focal_cvae@background_color" -> "focal_cvae")."""
+    return label.partition("@")[0]
+
+
+def same_demos_label(contender: str, label: str) -> str:
+    """The label of `contender` trained on the same demonstrations as run `label` ("x@scene" ->
+    "contender@scene", "x" -> "contender")."""
+    _, at, scene = label.partition("@")
+    return f"{contender}{at}{scene}"
+
+
 @dataclass(frozen=True)
 class ModelSize:
     """Transformer widths shared by ACT and focal_cvae (LeRobot ACT's field names)."""
@@ -117,9 +129,13 @@ class BenchPreset:
                 f"of steps // curve_points = {save_freq}). Got {off_grid}."
             )
 
+    def is_curve_run(self, run: Run) -> bool:
+        """Whether `run` is the one the rollout curve is drawn from (its contender on normal demos)."""
+        return run.contender == self.rollout_curve_contender and run.train_scene == "normal"
+
     def train_steps(self, run: Run) -> int:
         """Steps `run` trains for: `steps`, or the last rollout-curve step for the curve's run."""
-        if run.contender == self.rollout_curve_contender and run.train_scene == "normal":
+        if self.is_curve_run(run):
             return max((self.steps, *self.rollout_curve_steps))
         return self.steps
 

@@ -189,6 +189,11 @@ def build_report(
     return rows
 
 
+def format_rate(rate: dict) -> str:
+    """A PhaseRate dict as a table cell: `percent [95% CI low, high]`."""
+    return f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
+
+
 def to_markdown(rows: list[dict]) -> str:
     """The paper's layout: per task its three phases as `rate [95% CI]`, then the episode count."""
     header = ["policy", "scene"]
@@ -204,9 +209,7 @@ def to_markdown(rows: list[dict]) -> str:
             if rates is None:
                 cells += ["-"] * (len(phase_names(task)) + 1)
                 continue
-            for name in phase_names(task):
-                r = rates[name]
-                cells.append(f"{r['percent']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}]")
+            cells += [format_rate(rates[name]) for name in phase_names(task)]
             cells.append(str(next(iter(rates.values()))["episodes"]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import CONTENDERS
 from lerobot_focal.bench.offline import FRAME_STRIDE
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
 from lerobot_focal.bench.verdict import (
     SIGNIFICANCE,
@@ -48,10 +48,6 @@ def pyplot():
     return plt
 
 
-def _contender_of(label: str) -> str:
-    return label.split("@", 1)[0]
-
-
 def machine_description() -> str:
     import torch
 
@@ -84,12 +80,6 @@ def _fmt(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
-def _act_label(label: str) -> str:
-    """The LeRobot ACT run trained on the same demonstrations as run `label` ("x@scene" -> "act@scene")."""
-    _, at, scene = label.partition("@")
-    return f"act{at}{scene}"
-
-
 def offline_table(curves: dict[str, dict]) -> str:
     """Rows = runs, columns = checkpoint steps (held-out normalised action L1), then at each run's last
     step: the ratio to LeRobot ACT trained on the same demonstrations (at that step), and the ratio
@@ -106,9 +96,9 @@ def offline_table(curves: dict[str, dict]) -> str:
     for label, c in curves.items():
         by_step = dict(zip(c["steps"], c["action_l1"], strict=True))
         last_step, last, blanked = c["steps"][-1], c["action_l1"][-1], c["action_l1_depth_blanked"][-1]
-        act = curves.get(_act_label(label))
+        act = curves.get(same_demos_label("act", label))
         act_last = dict(zip(act["steps"], act["action_l1"], strict=True)).get(last_step) if act else None
-        vs_act = f"{last / act_last:.2f}x" if act_last and label != _act_label(label) else "-"
+        vs_act = f"{last / act_last:.2f}x" if act_last and label != same_demos_label("act", label) else "-"
         ratio = f"{blanked / last:.2f}x" if blanked is not None and last else "- (no depth)"
         lines.append(
             f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {vs_act} | {ratio} |"
@@ -308,8 +298,8 @@ def write_results(
         if curve:
             plot_rollout_curve(curve, preset.rollout_curve_target, out / "rollout_curve.png")
             md += ["![rollout curve](rollout_curve.png)", ""]
-    ablation_rows = [r for r in rows if _contender_of(r["policy"]) in ABLATIONS]
-    if len({_contender_of(r["policy"]) for r in ablation_rows}) > 1:
+    ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
+    if len({contender_of(r["policy"]) for r in ablation_rows}) > 1:
         md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
     md += [
         "## Efficiency (paper Table 7)",

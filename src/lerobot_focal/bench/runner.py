@@ -125,7 +125,7 @@ class Benchmark:
                 if view != "rgbd":
                     add(self._view_stage(run.task, run.train_scene, view, heldout=heldout))
             add(self._train_stage(run))
-            if run.contender == self.preset.rollout_curve_contender and run.train_scene == "normal":
+            if self.preset.is_curve_run(run):
                 for step in self.preset.rollout_curve_steps:
                     add(self._curve_stage(run, step))
             for scene in run.eval_scenes:

@@ -7,8 +7,8 @@ task's phases as `PhaseRate` dicts: successes, episodes, percent, 95% Wilson int
 
 from pathlib import Path
 
-from lerobot_focal.bench.presets import BenchPreset
-from lerobot_focal.bench.report import TASK_LABELS, build_report
+from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
+from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
 
 # p below this is called a difference in the tables' words; the p-values themselves are always printed.
@@ -58,7 +58,7 @@ def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset) -> st
             "|---|" + "---|" * (len(names) + 1),
         ]
         for point in points:
-            cells = [_rate(point["rates"][n]) for n in names]
+            cells = [format_rate(point["rates"][n]) for n in names]
             lines.append(
                 f"| {point['step']} | " + " | ".join(cells) + f" | {point['rates'][names[0]]['episodes']} |"
             )
@@ -86,14 +86,6 @@ def fisher_p(a: dict, b: dict) -> float:
     return float(fisher_exact(table, alternative="two-sided").pvalue)
 
 
-def _training_tag(label: str) -> str:
-    return label.partition("@")[2]
-
-
-def _contender(label: str) -> str:
-    return label.partition("@")[0]
-
-
 def compare_cells(
     rows: list[dict], contender: str = "focal_cvae", rivals: tuple[str, ...] = ("act", "act_depth")
 ) -> list[dict]:
@@ -102,11 +94,10 @@ def compare_cells(
     by_key = {(r["policy"], r["scene"]): r for r in rows}
     cells = []
     for row in rows:
-        if _contender(row["policy"]) != contender:
+        if contender_of(row["policy"]) != contender:
             continue
-        tag = _training_tag(row["policy"])
         for rival in rivals:
-            rival_label = f"{rival}@{tag}" if tag else rival
+            rival_label = same_demos_label(rival, row["policy"])
             other = by_key.get((rival_label, row["scene"]))
             if other is None:
                 continue
@@ -136,10 +127,6 @@ def compare_cells(
                     }
                 )
     return cells
-
-
-def _rate(rate: dict) -> str:
-    return f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
 
 
 def comparison_table(cells: list[dict]) -> str:

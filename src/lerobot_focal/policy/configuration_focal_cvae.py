@@ -14,7 +14,13 @@ from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTr
 from lerobot.optim import AdamWConfig
 from lerobot.utils.constants import OBS_STATE
 
-from lerobot_focal.constants import DEPTH_SUFFIX, MIN_VALID_DEPTH_MM, OBS_VELOCITY, RESNET_NAMES
+from lerobot_focal.constants import (
+    DEPTH_SUFFIX,
+    MIN_VALID_DEPTH_MM,
+    OBS_VELOCITY,
+    RESNET_NAMES,
+    RESNET_STAGES,
+)
 
 # Attentions that saliency attention may replace (`saliency_sites`).
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
@@ -212,8 +218,9 @@ class FocalCVAEConfig(PreTrainedConfig):
                 f"`dim_model` must be divisible by `n_heads`. Got dim_model={self.dim_model}, "
                 f"n_heads={self.n_heads}."
             )
-        if self.depth_backbone_stages not in (3, 4):
-            raise ValueError(f"`depth_backbone_stages` must be 3 or 4. Got {self.depth_backbone_stages!r}.")
+        if self.depth_backbone_stages not in RESNET_STAGES:
+            stages = " or ".join(map(str, RESNET_STAGES))
+            raise ValueError(f"`depth_backbone_stages` must be {stages}. Got {self.depth_backbone_stages!r}.")
         if self.replace_final_stride_with_dilation and self.depth_backbone_stages != 4:
             raise ValueError(
                 "`replace_final_stride_with_dilation` dilates layer4, which `depth_backbone_stages=3` "

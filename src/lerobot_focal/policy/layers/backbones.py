@@ -25,7 +25,7 @@ from torch import Tensor, nn
 from torchvision.models._utils import IntermediateLayerGetter
 from torchvision.ops.misc import FrozenBatchNorm2d
 
-from lerobot_focal.constants import RESNET_NAMES
+from lerobot_focal.constants import RESNET_NAMES, RESNET_STAGES
 
 DILATABLE_NAMES: Final = ("resnet50",)
 TrunkNorm = Literal["frozen_batch_norm", "batch_norm", "group_norm"]
@@ -70,8 +70,8 @@ class ResNetTrunk(nn.Module):
             raise ValueError(f"`name` must be one of {list(RESNET_NAMES)}. Got {name!r}.")
         if norm not in TRUNK_NORMS:
             raise ValueError(f"`norm` must be one of {list(TRUNK_NORMS)}. Got {norm!r}.")
-        if stages not in (3, 4):
-            raise ValueError(f"`stages` must be 3 or 4. Got {stages!r}.")
+        if stages not in RESNET_STAGES:
+            raise ValueError(f"`stages` must be {' or '.join(map(str, RESNET_STAGES))}. Got {stages!r}.")
         if replace_final_stride_with_dilation and stages != 4:
             raise ValueError("`replace_final_stride_with_dilation` dilates `layer4`: it needs `stages=4`.")
         if in_channels < 1:
