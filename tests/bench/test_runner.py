@@ -64,6 +64,20 @@ def test_a_stage_without_its_inputs_stays_pending(tmp_path):
     assert json.loads((tmp_path / "work" / "status.json").read_text())["offline/x"]["status"] == "done"
 
 
+def test_a_selected_stage_waits_for_unselected_needs(tmp_path):
+    # `--only 'train/x/*'` before the view it trains on exists: pending, not a failed lerobot-train.
+    calls: list[str] = []
+    stages = [
+        _stage(tmp_path, "view/a", calls=calls),
+        _stage(tmp_path, "train/x", needs=["view/a"], calls=calls),
+    ]
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="train/*")
+    assert calls == [] and not (tmp_path / "work" / "status.json").exists()
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="view/*")
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="train/*")
+    assert calls == ["view/a", "train/x"]
+
+
 def test_plan_orders_recordings_before_their_runs(tmp_path):
     names = [s.name for s in Benchmark(SMOKE, SMOKE.runs(), tmp_path).plan()]
     assert names[0] == "record/transfer_cube/normal"

@@ -12,6 +12,7 @@ that do not depend on it.
 """
 
 import fcntl
+import fnmatch
 import json
 import logging
 import os
@@ -318,8 +319,14 @@ class Benchmark:
         partial.rename(out)
 
     # Execution ---------------------------------------------------------------------------------------
-    def execute(self, stages: list[Stage]) -> None:
-        """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal."""
+    def execute(self, stages: list[Stage], only: str | None = None) -> None:
+        """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
+
+        `only` (a glob) selects the stages to run; the others in `stages` are still consulted, so a
+        selected stage whose inputs are neither done nor selected stays pending instead of failing."""
+        by_name = {s.name: s for s in stages}
+        if only is not None:
+            stages = [s for s in stages if fnmatch.fnmatch(s.name, only)]
         failed: set[str] = {n for n, s in self.status.items() if s.get("status") == "failed"}
         pending = [s for s in stages if not s.done()]
         for s in stages:
@@ -335,6 +342,11 @@ class Benchmark:
                 continue
             if stage.ready is not None and not stage.ready():
                 tqdm.write(f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
+                continue
+            # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
+            unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
+            if stage.ready is None and unmet:
+                tqdm.write(f"waiting: {stage.name} needs {unmet}, not done (it stays pending)")
                 continue
             log = self.log(stage.name)
             start = time.time()

@@ -17,7 +17,6 @@ arguments it resumes from what is finished.
 """
 
 import argparse
-import fnmatch
 import json
 import logging
 import shlex
@@ -225,7 +224,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
-        bench.execute([s for s in stages if args.only is None or fnmatch.fnmatch(s.name, args.only)])
+        bench.execute(stages, only=args.only)
     pending = [stage.name for stage in stages if not stage.done()]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
     offline = json.loads(offline_file.read_text()) if offline_file.exists() else {}
