@@ -165,6 +165,23 @@ CONTENDERS = {
             "rgbd",
             overrides={"depth_downsample": 1, "depth_backbone_stages": 4},
         ),
+        # The trunks' normalisation without pretrained weights (`backbone_norm`, default group norm):
+        # batch norm, and the frozen batch norm that LeRobot's ACT keeps, which with random statistics is
+        # the identity (no normalisation at all).
+        Contender(
+            "focal_cvae_batch_norm",
+            "Focal-CVAE, batch-norm trunks",
+            "focal_cvae",
+            "rgbd",
+            overrides={"backbone_norm": "batch_norm"},
+        ),
+        Contender(
+            "focal_cvae_no_norm",
+            "Focal-CVAE, unnormalised trunks (ACT's)",
+            "focal_cvae",
+            "rgbd",
+            overrides={"backbone_norm": "frozen_batch_norm"},
+        ),
         # LeRobot's image augmentation (brightness, contrast, saturation, hue, sharpness) skips depth maps.
         Contender(
             "focal_cvae_color_jitter",
