@@ -13,7 +13,7 @@ policy:
   pretrained_backbone_weights: null
   depth_downsample: 2  # half-resolution depth through layer3 only: a 4x5 map, as RGB's at 120x160
   depth_backbone_stages: 3
-  backbone_norm: auto  # group norm: the trunks train from scratch
+  backbone_norm: auto  # batch norm: the trunks train from scratch
   dim_model: 256
   n_heads: 8
   dim_feedforward: 1024

@@ -209,10 +209,11 @@ def test_modality_dropout_blanks_whole_modalities_in_training_only():
 
 def test_trunks_are_normalised_when_trained_from_scratch():
     names = lambda p: {type(m).__name__ for m in p.model.vision.modules()}  # noqa: E731
-    assert "GroupNorm" in names(FocalCVAEPolicy(make_config()))
+    assert "BatchNorm2d" in names(FocalCVAEPolicy(make_config()))
     assert "FrozenBatchNorm2d" not in names(FocalCVAEPolicy(make_config()))
+    assert "GroupNorm" in names(FocalCVAEPolicy(make_config(backbone_norm="group_norm")))
     frozen = FocalCVAEPolicy(make_config(backbone_norm="frozen_batch_norm"))
-    assert "GroupNorm" not in names(frozen) and "FrozenBatchNorm2d" in names(frozen)
+    assert {"GroupNorm", "BatchNorm2d"}.isdisjoint(names(frozen)) and "FrozenBatchNorm2d" in names(frozen)
     assert make_config(pretrained_backbone_weights="ResNet18_Weights.IMAGENET1K_V1").trunk_norm == (
         "frozen_batch_norm"
     )

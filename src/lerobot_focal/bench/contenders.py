@@ -165,15 +165,15 @@ CONTENDERS = {
             "rgbd",
             overrides={"depth_downsample": 1, "depth_backbone_stages": 4},
         ),
-        # The trunks' normalisation without pretrained weights (`backbone_norm`, default group norm):
-        # batch norm, and the frozen batch norm that LeRobot's ACT keeps, which with random statistics is
-        # the identity (no normalisation at all).
+        # The trunks' normalisation without pretrained weights (`backbone_norm`, default batch norm):
+        # group norm (the default until the fifth sitting), and the frozen batch norm that LeRobot's ACT
+        # keeps, which with random statistics is the identity (no normalisation at all).
         Contender(
-            "focal_cvae_batch_norm",
-            "Focal-CVAE, batch-norm trunks",
+            "focal_cvae_group_norm",
+            "Focal-CVAE, group-norm trunks",
             "focal_cvae",
             "rgbd",
-            overrides={"backbone_norm": "batch_norm"},
+            overrides={"backbone_norm": "group_norm"},
         ),
         Contender(
             "focal_cvae_no_norm",

@@ -289,7 +289,7 @@ CPU_PILOT = replace(
         "focal_cvae_all_sites",
         "focal_cvae_mse",
         "focal_cvae_depth_full",
-        "focal_cvae_batch_norm",
+        "focal_cvae_group_norm",
         "focal_cvae_no_norm",
     ),
     eval_scenes=("normal",),

@@ -86,10 +86,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     pretrained_backbone_weights: str | None = None
     replace_final_stride_with_dilation: bool = False
     # Normalisation layers of both ResNet trunks, one of BACKBONE_NORMS. "auto": frozen batch norm with
-    # pretrained weights (ACT's choice, it keeps ImageNet statistics), group norm without them - a frozen
+    # pretrained weights (ACT's choice, it keeps ImageNet statistics), batch norm without them - a frozen
     # batch norm with random statistics is the identity, so a trunk trained from scratch would have no
-    # normalisation at all. Group norm rather than batch norm because it is per sample: the same at
-    # batch 8, at inference and under DDP.
+    # normalisation at all. Batch norm rather than group norm because it measured better: held-out action
+    # L1 0.102 against 0.118 at 1000 steps on the cpu preset's data (README, "Choosing the settings").
     backbone_norm: str = "auto"
     # Integer factor by which depth maps are area-downsampled before the depth ResNet. Depth is smooth
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
@@ -298,7 +298,7 @@ class FocalCVAEConfig(PreTrainedConfig):
         """`backbone_norm` with "auto" resolved against `pretrained_backbone_weights`."""
         if self.backbone_norm != "auto":
             return self.backbone_norm
-        return "frozen_batch_norm" if self.pretrained_backbone_weights else "group_norm"
+        return "frozen_batch_norm" if self.pretrained_backbone_weights else "batch_norm"
 
     @property
     def num_encoder_layers(self) -> int:

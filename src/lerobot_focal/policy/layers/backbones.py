@@ -10,8 +10,9 @@ initialises every ResNet convolution (Kaiming normal, fan-out).
 
 Normalisation (``norm``): ACT's frozen batch norm keeps pretrained statistics, but with random weights
 a ``FrozenBatchNorm2d`` is the identity, so a trunk trained from scratch would have no normalisation at
-all. ``group_norm`` (32 groups, torchvision's init) normalises per sample, so it behaves the same at
-batch 8, in evaluation and across DDP processes; ``batch_norm`` is there for comparison.
+all. ``batch_norm`` normalises with the batch's statistics in training and running ones in evaluation
+(the policy's default without pretrained weights: it learned faster in the cpu preset's pilot);
+``group_norm`` (32 groups, torchvision's init) normalises per sample, the same at any batch size.
 
 Axis legend: b - batch, c - channels, h/w - image height/width.
 """
