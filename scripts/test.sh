@@ -8,4 +8,4 @@ cd "$ROOT"
 ruff check src tests benchmarks scripts
 ruff format --check src tests benchmarks scripts
 lint-imports
-python -m pytest -q "$@"
+python -m pytest -q --durations=15 "$@"
