@@ -5,7 +5,7 @@ import torch
 from torch import nn
 
 from lerobot_focal.policy.layers.attention import DenseAttention
-from lerobot_focal.policy.layers.transformer import DecoderLayer, EncoderLayer, LayerSpec, residual
+from lerobot_focal.policy.layers.transformer import DecoderLayer, EncoderLayer, LayerSpec, Residual
 
 B, L, S, D, HEADS, FF = 2, 7, 9, 16, 4, 24
 
@@ -19,12 +19,13 @@ def _copy_attention(ours, theirs: nn.MultiheadAttention) -> None:
         theirs.out_proj.bias.copy_(ours.to_out.bias)
 
 
-def _copy_rest(ours, theirs, n_norms: int) -> None:
+def _copy_rest(ours, theirs, residuals: list[Residual]) -> None:
+    """The feed-forward, and our residuals' norms into PyTorch's norm1, norm2, ... in that order."""
     with torch.no_grad():
         theirs.linear1.load_state_dict(ours.ff.linear1.state_dict())
         theirs.linear2.load_state_dict(ours.ff.linear2.state_dict())
-        for i in range(1, n_norms + 1):
-            getattr(theirs, f"norm{i}").load_state_dict(getattr(ours, f"norm{i}").state_dict())
+        for i, res in enumerate(residuals, start=1):
+            getattr(theirs, f"norm{i}").load_state_dict(res.norm.state_dict())
 
 
 def _tokens(*shape: int, seed: int) -> torch.Tensor:
@@ -39,7 +40,7 @@ def test_encoder_layer_equals_torch_encoder_layer(pre_norm):
         D, HEADS, dim_feedforward=FF, dropout=0.0, batch_first=True, norm_first=pre_norm
     ).eval()
     _copy_attention(ours.self_attn, theirs.self_attn)
-    _copy_rest(ours, theirs, n_norms=2)
+    _copy_rest(ours, theirs, [ours.attn_residual, ours.ff_residual])
     x = _tokens(B, L, D, seed=0)
     padding = torch.zeros(B, L, dtype=torch.bool)
     padding[1, -2:] = True
@@ -59,7 +60,7 @@ def test_decoder_layer_equals_torch_decoder_layer(pre_norm):
     ).eval()
     _copy_attention(ours.self_attn, theirs.self_attn)
     _copy_attention(ours.cross_attn, theirs.multihead_attn)
-    _copy_rest(ours, theirs, n_norms=3)
+    _copy_rest(ours, theirs, [ours.self_attn_residual, ours.cross_attn_residual, ours.ff_residual])
     x, memory = _tokens(B, L, D, seed=1), _tokens(B, S, D, seed=2)
     out = ours(x, memory, need_weights=True)
     torch.testing.assert_close(out.out, theirs(x, memory), rtol=1e-5, atol=1e-5)
@@ -68,10 +69,10 @@ def test_decoder_layer_equals_torch_decoder_layer(pre_norm):
 
 def test_residual_places_the_norm_before_or_after_the_sum():
     x = _tokens(B, L, D, seed=3)
-    norm, drop = nn.LayerNorm(D), nn.Identity()
-    torch.testing.assert_close(
-        residual(x, torch.tanh, norm=norm, dropout=drop, pre_norm=True), x + torch.tanh(norm(x))
-    )
-    torch.testing.assert_close(
-        residual(x, torch.tanh, norm=norm, dropout=drop, pre_norm=False), norm(x + torch.tanh(x))
-    )
+    pre, post = Residual(D, dropout=0.0, pre_norm=True), Residual(D, dropout=0.0, pre_norm=False)
+    with torch.no_grad():  # distinct affine norms, so a swapped placement cannot pass
+        for res, seed in ((pre, 4), (post, 5)):
+            res.norm.weight.copy_(_tokens(D, seed=seed))
+            res.norm.bias.copy_(_tokens(D, seed=seed + 10))
+    torch.testing.assert_close(pre(x, torch.tanh), x + torch.tanh(pre.norm(x)))
+    torch.testing.assert_close(post(x, torch.tanh), post.norm(x + torch.tanh(x)))

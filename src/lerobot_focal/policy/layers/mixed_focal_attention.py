@@ -26,7 +26,7 @@ from einops import rearrange
 from torch import Tensor, nn
 
 from lerobot_focal.policy.layers.focal_attention import FocalAttention
-from lerobot_focal.policy.layers.transformer import FeedForward
+from lerobot_focal.policy.layers.transformer import FeedForward, Residual
 
 
 @dataclass(frozen=True)
@@ -63,10 +63,8 @@ class FocalBlock(nn.Module):
         super().__init__()
         self.attn = focal.build(dim, dropout=dropout)
         self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation="relu", dropout=dropout)
-        self.norm1 = nn.LayerNorm(dim)
-        self.norm2 = nn.LayerNorm(dim)
-        self.dropout1 = nn.Dropout(dropout)
-        self.dropout2 = nn.Dropout(dropout)
+        self.attn_residual = Residual(dim, dropout=dropout)
+        self.ff_residual = Residual(dim, dropout=dropout)
 
     def forward(
         self,
@@ -83,8 +81,8 @@ class FocalBlock(nn.Module):
         """
         tokens = rearrange(x, "b c h w -> b (h w) c")
         attended = self.attn(x, context=context, query_pos=query_pos, key_pos=key_pos)
-        tokens = self.norm1(tokens + self.dropout1(attended))
-        return self.norm2(tokens + self.dropout2(self.ff(tokens)))
+        tokens = self.attn_residual(tokens, lambda _: attended)
+        return self.ff_residual(tokens, self.ff)
 
 
 class MixedFocalAttention(nn.Module):

@@ -22,24 +22,21 @@ def _with_pos(x: Tensor, pos: Tensor | None) -> Tensor:
     return x if pos is None else x + pos
 
 
-def residual(
-    x: Tensor, sublayer: Callable[[Tensor], Tensor], *, norm: nn.Module, dropout: nn.Module, pre_norm: bool
-) -> Tensor:
-    """One residual sublayer: ``x + dropout(f(norm(x)))`` pre-norm, ``norm(x + dropout(f(x)))`` post-norm.
+class Residual(nn.Module):
+    """One residual sublayer around f: ``x + dropout(f(norm(x)))`` pre-norm, ``norm(x + dropout(f(x)))``
+    post-norm (ACT's `pre_norm`; post-norm by default). Holds the sublayer's LayerNorm and dropout."""
 
-    Args:
-        x: (b, l, d) tokens.
-        sublayer: f, (b, l, d) -> (b, l, d) (an attention or the feed-forward).
-        norm: the sublayer's LayerNorm.
-        dropout: the dropout on the sublayer's output.
-        pre_norm: where the LayerNorm goes (ACT's `pre_norm`; post-norm by default).
+    def __init__(self, dim: int, *, dropout: float = 0.1, pre_norm: bool = False):
+        super().__init__()
+        self.norm = nn.LayerNorm(dim)
+        self.dropout = nn.Dropout(dropout)
+        self.pre_norm = pre_norm
 
-    Returns:
-        (b, l, d) tokens.
-    """
-    if pre_norm:
-        return x + dropout(sublayer(norm(x)))
-    return norm(x + dropout(sublayer(x)))
+    def forward(self, x: Tensor, sublayer: Callable[[Tensor], Tensor]) -> Tensor:
+        """x: (b, l, d); sublayer: f, (b, l, d) -> (b, l, d) (an attention or the feed-forward)."""
+        if self.pre_norm:
+            return x + self.dropout(sublayer(self.norm(x)))
+        return self.norm(x + self.dropout(sublayer(x)))
 
 
 class FeedForward(nn.Module):
@@ -79,6 +76,9 @@ class LayerSpec:
             dim, hidden_dim=self.dim_feedforward, activation=self.activation, dropout=self.dropout
         )
 
+    def residual(self, dim: int) -> Residual:
+        return Residual(dim, dropout=self.dropout, pre_norm=self.pre_norm)
+
 
 class EncoderLayer(nn.Module):
     """Self-attention + feed-forward with residuals (post-norm unless `spec.pre_norm`)."""
@@ -93,11 +93,8 @@ class EncoderLayer(nn.Module):
         spec = spec or LayerSpec()
         self.self_attn = MultiHeadAttention(dim, heads=spec.heads, attention=attention)
         self.ff = spec.feed_forward(dim)
-        self.norm1 = nn.LayerNorm(dim)
-        self.norm2 = nn.LayerNorm(dim)
-        self.dropout1 = nn.Dropout(spec.dropout)
-        self.dropout2 = nn.Dropout(spec.dropout)
-        self.pre_norm = spec.pre_norm
+        self.attn_residual = spec.residual(dim)
+        self.ff_residual = spec.residual(dim)
 
     def forward(
         self,
@@ -115,8 +112,7 @@ class EncoderLayer(nn.Module):
                 qk, qk, y, key_padding_mask=key_padding_mask, always_active=always_active
             ).out
 
-        x = residual(x, attend, norm=self.norm1, dropout=self.dropout1, pre_norm=self.pre_norm)
-        return residual(x, self.ff, norm=self.norm2, dropout=self.dropout2, pre_norm=self.pre_norm)
+        return self.ff_residual(self.attn_residual(x, attend), self.ff)
 
 
 class Encoder(nn.Module):
@@ -162,13 +158,9 @@ class DecoderLayer(nn.Module):
         self.self_attn = MultiHeadAttention(dim, heads=spec.heads, attention=self_attention)
         self.cross_attn = MultiHeadAttention(dim, heads=spec.heads, attention=cross_attention)
         self.ff = spec.feed_forward(dim)
-        self.norm1 = nn.LayerNorm(dim)
-        self.norm2 = nn.LayerNorm(dim)
-        self.norm3 = nn.LayerNorm(dim)
-        self.dropout1 = nn.Dropout(spec.dropout)
-        self.dropout2 = nn.Dropout(spec.dropout)
-        self.dropout3 = nn.Dropout(spec.dropout)
-        self.pre_norm = spec.pre_norm
+        self.self_attn_residual = spec.residual(dim)
+        self.cross_attn_residual = spec.residual(dim)
+        self.ff_residual = spec.residual(dim)
 
     def forward(
         self,
@@ -191,7 +183,7 @@ class DecoderLayer(nn.Module):
             cross.append(self.cross_attn(_with_pos(y, query_pos), keys, memory, need_weights=need_weights))
             return cross[0].out
 
-        x = residual(x, attend_queries, norm=self.norm1, dropout=self.dropout1, pre_norm=self.pre_norm)
-        x = residual(x, attend_memory, norm=self.norm2, dropout=self.dropout2, pre_norm=self.pre_norm)
-        x = residual(x, self.ff, norm=self.norm3, dropout=self.dropout3, pre_norm=self.pre_norm)
+        x = self.self_attn_residual(x, attend_queries)
+        x = self.cross_attn_residual(x, attend_memory)
+        x = self.ff_residual(x, self.ff)
         return DecoderLayerOutput(out=x, cross_weights=cross[0].weights, cross_active=cross[0].active)
