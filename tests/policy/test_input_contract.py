@@ -80,7 +80,9 @@ def _frames(rng: np.random.Generator, n: int | None, rgb_dtype: str, depth_dtype
 def observations(draw, *, unbatched: bool):
     depth_dtype = draw(st.sampled_from(DEPTH_DTYPES))
     rgb_dtype = draw(st.sampled_from(RGB_DTYPES))
-    n = draw(st.sampled_from([None, 1, 3, 5] if unbatched else [1, 2, 3, 5]))
+    # Training batches start at 2: the default batch-norm trunks cannot train on a 1 x 1 depth map of one
+    # image (test_backbones checks the error that says so).
+    n = draw(st.sampled_from([None, 1, 3, 5] if unbatched else [2, 3, 5]))
     if np.issubdtype(np.dtype(depth_dtype), np.integer):
         info = np.iinfo(depth_dtype)
         pool = [float(info.max), float(info.min), 65535.0, 1.0]

@@ -103,6 +103,18 @@ def test_group_norm_trunk_normalises_per_sample():
         ResNetTrunk(norm="layer_norm")
 
 
+def test_batch_norm_trunk_on_one_value_per_channel_says_what_to_change():
+    trunk = ResNetTrunk(in_channels=1, norm="batch_norm", stages=3).train()
+    # 16 x 24 at stride 16: a 1 x 2 map, two values per channel, so batch 1 trains.
+    assert trunk(torch.randn(1, 1, 16, 24)).shape == (1, 256, 1, 2)
+    with pytest.raises(ValueError, match=r"1 image of 16 x 16 gives a 1 x 1 map at stride 16.*group_norm"):
+        trunk(torch.randn(1, 1, 16, 16))
+    assert trunk(torch.randn(2, 1, 16, 16)).shape == (2, 256, 1, 1)
+    assert trunk.eval()(torch.randn(1, 1, 16, 16)).shape == (1, 256, 1, 1)  # running statistics
+    group = ResNetTrunk(in_channels=1, norm="group_norm", stages=3).train()
+    assert group(torch.randn(1, 1, 16, 16)).shape == (1, 256, 1, 1)
+
+
 def test_depth_stem_without_weights_is_initialised_like_torchvision():
     torch.manual_seed(0)
     stem = ResNetTrunk(in_channels=1).body.conv1.weight.detach()

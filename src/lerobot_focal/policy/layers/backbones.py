@@ -13,10 +13,13 @@ a ``FrozenBatchNorm2d`` is the identity, so a trunk trained from scratch would h
 all. ``batch_norm`` normalises with the batch's statistics in training and running ones in evaluation
 (the policy's default without pretrained weights: it learned faster in the cpu preset's pilot);
 ``group_norm`` (32 groups, torchvision's init) normalises per sample, the same at any batch size.
+Batch norm cannot train on one value per channel (batch 1 with a 1 x 1 final map, e.g. 48 x 64 depth at
+half resolution): the trunk says so before torch fails deep inside the ResNet.
 
 Axis legend: b - batch, c - channels, h/w - image height/width.
 """
 
+import math
 from functools import partial
 from typing import Final, Literal
 
@@ -98,6 +101,7 @@ class ResNetTrunk(nn.Module):
         if in_channels != 3:
             model.conv1 = _stem_for_channels(model.conv1, in_channels, pretrained=weights is not None)
         self.in_channels = in_channels
+        self.norm = norm
         # Every ResNet stage doubles the channels: layer3 has half of layer4's (fc's input).
         self.out_channels: int = model.fc.in_features // 2 ** (4 - stages)
         self.downsampling: int = 16 if replace_final_stride_with_dilation else 2 ** (stages + 1)
@@ -112,6 +116,16 @@ class ResNetTrunk(nn.Module):
         """
         if x.dim() != 4 or x.shape[1] != self.in_channels:
             raise ValueError(f"ResNetTrunk expects (B, {self.in_channels}, H, W). Got {tuple(x.shape)}.")
+        if self.training and self.norm == "batch_norm":
+            b, _, h, w = x.shape
+            s = self.downsampling
+            if b * math.ceil(h / s) * math.ceil(w / s) == 1:
+                raise ValueError(
+                    f"Batch norm needs more than one value per channel to train; a batch of 1 image of "
+                    f"{h} x {w} gives a 1 x 1 map at stride {s}. Train with a batch size >= 2 or larger "
+                    "images, or choose a norm that works per sample: `trunk_norm='group_norm'` "
+                    f"(trunk norms: {list(TRUNK_NORMS)})."
+                )
         return self.body(x)["feature_map"]
 
 
