@@ -111,6 +111,15 @@ def test_offline_curve_scores_every_numbered_checkpoint(setup):
     assert heldout_frames(40, max_frames=3) == [0, 20, 35]  # spread over both episodes
 
 
+def test_offline_curve_keeps_the_steps_an_earlier_sitting_scored(setup):
+    root, train_dir, _, trained = setup
+    earlier = {"steps": [2], "action_l1": [123.0], "action_l1_depth_blanked": [456.0]}
+    curve = offline_curve(train_dir, root, reads_depth=True, max_frames=4, scored=earlier)
+    assert curve["steps"] == [2, 4]
+    assert curve["action_l1"][0] == 123.0 and curve["action_l1_depth_blanked"][0] == 456.0  # not re-scored
+    assert curve["action_l1"][1] == pytest.approx(heldout_action_l1(trained, root, max_frames=4), rel=1e-6)
+
+
 def test_load_checkpoint_applies_config_overrides_before_the_policy_is_built(setup):
     _, _, _, trained = setup
     policy, _, _ = load_checkpoint(trained, n_action_steps=1)

@@ -149,27 +149,37 @@ def offline_curve(
     reads_depth: bool,
     max_frames: int | None = None,
     batch_size: int = 32,
+    scored: dict | None = None,
 ) -> dict:
     """The held-out action L1 at every saved checkpoint of `train_dir` (`last` is a link to one of them).
 
     Returns {"steps": [...], "action_l1": [...], "action_l1_depth_blanked": [...]} (None entries when the
-    policy reads no depth). The frames are read once and scored by every checkpoint.
+    policy reads no depth). The frames are read once and scored by every checkpoint. `scored`, a curve this
+    function returned earlier for the same run, keeps its steps' values: lerobot-train writes a checkpoint
+    step once, so a resumed sitting scores only the checkpoints added since.
     """
     checkpoints = checkpoint_steps(train_dir)
     if not checkpoints:
         raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model under {train_dir}.")
+    known = {}
+    if scored:
+        values = zip(scored["action_l1"], scored["action_l1_depth_blanked"], strict=True)
+        known = dict(zip(scored["steps"], values, strict=True))
     frames, chunk_size = None, None
     curve = {"steps": [], "action_l1": [], "action_l1_depth_blanked": []}
     for step, path in checkpoints:
-        policy, preprocessor, _ = load_checkpoint(path)
-        if frames is None or policy.config.chunk_size != chunk_size:
-            chunk_size = policy.config.chunk_size
-            frames = load_heldout_frames(
-                dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size
-            )
+        if step in known:
+            l1, blanked = known[step]
+        else:
+            policy, preprocessor, _ = load_checkpoint(path)
+            if frames is None or policy.config.chunk_size != chunk_size:
+                chunk_size = policy.config.chunk_size
+                frames = load_heldout_frames(
+                    dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size
+                )
+            l1 = action_l1(policy, preprocessor, frames)
+            blanked = action_l1(policy, preprocessor, frames, blank_depth=True) if reads_depth else None
         curve["steps"].append(step)
-        curve["action_l1"].append(action_l1(policy, preprocessor, frames))
-        curve["action_l1_depth_blanked"].append(
-            action_l1(policy, preprocessor, frames, blank_depth=True) if reads_depth else None
-        )
+        curve["action_l1"].append(l1)
+        curve["action_l1_depth_blanked"].append(blanked)
     return curve

@@ -149,7 +149,8 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
     """`offline/<label>/<task>`: the held-out action L1 of every saved checkpoint of each run.
 
     `offline_file` holds {task: {label: curve}}; a stage is done when its curve covers every checkpoint
-    step on disk, so checkpoints added by a resumed or extended training are scored on the next sitting.
+    step on disk, so checkpoints added by a resumed or extended training are scored on the next sitting
+    (only those: the steps already in the file keep their values).
     """
 
     def load() -> dict:
@@ -172,7 +173,11 @@ def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
         )
         dataset = view_root(bench.heldout_recording(run.task, run.train_scene), contender.view)
         curve = offline_curve(
-            bench.train_dir(run), dataset, reads_depth=reads_depth, max_frames=bench.preset.offline_frames
+            bench.train_dir(run),
+            dataset,
+            reads_depth=reads_depth,
+            max_frames=bench.preset.offline_frames,
+            scored=load().get(run.task, {}).get(run.label),  # checkpoints scored in an earlier sitting
         )
         log.parent.mkdir(parents=True, exist_ok=True)
         with log.open("a") as out:
