@@ -123,7 +123,7 @@ class ResNetTrunk(nn.Module):
                 raise ValueError(
                     f"Batch norm needs more than one value per channel to train; a batch of 1 image of "
                     f"{h} x {w} gives a 1 x 1 map at stride {s}. Train with a batch size >= 2 or larger "
-                    "images, or choose a norm that works per sample: `trunk_norm='group_norm'` "
+                    "images, or choose a norm that works per sample: `--policy.backbone_norm=group_norm` "
                     f"(trunk norms: {list(TRUNK_NORMS)})."
                 )
         return self.body(x)["feature_map"]
