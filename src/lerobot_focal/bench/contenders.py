@@ -13,7 +13,7 @@
 Variants of `focal_cvae` for choosing its settings with the held-out signal (same everything else):
 `focal_cvae_paper` (MSE, saliency in all four attentions: the paper read literally),
 `focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
-no saliency anywhere), `focal_cvae_mse` (MSE, the preset's saliency sites) and `focal_cvae_modality_dropout`
+no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder), `focal_cvae_mse` (MSE, the preset's saliency sites) and `focal_cvae_modality_dropout`
 (the preset's settings plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's
 `--dataset.image_transforms.enable=true`, which leaves depth maps alone).
 
@@ -141,6 +141,15 @@ CONTENDERS = {
         ),
         Contender(
             "focal_cvae_dense", "Focal-CVAE, dense attention", "focal_cvae", "rgbd", use_saliency=False
+        ),
+        # Saliency where the policy acts (SCS encoder, decoder self-attention) but not in the training-only
+        # CVAE encoder: 500-step diagnostic of the sixth sitting, held-out L1 0.153 against 0.172 (README).
+        Contender(
+            "focal_cvae_dense_vae",
+            "Focal-CVAE, dense CVAE encoder",
+            "focal_cvae",
+            "rgbd",
+            overrides={"saliency_sites": ("encoder", "decoder_self")},
         ),
         Contender(
             "focal_cvae_mse",

@@ -291,6 +291,10 @@ CPU_PILOT = replace(
         "focal_cvae_depth_full",
         "focal_cvae_group_norm",
         "focal_cvae_no_norm",
+        "focal_cvae_dense_vae",
+        # Our ACT-architecture ablation (no depth, MFA or saliency) against LeRobot's ACT: what of the gap
+        # is the shared implementation rather than the paper's parts.
+        "baseline",
     ),
     eval_scenes=("normal",),
     extra_train_scenes={},
