@@ -13,9 +13,10 @@
 Variants of `focal_cvae` for choosing its settings with the held-out signal (same everything else):
 `focal_cvae_paper` (MSE, saliency in all four attentions: the paper read literally),
 `focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
-no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder), `focal_cvae_mse` (MSE, the preset's saliency sites) and `focal_cvae_modality_dropout`
-(the preset's settings plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's
-`--dataset.image_transforms.enable=true`, which leaves depth maps alone).
+no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder),
+`focal_cvae_mse` (MSE, the preset's saliency sites), `focal_cvae_modality_dropout` (the preset's settings
+plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`,
+which leaves depth maps alone).
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
