@@ -16,7 +16,8 @@ Variants of `focal_cvae` for choosing its settings with the held-out signal (sam
 no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder),
 `focal_cvae_mse` (MSE, the preset's saliency sites), `focal_cvae_modality_dropout` (the preset's settings
 plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`,
-which leaves depth maps alone).
+which leaves depth maps alone). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
+another training seed.
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
@@ -199,6 +200,17 @@ CONTENDERS = {
             "focal_cvae",
             "rgbd",
             extra_flags=("--dataset.image_transforms.enable=true",),
+        ),
+        # Second training seed of the two headline runs (`lerobot-train --seed`, which sets the initial
+        # weights and the batch order; the runner's default is 1000): the seed-to-seed spread of the
+        # held-out curve, against which a ratio between one run of each policy is read.
+        Contender("act_seed2", "ACT, training seed 2000", "act", "rgb", extra_flags=("--seed=2000",)),
+        Contender(
+            "focal_cvae_seed2",
+            "Focal-CVAE (ours), training seed 2000",
+            "focal_cvae",
+            "rgbd",
+            extra_flags=("--seed=2000",),
         ),
     )
 }
