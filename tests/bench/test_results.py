@@ -1,6 +1,9 @@
-"""The held-out action error table of results.md: ratios to ACT on the same demos and depth reliance."""
+"""The held-out action error tables of results.md: ratios to ACT on the same demos, depth reliance and
+runs pooled over training seeds."""
 
-from lerobot_focal.bench.results import offline_table
+import pytest
+
+from lerobot_focal.bench.results import offline_table, pooled_seeds, seed_table
 
 
 def _curve(l1: list[float], blanked: list[float | None]) -> dict:
@@ -23,3 +26,25 @@ def test_offline_table_compares_each_run_with_act_on_the_same_demos():
     assert rows["focal_cvae@background_color"].endswith("| 0.75x | 2.00x |")  # 0.15 / 0.2, 0.3 / 0.15
     assert rows["focal_cvae@dim"].endswith("| - | 2.00x |")
     assert "vs ACT, same demos (last step)" in table.splitlines()[0]
+
+
+def test_seed_replicates_are_pooled_and_compared_with_act_over_every_pairing():
+    curves = {
+        "act": _curve([0.2, 0.1], [None, None]),
+        "act_seed2": _curve([0.3, 0.14], [None, None]),
+        "focal_cvae": _curve([0.3, 0.12], [0.5, 0.36]),
+        "focal_cvae_seed2": {"steps": [500], "action_l1": [0.25], "action_l1_depth_blanked": [0.5]},
+        "focal_cvae_dense": _curve([0.3, 0.12], [0.5, 0.36]),  # no replicate: not pooled
+    }
+    pooled = pooled_seeds(curves)
+    assert set(pooled) == {"act", "focal_cvae"}
+    assert pooled["act"]["runs"] == ["act", "act_seed2"]
+    assert pooled["act"]["steps"] == [500, 1000]
+    assert pooled["act"]["mean"] == pytest.approx([0.25, 0.12])
+    assert pooled["act"]["min"] == [0.2, 0.1] and pooled["act"]["max"] == [0.3, 0.14]
+    assert pooled["focal_cvae"]["steps"] == [500]  # only the steps every replicate has scored
+    rows = {line.split(" | ")[0].removeprefix("| "): line for line in seed_table(curves).splitlines()[2:]}
+    assert rows["act (2)"] == "| act (2) | 0.250 [0.200, 0.300] | 0.120 [0.100, 0.140] |"
+    # 0.275 / 0.25; pairings 0.3/0.2, 0.3/0.3, 0.25/0.2, 0.25/0.3.
+    assert rows["focal_cvae / act"] == "| focal_cvae / act | 1.10x [0.83, 1.50] | - |"
+    assert seed_table({"act": curves["act"], "focal_cvae": curves["focal_cvae"]}) == ""

@@ -29,7 +29,7 @@ normalises it with the dataset's mean/std like any camera.
 from dataclasses import dataclass, field
 from typing import Literal
 
-from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
 ALL_SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
@@ -49,6 +49,8 @@ class Contender:
     overrides: dict[str, object] = field(default_factory=dict)
     # Further `lerobot-train` flags of this variant (e.g. LeRobot's image augmentation).
     extra_flags: tuple[str, ...] = ()
+    # The contender this one repeats with another training seed (results pool the replicates' curves).
+    replicates: str | None = None
 
     def policy_fields(self, preset: BenchPreset) -> dict[str, object]:
         """Config fields of this contender's policy: same widths, chunk, learning rate and device for
@@ -204,16 +206,33 @@ CONTENDERS = {
         # Second training seed of the two headline runs (`lerobot-train --seed`, which sets the initial
         # weights and the batch order; the runner's default is 1000): the seed-to-seed spread of the
         # held-out curve, against which a ratio between one run of each policy is read.
-        Contender("act_seed2", "ACT, training seed 2000", "act", "rgb", extra_flags=("--seed=2000",)),
+        Contender(
+            "act_seed2",
+            "ACT, training seed 2000",
+            "act",
+            "rgb",
+            extra_flags=("--seed=2000",),
+            replicates="act",
+        ),
         Contender(
             "focal_cvae_seed2",
             "Focal-CVAE (ours), training seed 2000",
             "focal_cvae",
             "rgbd",
             extra_flags=("--seed=2000",),
+            replicates="focal_cvae",
         ),
     )
 }
+
+
+def replicated_contender(label: str) -> str:
+    """The run label with its contender replaced by the one it replicates ("focal_cvae_seed2@dim" ->
+    "focal_cvae@dim"); labels of other contenders, known or not, are returned as they are."""
+    contender = CONTENDERS.get(contender_of(label))
+    if contender is None or contender.replicates is None:
+        return label
+    return same_demos_label(contender.replicates, label)
 
 
 def get_contender(name: str) -> Contender:

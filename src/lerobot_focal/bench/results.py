@@ -11,7 +11,7 @@ import json
 import platform
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
@@ -102,6 +102,71 @@ def offline_table(curves: dict[str, dict]) -> str:
         ratio = f"{blanked / last:.2f}x" if blanked is not None and last else "- (no depth)"
         lines.append(
             f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {vs_act} | {ratio} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def pooled_seeds(curves: dict[str, dict]) -> dict[str, dict]:
+    """The held-out curves of runs that repeat one contender with other training seeds, pooled.
+
+    Returns {label: {"runs": [...], "steps": [...], "action_l1": [[one per run] per step], "mean": [...],
+    "min": [...], "max": [...]}} for every label with at least two runs (itself and its replicates, e.g.
+    `act` and `act_seed2`), at the steps every one of those runs has scored.
+    """
+    groups: dict[str, list[str]] = {}
+    for label in curves:
+        groups.setdefault(replicated_contender(label), []).append(label)
+    pooled = {}
+    for label, runs in groups.items():
+        if len(runs) < 2:
+            continue
+        by_run = [dict(zip(curves[r]["steps"], curves[r]["action_l1"], strict=True)) for r in runs]
+        steps = sorted(set.intersection(*(set(values) for values in by_run)))
+        values = [[values[s] for values in by_run] for s in steps]  # (steps, runs)
+        pooled[label] = {
+            "runs": runs,
+            "steps": steps,
+            "action_l1": values,
+            "mean": [sum(v) / len(v) for v in values],
+            "min": [min(v) for v in values],
+            "max": [max(v) for v in values],
+        }
+    return pooled
+
+
+def seed_table(curves: dict[str, dict]) -> str:
+    """Runs pooled over training seeds (`pooled_seeds`): mean [min, max] per step, and for each pooled run
+    against LeRobot ACT's pooled runs on the same demonstrations the ratio of the means [the smallest and
+    largest ratio over every pairing of one seed of each]. Empty when no run has a replicate."""
+    pooled = pooled_seeds(curves)
+    if not pooled:
+        return ""
+    steps = sorted({s for p in pooled.values() for s in p["steps"]})
+    lines = [
+        "| run (seeds) | " + " | ".join(f"step {s}" for s in steps) + " |",
+        "|---|" + "---|" * len(steps),
+    ]
+    for label, p in pooled.items():
+        cells = {
+            s: f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
+            for s, m, lo, hi in zip(p["steps"], p["mean"], p["min"], p["max"], strict=True)
+        }
+        lines.append(f"| {label} ({len(p['runs'])}) | " + " | ".join(cells.get(s, "-") for s in steps) + " |")
+    for label, p in pooled.items():
+        act = pooled.get(same_demos_label("act", label))
+        if act is None or act is p:
+            continue
+        theirs = dict(zip(act["steps"], act["action_l1"], strict=True))
+        cells = {}
+        for s, mine in zip(p["steps"], p["action_l1"], strict=True):
+            if s in theirs:
+                pairings = [m / a for m in mine for a in theirs[s]]
+                mean_ratio = (sum(mine) / len(mine)) / (sum(theirs[s]) / len(theirs[s]))
+                cells[s] = f"{mean_ratio:.2f}x [{min(pairings):.2f}, {max(pairings):.2f}]"
+        lines.append(
+            f"| {label} / {same_demos_label('act', label)} | "
+            + " | ".join(cells.get(s, "-") for s in steps)
+            + " |"
         )
     return "\n".join(lines) + "\n"
 
@@ -326,6 +391,14 @@ def write_results(
         if len(preset.tasks) > 1:
             md += [f"### {task}", ""]
         md.append(offline_table(offline[task]))
+        if seeds := seed_table(offline[task]):
+            md += [
+                "Runs repeated with other training seeds (`<contender>_seed<k>`), pooled: mean [min, max] "
+                "over seeds, and against LeRobot ACT the ratio of the means [range over every pairing of "
+                "one seed of each]. A single-seed ratio inside that range says nothing the seeds do not.",
+                "",
+                seeds,
+            ]
     if not offline:
         md.append(offline_table({}))
     else:
@@ -377,6 +450,9 @@ def write_results(
                 },
                 "measurements": measurements,
                 "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),
+                "offline_seeds": {task: pooled_seeds(curves) for task, curves in offline.items()}
+                if len(preset.tasks) > 1
+                else pooled_seeds(next(iter(offline.values()), {})),
                 "status": status,
                 "pending": list(pending),
             },
