@@ -7,7 +7,13 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_focal.bench.measure import load_checkpoint
-from lerobot_focal.bench.offline import FRAME_STRIDE, heldout_action_l1, heldout_frames, offline_curve
+from lerobot_focal.bench.offline import (
+    FRAME_STRIDE,
+    checkpoint_steps,
+    heldout_action_l1,
+    heldout_frames,
+    offline_curve,
+)
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 from lerobot_focal.policy.processor_focal_cvae import make_focal_cvae_pre_post_processors
 from tests.policy.tiny import make_batch, make_config
@@ -109,6 +115,16 @@ def test_offline_curve_scores_every_numbered_checkpoint(setup):
     rgb_only = offline_curve(train_dir, root, reads_depth=False, max_frames=2)
     assert rgb_only["action_l1_depth_blanked"] == [None, None]
     assert heldout_frames(40, max_frames=3) == [0, 20, 35]  # spread over both episodes
+
+
+def test_offline_curve_every_scores_only_the_multiples(setup):
+    root, train_dir, _, trained = setup
+    assert [step for step, _ in checkpoint_steps(train_dir, every=4)] == [4]
+    curve = offline_curve(train_dir, root, reads_depth=False, max_frames=4, every=4)
+    assert curve["steps"] == [4]
+    assert curve["action_l1"] == [pytest.approx(heldout_action_l1(trained, root, max_frames=4), rel=1e-6)]
+    with pytest.raises(FileNotFoundError, match="at a multiple of 3 steps"):
+        offline_curve(train_dir, root, reads_depth=False, every=3)
 
 
 def test_offline_curve_keeps_the_steps_an_earlier_sitting_scored(setup):

@@ -3,7 +3,7 @@ runs pooled over training seeds."""
 
 import pytest
 
-from lerobot_focal.bench.results import offline_table, pooled_seeds, seed_table
+from lerobot_focal.bench.results import offline_table, pooled_seeds, seed_table, shift_table
 
 
 def _curve(l1: list[float], blanked: list[float | None]) -> dict:
@@ -48,3 +48,19 @@ def test_seed_replicates_are_pooled_and_compared_with_act_over_every_pairing():
     # 0.275 / 0.25; pairings 0.3/0.2, 0.3/0.3, 0.25/0.2, 0.25/0.3.
     assert rows["focal_cvae / act"] == "| focal_cvae / act | 1.10x [0.83, 1.50] | - |"
     assert seed_table({"act": curves["act"], "focal_cvae": curves["focal_cvae"]}) == ""
+
+
+def test_shift_table_gives_each_scene_and_its_ratio_to_the_training_scene():
+    curves = {"act": _curve([0.2, 0.1], [None, None]), "focal_cvae": _curve([0.3, 0.12], [0.5, 0.36])}
+    shifted = {
+        "act": {
+            "dim": {"steps": [1000], "action_l1": [0.2], "action_l1_depth_blanked": [None]},
+            "background_color": {"steps": [1000], "action_l1": [0.3], "action_l1_depth_blanked": [None]},
+        },
+        "focal_cvae": {"dim": {"steps": [1000], "action_l1": [0.132], "action_l1_depth_blanked": [0.4]}},
+    }
+    lines = shift_table(curves, shifted).splitlines()
+    assert lines[0] == "| run | step | training scene | dim | background_color |"  # SCENES' order
+    assert lines[2] == "| act | 1000 | 0.100 | 0.200 (2.00x) | 0.300 (3.00x) |"
+    assert lines[3] == "| focal_cvae | 1000 | 0.120 | 0.132 (1.10x) | - |"
+    assert shift_table(curves, {}) == ""

@@ -92,16 +92,22 @@ def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
     assert bench.heldout_recording("transfer_cube", "normal") == (
         tmp_path / "datasets" / "aloha_transfer_cube_normal_heldout1ep_48x64"
     )
+    # The training scene's held-out demos, and (shifted_heldout_every) the other evaluation scene's.
     assert {n for n in stages if "heldout" in n} == {
-        "record-heldout/transfer_cube/normal",
-        "view-heldout/transfer_cube/normal/rgb",
-        "view-heldout/transfer_cube/normal/depth_rgb",
+        f"{kind}/transfer_cube/{scene}{view}"
+        for scene in ("normal", "background_color")
+        for kind, view in (("record-heldout", ""), ("view-heldout", "/rgb"), ("view-heldout", "/depth_rgb"))
     }
     assert stages["view-heldout/transfer_cube/normal/rgb"].needs == ["record-heldout/transfer_cube/normal"]
     act = next(r for r in bench.runs if r.contender == "act")
     assert bench.heldout_needs(act) == [
         "record-heldout/transfer_cube/normal",
         "view-heldout/transfer_cube/normal/rgb",
+    ]
+    assert bench.shifted_scenes(act) == ["background_color"]
+    assert bench.heldout_needs(act, "background_color") == [
+        "record-heldout/transfer_cube/background_color",
+        "view-heldout/transfer_cube/background_color/rgb",
     ]
 
     commands = []

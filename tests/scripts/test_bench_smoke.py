@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 BIN = Path(sys.executable).parent
 
@@ -70,9 +72,29 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         else:
             assert len(blanked) == 2 and all(math.isfinite(v) and v > 0 for v in blanked)
     assert (work / "datasets" / "aloha_transfer_cube_normal_heldout1ep_48x64" / "meta" / "info.json").exists()
+    # The held-out demos re-recorded in the other evaluation scene: the same actions and depth (same seed,
+    # only the light differs), other colours; every run scored on them at step 4 (shifted_heldout_every).
+    normal, dark = (
+        LeRobotDataset("local/h", root=work / "datasets" / f"aloha_transfer_cube_{scene}_heldout1ep_48x64")
+        for scene in ("normal", "background_color")
+    )
+    assert torch.equal(torch.stack(normal.hf_dataset["action"][:]), torch.stack(dark.hf_dataset["action"][:]))
+    frame = len(normal) // 2
+    assert torch.equal(
+        normal[frame]["observation.images.top_depth"], dark[frame]["observation.images.top_depth"]
+    )
+    assert not torch.equal(normal[frame]["observation.images.top"], dark[frame]["observation.images.top"])
+    shifted = results["offline_shift"]
+    assert set(shifted) == {"act", "act_depth", "focal_cvae"}
+    for by_scene in shifted.values():
+        assert set(by_scene) == {"background_color"}
+        assert by_scene["background_color"]["steps"] == [4]
+        assert all(math.isfinite(v) and v > 0 for v in by_scene["background_color"]["action_l1"])
+    assert shifted["focal_cvae"]["background_color"]["action_l1"] != offline["focal_cvae"]["action_l1"][-1:]
     markdown = (out / "results.md").read_text()
     assert "Phase success per scene" in markdown and "Efficiency (paper Table 7)" in markdown
     assert "Held-out action error" in markdown and "| focal_cvae | " in markdown
+    assert "| run | step | training scene | background_color |" in markdown
     assert (out / "phase_success.png").stat().st_size > 0 and (out / "attention_share.png").stat().st_size > 0
     assert (out / "learning_curves.png").stat().st_size > 0
     # ACT's rollout curve at both checkpoints, the budget read from it, and focal_cvae's Fisher cells.
@@ -169,8 +191,9 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
     results = json.loads((out / "results.json").read_text())
     assert all(s["status"] == "done" for s in results["status"].values())
     reference = json.loads((reference_out / "results.json").read_text())
-    assert {k: v for k, v in _tables(results).items() if k != "offline"} == {
-        k: v for k, v in _tables(reference).items() if k != "offline"
+    held_out = ("offline", "offline_shift")
+    assert {k: v for k, v in _tables(results).items() if k not in held_out} == {
+        k: v for k, v in _tables(reference).items() if k not in held_out
     }
     # Held-out errors of retrained checkpoints agree to float noise (measured: 1e-9 relative).
     assert results["offline"].keys() == reference["offline"].keys()
@@ -180,3 +203,11 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
         for key in ("action_l1", "action_l1_depth_blanked"):
             expected = [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]]
             assert got[key] == expected, (label, key)
+    for label, by_scene in reference["offline_shift"].items():
+        for scene, curve in by_scene.items():
+            got = results["offline_shift"][label][scene]
+            assert got["steps"] == curve["steps"]
+            assert got["action_l1"] == [pytest.approx(v, rel=1e-6) for v in curve["action_l1"]], (
+                label,
+                scene,
+            )

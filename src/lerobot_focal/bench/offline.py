@@ -42,12 +42,15 @@ def heldout_frames(num_frames: int, max_frames: int | None = None) -> list[int]:
     return frames
 
 
-def checkpoint_steps(train_dir: Path) -> list[tuple[int, Path]]:
-    """(step, pretrained_model folder) of every numbered checkpoint of a `lerobot-train` output, by step."""
+def checkpoint_steps(train_dir: Path, every: int | None = None) -> list[tuple[int, Path]]:
+    """(step, pretrained_model folder) of every numbered checkpoint of a `lerobot-train` output, by step;
+    with `every`, only the steps that are multiples of it."""
     found = []
     for folder in (Path(train_dir) / "checkpoints").glob("*"):
         model = folder / "pretrained_model"
-        if re.fullmatch(r"\d+", folder.name) and not folder.is_symlink() and model.is_dir():
+        if not re.fullmatch(r"\d+", folder.name) or folder.is_symlink() or not model.is_dir():
+            continue
+        if every is None or int(folder.name) % every == 0:
             found.append((int(folder.name), model))
     return sorted(found)
 
@@ -150,17 +153,20 @@ def offline_curve(
     max_frames: int | None = None,
     batch_size: int = 32,
     scored: dict | None = None,
+    every: int | None = None,
 ) -> dict:
     """The held-out action L1 at every saved checkpoint of `train_dir` (`last` is a link to one of them).
 
     Returns {"steps": [...], "action_l1": [...], "action_l1_depth_blanked": [...]} (None entries when the
     policy reads no depth). The frames are read once and scored by every checkpoint. `scored`, a curve this
     function returned earlier for the same run, keeps its steps' values: lerobot-train writes a checkpoint
-    step once, so a resumed sitting scores only the checkpoints added since.
+    step once, so a resumed sitting scores only the checkpoints added since. With `every`, only the
+    checkpoints at multiples of it are scored.
     """
-    checkpoints = checkpoint_steps(train_dir)
+    checkpoints = checkpoint_steps(train_dir, every)
     if not checkpoints:
-        raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model under {train_dir}.")
+        at = f" at a multiple of {every} steps" if every else ""
+        raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model{at} under {train_dir}.")
     known = {}
     if scored:
         values = zip(scored["action_l1"], scored["action_l1_depth_blanked"], strict=True)

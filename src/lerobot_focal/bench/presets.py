@@ -106,6 +106,11 @@ class BenchPreset:
     # 200 frames x 50 actions x 14 joints = 140k action entries; a focal_cvae checkpoint takes about
     # 30 s on one core at 120x160 (normal and depth-blanked).
     offline_frames: int | None = 200
+    # Held-out action error under perception deficiency: every run is also scored on held-out demos
+    # recorded in each of its other evaluation scenes (same seeds, so the same trajectories under other
+    # light; depth is the same), at its checkpoints every `shifted_heldout_every` steps (`offline-shift/*`
+    # stages). Seconds per checkpoint where a rollout cell costs many minutes. None: not scored.
+    shifted_heldout_every: int | None = None
     # The rollout curve that chooses the budget (issue 9): `rollout_curve_contender`'s normal-trained
     # checkpoints at these steps, each rolled out in `rollout_curve_episodes` normal-scene episodes
     # (`curve/*` stages; the steps must be checkpoint steps, multiples of steps // curve_points). That
@@ -187,6 +192,7 @@ SMOKE = BenchPreset(
     ),
     attention_scenes=("normal", "background_color"),
     heldout_demos=1,
+    shifted_heldout_every=4,
     curve_points=2,
     rollout_curve_steps=(2, 4),
     rollout_curve_episodes=1,
@@ -208,6 +214,7 @@ CPU = BenchPreset(
     # A step takes about 0.8 s (ACT) and 1.0 s (focal_cvae) on one core beside another run: about two
     # hours per contender, 3.2 epochs of the 20k demo frames.
     steps=8000,
+    shifted_heldout_every=2000,
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
     curve_points=16,
     rollout_curve_steps=(2000, 4000, 6000, 8000, 10_000, 12_000),

@@ -171,6 +171,32 @@ def seed_table(curves: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def shift_table(curves: dict[str, dict], shifted: dict[str, dict[str, dict]]) -> str:
+    """Held-out action L1 of each run in its training scene (`curves`) and in other scenes (`shifted`,
+    {label: {scene: curve}}), at every step scored in another scene; in brackets the ratio to the
+    training scene's error at that step (how much the scene alone costs). Empty when nothing was scored
+    in another scene."""
+    scenes = [scene for scene in SCENES if any(scene in by_scene for by_scene in shifted.values())]
+    if not scenes:
+        return ""
+    lines = [
+        "| run | step | training scene | " + " | ".join(scenes) + " |",
+        "|---|---|---|" + "---|" * len(scenes),
+    ]
+    for label, by_scene in shifted.items():
+        trained = curves.get(label, {"steps": [], "action_l1": []})
+        own = dict(zip(trained["steps"], trained["action_l1"], strict=True))
+        values = {scene: dict(zip(c["steps"], c["action_l1"], strict=True)) for scene, c in by_scene.items()}
+        for step in sorted({s for v in values.values() for s in v}):
+            cells = []
+            for scene in scenes:
+                l1 = values.get(scene, {}).get(step)
+                ratio = f" ({l1 / own[step]:.2f}x)" if l1 is not None and own.get(step) else ""
+                cells.append("-" if l1 is None else f"{l1:.3f}{ratio}")
+            lines.append(f"| {label} | {step} | {_fmt(own.get(step))} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> None:
     """Held-out normalised action L1 vs training step, one panel per task; dashed: depth blanked."""
     tasks = [t for t, curves in offline.items() if curves]
@@ -299,12 +325,14 @@ def write_results(
     status: dict,
     measurements: dict,
     offline: dict | None = None,
+    offline_shift: dict | None = None,
     pending: list[str] | None = None,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path.
 
     `offline` is `offline.json` ({task: {run label: curve}}); results.json holds it as
-    {run label: curve} for a one-task preset, as is for a preset of several tasks.
+    {run label: curve} for a one-task preset, as is for a preset of several tasks. `offline_shift`
+    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way.
     """
     out.mkdir(parents=True, exist_ok=True)
     pending = pending or []
@@ -391,6 +419,17 @@ def write_results(
         if len(preset.tasks) > 1:
             md += [f"### {task}", ""]
         md.append(offline_table(offline[task]))
+        if shifted := shift_table(offline[task], (offline_shift or {}).get(task, {})):
+            md += [
+                "In other scenes: the same held-out demonstrations re-recorded in each evaluation scene "
+                "(same seeds, so the same trajectories and depth; only the light and colours change), "
+                "scored at checkpoints every "
+                f"{preset.shifted_heldout_every} steps; in brackets the ratio to the training scene's "
+                "error at that step. A cheap signal of robustness to perception deficiency, to be "
+                "confirmed by the rollouts.",
+                "",
+                shifted,
+            ]
         if seeds := seed_table(offline[task]):
             md += [
                 "Runs repeated with other training seeds (`<contender>_seed<k>`), pooled: mean [min, max] "
@@ -450,6 +489,9 @@ def write_results(
                 },
                 "measurements": measurements,
                 "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),
+                "offline_shift": offline_shift or {}
+                if len(preset.tasks) > 1
+                else next(iter((offline_shift or {}).values()), {}),
                 "offline_seeds": {task: pooled_seeds(curves) for task, curves in offline.items()}
                 if len(preset.tasks) > 1
                 else pooled_seeds(next(iter(offline.values()), {})),

@@ -2,7 +2,9 @@
 
 Each (task, training scene) also gets a held-out recording (`record-heldout/...`, `preset.heldout_demos`
 episodes from seed `preset.heldout_seed`) and its views, which the offline stages
-(`lerobot_focal.scripts.bench.offline_stages`) score every saved checkpoint on.
+(`lerobot_focal.scripts.bench.offline_stages`) score every saved checkpoint on; with
+`preset.shifted_heldout_every`, so does each other evaluation scene of a run (the same seeds re-recorded
+under that scene's light).
 
 Every stage knows whether it is done from what it left on disk (a finished dataset, a checkpoint at the
 preset's step count, an `eval_info.json`), so a killed benchmark started again with the same arguments
@@ -125,6 +127,11 @@ class Benchmark:
                 add(self._record_stage(run.task, run.train_scene, heldout=heldout))
                 if view != "rgbd":
                     add(self._view_stage(run.task, run.train_scene, view, heldout=heldout))
+            if self.preset.shifted_heldout_every:
+                for scene in self.shifted_scenes(run):
+                    add(self._record_stage(run.task, scene, heldout=True))
+                    if view != "rgbd":
+                        add(self._view_stage(run.task, scene, view, heldout=True))
             add(self._train_stage(run))
             if self.preset.is_curve_run(run):
                 for step in self.preset.rollout_curve_steps:
@@ -191,13 +198,21 @@ class Benchmark:
             needs=[self._record_name(task, scene, heldout)],
         )
 
-    def heldout_needs(self, run: Run) -> list[str]:
-        """The stages that make the held-out data `run`'s contender reads (recording, and its view)."""
+    def heldout_needs(self, run: Run, scene: str | None = None) -> list[str]:
+        """The stages that make the held-out data `run`'s contender reads (recording, and its view), in
+        its training scene or in `scene`."""
         view = get_contender(run.contender).view
-        needs = [self._record_name(run.task, run.train_scene, True)]
+        scene = scene or run.train_scene
+        needs = [self._record_name(run.task, scene, True)]
         if view != "rgbd":
-            needs.append(self._view_name(run.task, run.train_scene, view, True))
+            needs.append(self._view_name(run.task, scene, view, True))
         return needs
+
+    @staticmethod
+    def shifted_scenes(run: Run) -> list[str]:
+        """The evaluation scenes of `run` other than its training scene: where its held-out error is also
+        measured (`BenchPreset.shifted_heldout_every`)."""
+        return [scene for scene in run.eval_scenes if scene != run.train_scene]
 
     def _train_stage(self, run: Run) -> Stage:
         contender = get_contender(run.contender)

@@ -145,58 +145,86 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
     return stages
 
 
-def offline_stages(bench: Benchmark, offline_file: Path) -> list[Stage]:
-    """`offline/<label>/<task>`: the held-out action L1 of every saved checkpoint of each run.
+def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> list[Stage]:
+    """`offline/<label>/<task>`: the held-out action L1 of every saved checkpoint of each run, and with
+    `preset.shifted_heldout_every` `offline-shift/<label>/<task>/<scene>`: the same on held-out demos of
+    each other evaluation scene of the run, at its checkpoints every that many steps.
 
-    `offline_file` holds {task: {label: curve}}; a stage is done when its curve covers every checkpoint
-    step on disk, so checkpoints added by a resumed or extended training are scored on the next sitting
-    (only those: the steps already in the file keep their values).
+    `offline_file` holds {task: {label: curve}}, `shift_file` {task: {label: {scene: curve}}}; a stage is
+    done when its curve covers every checkpoint step on disk that it scores, so checkpoints added by a
+    resumed or extended training are scored on the next sitting (only those: the steps already in the
+    file keep their values).
     """
+    every = bench.preset.shifted_heldout_every
 
-    def load() -> dict:
-        return json.loads(offline_file.read_text()) if offline_file.exists() else {}
-
-    def done(run: Run) -> bool:
-        steps = [step for step, _ in checkpoint_steps(bench.train_dir(run))]
-        entry = load().get(run.task, {}).get(run.label)
-        return bool(steps) and entry is not None and entry["steps"] == steps
-
-    def ready(run: Run) -> bool:
-        view = get_contender(run.contender).view
-        heldout = view_root(bench.heldout_recording(run.task, run.train_scene), view)
-        return bool(checkpoint_steps(bench.train_dir(run))) and (heldout / "meta" / "info.json").exists()
-
-    def score(run: Run, log: Path) -> None:
+    def stage(run: Run, scene: str | None) -> Stage:
+        file, keys = (
+            (offline_file, [run.task, run.label])
+            if scene is None
+            else (shift_file, [run.task, run.label, scene])
+        )
+        step_every = None if scene is None else every
         contender = get_contender(run.contender)
-        reads_depth = contender.view == "depth_rgb" or (
-            contender.policy_type == "focal_cvae" and contender.use_depth
-        )
-        dataset = view_root(bench.heldout_recording(run.task, run.train_scene), contender.view)
-        curve = offline_curve(
-            bench.train_dir(run),
-            dataset,
-            reads_depth=reads_depth,
-            max_frames=bench.preset.offline_frames,
-            scored=load().get(run.task, {}).get(run.label),  # checkpoints scored in an earlier sitting
-        )
-        log.parent.mkdir(parents=True, exist_ok=True)
-        with log.open("a") as out:
-            out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")
-        data = load()  # re-read: another stage may have written since
-        data.setdefault(run.task, {})[run.label] = curve
-        write_json(offline_file, data)
+        dataset = view_root(bench.heldout_recording(run.task, scene or run.train_scene), contender.view)
 
-    return [
-        Stage(
-            f"offline/{run.label}/{run.task}",
-            "measure",
-            lambda run=run: done(run),
-            lambda log, run=run: score(run, log),
-            needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run)],
-            ready=lambda run=run: ready(run),
+        def load() -> dict:
+            return json.loads(file.read_text()) if file.exists() else {}
+
+        def scored() -> dict | None:
+            entry = load()
+            for key in keys:
+                entry = entry.get(key, {})
+            return entry or None
+
+        def done() -> bool:
+            steps = [step for step, _ in checkpoint_steps(bench.train_dir(run), step_every)]
+            entry = scored()
+            return bool(steps) and entry is not None and entry["steps"] == steps
+
+        def ready() -> bool:
+            has_checkpoints = bool(checkpoint_steps(bench.train_dir(run), step_every))
+            return has_checkpoints and (dataset / "meta" / "info.json").exists()
+
+        def score(log: Path) -> None:
+            reads_depth = contender.view == "depth_rgb" or (
+                contender.policy_type == "focal_cvae" and contender.use_depth
+            )
+            curve = offline_curve(
+                bench.train_dir(run),
+                dataset,
+                reads_depth=reads_depth,
+                max_frames=bench.preset.offline_frames,
+                scored=scored(),  # checkpoints scored in an earlier sitting
+                every=step_every,
+            )
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with log.open("a") as out:
+                out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")
+            data = load()  # re-read: another stage may have written since
+            entry = data
+            for key in keys[:-1]:
+                entry = entry.setdefault(key, {})
+            entry[keys[-1]] = curve
+            write_json(file, data)
+
+        name = (
+            f"offline/{run.label}/{run.task}"
+            if scene is None
+            else f"offline-shift/{run.label}/{run.task}/{scene}"
         )
-        for run in bench.runs
-    ]
+        return Stage(
+            name,
+            "measure",
+            done,
+            score,
+            needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run, scene)],
+            ready=ready,
+        )
+
+    stages = [stage(run, None) for run in bench.runs]
+    if every:
+        stages += [stage(run, scene) for run in bench.runs for scene in bench.shifted_scenes(run)]
+    return stages
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -222,8 +250,8 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
     measurements_file = work / "measurements.json"
-    offline_file = work / "offline.json"
-    stages = bench.plan() + offline_stages(bench, offline_file)
+    offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
+    stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
     if not args.skip_measurements:
         stages += measurement_stages(bench, measurements_file)
     start = time.time()
@@ -233,6 +261,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     pending = [stage.name for stage in stages if not stage.done()]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
     offline = json.loads(offline_file.read_text()) if offline_file.exists() else {}
+    offline_shift = json.loads(shift_file.read_text()) if shift_file.exists() else {}
     command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
     path = write_results(
         preset,
@@ -242,6 +271,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
         status=bench.status,
         measurements=measurements,
         offline=offline,
+        offline_shift=offline_shift,
         pending=pending,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
