@@ -1,0 +1,57 @@
+"""Is a focal_cvae checkpoint's error in another scene its batch norms' running statistics?
+
+Scores a checkpoint's held-out action L1 (as `lerobot_focal.bench.offline`, z = 0) on held-out recordings,
+once with its batch norms on the running statistics of training (as deployed) and once on each batch's
+own statistics (test-time adaptation; the running statistics are not changed). A gap that closes with
+batch statistics is the normalisation, not what the trunk has learned.
+
+    python benchmarks/batch_norm_statistics.py <checkpoint>/pretrained_model <heldout dataset> [...]
+"""
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from lerobot_focal.bench.measure import load_checkpoint
+from lerobot_focal.bench.offline import _to_float, load_heldout_frames
+
+
+def heldout_l1(policy, preprocessor, frames, *, batch_statistics: bool) -> float:
+    policy.eval()
+    for module in policy.modules():
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.momentum = 0.0  # batch statistics in use must not move the running ones
+            module.train(batch_statistics)
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for raw in frames.batches:
+            batch = preprocessor(_to_float(raw, frames.camera_keys))
+            err = (policy.model(batch).actions - batch["action"]).abs()[~batch["action_is_pad"]]
+            total += float(err.double().sum())
+            count += err.numel()
+    return total / count
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("datasets", type=Path, nargs="+", help="held-out LeRobotDataset roots")
+    parser.add_argument("--max-frames", type=int, default=200)
+    parser.add_argument("--batch-size", type=int, default=40)
+    args = parser.parse_args()
+    policy, preprocessor, _ = load_checkpoint(args.checkpoint)
+    if not any(isinstance(m, torch.nn.BatchNorm2d) for m in policy.modules()):
+        raise SystemExit(f"{args.checkpoint} has no trainable batch norm (backbone_norm=batch_norm).")
+    print("| held-out data | running statistics | batch statistics |\n|---|---|---|")
+    for root in args.datasets:
+        frames = load_heldout_frames(
+            root, policy.config, max_frames=args.max_frames, batch_size=args.batch_size
+        )
+        running = heldout_l1(policy, preprocessor, frames, batch_statistics=False)
+        adapted = heldout_l1(policy, preprocessor, frames, batch_statistics=True)
+        print(f"| {root.name} | {running:.4f} | {adapted:.4f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
