@@ -16,7 +16,7 @@ Variants of `focal_cvae` for choosing its settings with the held-out signal (sam
 no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder),
 `focal_cvae_mse` (MSE, the preset's saliency sites), `focal_cvae_modality_dropout` (the preset's settings
 plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`,
-which leaves depth maps alone). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
+which leaves depth maps alone; `act_color_jitter` is ACT with the same augmentation). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
 another training seed.
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
@@ -201,6 +201,15 @@ CONTENDERS = {
             "Focal-CVAE, colour jitter on RGB",
             "focal_cvae",
             "rgbd",
+            extra_flags=("--dataset.image_transforms.enable=true",),
+        ),
+        # The same augmentation for ACT, so that a robustness comparison does not credit the policy with
+        # what the augmentation does.
+        Contender(
+            "act_color_jitter",
+            "ACT, colour jitter on RGB",
+            "act",
+            "rgb",
             extra_flags=("--dataset.image_transforms.enable=true",),
         ),
         # Second training seed of the two headline runs (`lerobot-train --seed`, which sets the initial
