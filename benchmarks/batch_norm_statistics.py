@@ -14,23 +14,7 @@ from pathlib import Path
 import torch
 
 from lerobot_focal.bench.measure import load_checkpoint
-from lerobot_focal.bench.offline import _to_float, load_heldout_frames
-
-
-def heldout_l1(policy, preprocessor, frames, *, batch_statistics: bool) -> float:
-    policy.eval()
-    for module in policy.modules():
-        if isinstance(module, torch.nn.BatchNorm2d):
-            module.momentum = 0.0  # batch statistics in use must not move the running ones
-            module.train(batch_statistics)
-    total, count = 0.0, 0
-    with torch.no_grad():
-        for raw in frames.batches:
-            batch = preprocessor(_to_float(raw, frames.camera_keys))
-            err = (policy.model(batch).actions - batch["action"]).abs()[~batch["action_is_pad"]]
-            total += float(err.double().sum())
-            count += err.numel()
-    return total / count
+from lerobot_focal.bench.offline import action_l1, load_heldout_frames
 
 
 def main() -> None:
@@ -48,8 +32,8 @@ def main() -> None:
         frames = load_heldout_frames(
             root, policy.config, max_frames=args.max_frames, batch_size=args.batch_size
         )
-        running = heldout_l1(policy, preprocessor, frames, batch_statistics=False)
-        adapted = heldout_l1(policy, preprocessor, frames, batch_statistics=True)
+        running = action_l1(policy, preprocessor, frames)
+        adapted = action_l1(policy, preprocessor, frames, batch_statistics=True)
         print(f"| {root.name} | {running:.4f} | {adapted:.4f} |", flush=True)
 
 

@@ -9,9 +9,12 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.offline import (
     FRAME_STRIDE,
+    action_l1,
+    batch_norms_on_batch_statistics,
     checkpoint_steps,
     heldout_action_l1,
     heldout_frames,
+    load_heldout_frames,
     offline_curve,
 )
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
@@ -101,6 +104,44 @@ def test_zero_action_head_gives_the_mean_normalised_target(setup):
     assert heldout_action_l1(zero, root) == pytest.approx(expected, rel=1e-6)
     # Depth cannot move a zero head.
     assert heldout_action_l1(zero, root, blank_depth=True) == pytest.approx(expected, rel=1e-6)
+
+
+def test_batch_statistics_score_equals_batch_norms_in_training_mode_and_leaves_the_policy_as_it_was(setup):
+    root, _, _, trained = setup
+    policy, pre, _ = load_checkpoint(trained)
+    frames = load_heldout_frames(root, policy.config, batch_size=3)
+    norms = [m for m in policy.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    assert norms  # the tiny policy's trunks are batch-normalised (backbone_norm "auto", no weights)
+    before = [
+        (m.momentum, m.running_mean.clone(), m.running_var.clone(), int(m.num_batches_tracked)) for m in norms
+    ]
+
+    # Reference: a second copy with its norms switched to training mode by hand, batch by batch.
+    reference, _, _ = load_checkpoint(trained)
+    reference.eval()
+    for m in reference.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.train()
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for raw in frames.batches:
+            # lerobot-train's step: uint8 camera frames to [0, 1]; depth (mm) is not uint8 and stays as it is.
+            batch = {
+                k: v.float() / 255 if getattr(v, "dtype", None) == torch.uint8 else v for k, v in raw.items()
+            }
+            batch = pre(batch)
+            err = (reference.model(batch).actions - batch["action"]).abs()[~batch["action_is_pad"]]
+            total, count = total + float(err.double().sum()), count + err.numel()
+
+    adapted = action_l1(policy, pre, frames, batch_statistics=True)
+    assert adapted == pytest.approx(total / count, rel=1e-5)
+    assert adapted != pytest.approx(action_l1(policy, pre, frames), rel=1e-3)  # fresh running stats differ
+    for m, (momentum, mean, var, tracked) in zip(norms, before, strict=True):
+        assert not m.training and m.momentum == momentum and int(m.num_batches_tracked) == tracked
+        assert torch.equal(m.running_mean, mean) and torch.equal(m.running_var, var)
+    with batch_norms_on_batch_statistics(policy) as count_of_norms:
+        assert count_of_norms == len(norms)
+    assert not any(m._forward_pre_hooks for m in norms)  # the hooks are gone after the block
 
 
 def test_offline_curve_scores_every_numbered_checkpoint(setup):

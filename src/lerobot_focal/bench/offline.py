@@ -13,9 +13,16 @@ With `blank_depth` every `observation.images.<cam>_depth` frame is set to 0 ("no
 1-channel mm stream, which focal_cvae's preprocessor imputes, and for the depth-as-RGB code of the ACT
 view, `envs.depth_codec`) before the preprocessor. The ratio blanked / normal says how much the policy's
 actions depend on depth.
+
+With `batch_statistics` every batch norm normalises with the scored batch's own statistics instead of the
+running statistics of training (test-time adaptation, not how a policy is deployed): a gap between a
+scene's error with running and with batch statistics is the normalisation, not what the trunk learned
+(`benchmarks/batch_norm_statistics.py`).
 """
 
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,6 +36,7 @@ from lerobot_focal.video_backend import video_backend
 
 FRAME_STRIDE = 5
 _IMAGE_PREFIX = "observation.images."
+_BATCH_NORMS = (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)
 
 
 def heldout_frames(num_frames: int, max_frames: int | None = None) -> list[int]:
@@ -101,10 +109,51 @@ def depth_keys(batch: dict) -> list[str]:
     return [k for k in batch if k.startswith(_IMAGE_PREFIX) and k.endswith(DEPTH_SUFFIX)]
 
 
+def _to_training_mode(module: torch.nn.Module, _inputs) -> None:
+    module.train(True)  # returns None: a pre-hook's non-None result would replace the module's input
+
+
+@contextmanager
+def batch_norms_on_batch_statistics(policy: torch.nn.Module) -> Iterator[int]:
+    """Inside, every batch norm of `policy` normalises with each batch's own statistics, even after
+    `policy.eval()`; on exit the norms' modes, momenta and buffers are as they were. Yields their number.
+
+    A forward pre-hook switches each norm to training mode at every call, because `predict_action_chunk`
+    puts the whole policy in eval mode itself; momentum 0 keeps the running statistics from moving.
+    """
+    norms = [m for m in policy.modules() if isinstance(m, _BATCH_NORMS)]
+    saved = [(m.training, m.momentum, {k: v.clone() for k, v in m.named_buffers()}) for m in norms]
+    hooks = [m.register_forward_pre_hook(_to_training_mode) for m in norms]
+    for m in norms:
+        m.momentum = 0.0
+    try:
+        yield len(norms)
+    finally:
+        for hook in hooks:
+            hook.remove()
+        for m, (training, momentum, buffers) in zip(norms, saved, strict=True):
+            m.train(training)
+            m.momentum = momentum
+            for name, value in buffers.items():
+                getattr(m, name).copy_(value)
+
+
 @torch.no_grad()
-def action_l1(policy, preprocessor, frames: HeldoutFrames, *, blank_depth: bool = False) -> float:
+def action_l1(
+    policy,
+    preprocessor,
+    frames: HeldoutFrames,
+    *,
+    blank_depth: bool = False,
+    batch_statistics: bool = False,
+) -> float:
     """Normalised action L1 of `policy` over `frames` (see the module docstring)."""
     policy.eval()
+    with batch_norms_on_batch_statistics(policy) if batch_statistics else nullcontext():
+        return _summed_l1(policy, preprocessor, frames, blank_depth=blank_depth)
+
+
+def _summed_l1(policy, preprocessor, frames: HeldoutFrames, *, blank_depth: bool) -> float:
     total, count = 0.0, 0
     for raw in frames.batches:
         batch = _to_float(raw, frames.camera_keys)
