@@ -54,7 +54,7 @@ def setup(tmp_path_factory):
     return root, train_dir, zero, trained
 
 
-def _hand_l1(checkpoint, root, *, blank_depth: bool) -> tuple[float, int]:
+def _hand_l1(checkpoint, root, *, blank_depth: bool, blank_rgb: bool = False) -> tuple[float, int]:
     """preprocess -> predict -> masked mean |error|, one frame at a time; and the number of pads seen."""
     policy, pre, _ = load_checkpoint(checkpoint)
     chunk = policy.config.chunk_size
@@ -69,6 +69,8 @@ def _hand_l1(checkpoint, root, *, blank_depth: bool) -> tuple[float, int]:
                 batch["observation.images.top_depth"] = torch.zeros_like(
                     batch["observation.images.top_depth"]
                 )
+            if blank_rgb:
+                batch["observation.images.top"] = torch.zeros_like(batch["observation.images.top"])
             batch = pre(batch)
             pred = policy.predict_action_chunk(batch)
             valid = ~batch["action_is_pad"][0]
@@ -89,6 +91,11 @@ def test_heldout_l1_equals_a_hand_computation(setup):
         values[blank] = heldout_action_l1(trained, root, blank_depth=blank, batch_size=3)
         assert values[blank] == pytest.approx(expected, rel=1e-5)
     assert values[True] != pytest.approx(values[False], rel=1e-3)  # the tiny policy reads depth
+    expected, _ = _hand_l1(trained, root, blank_depth=False, blank_rgb=True)
+    no_rgb = heldout_action_l1(trained, root, blank_rgb=True, batch_size=3)
+    assert no_rgb == pytest.approx(expected, rel=1e-5)
+    # A random tiny trunk barely reads colour, but it does (0.9037 against 0.9044 when written).
+    assert abs(no_rgb - values[False]) > 1e-5 and abs(no_rgb - values[True]) > 1e-5
 
 
 def test_zero_action_head_gives_the_mean_normalised_target(setup):

@@ -15,8 +15,10 @@ Variants of `focal_cvae` for choosing its settings with the held-out signal (sam
 `focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
 no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder),
 `focal_cvae_mse` (MSE, the preset's saliency sites), `focal_cvae_modality_dropout` (the preset's settings
-plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`,
-which leaves depth maps alone; `act_color_jitter` is ACT with the same augmentation). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
+plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`:
+up to three of brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees and
++-5% shift, on colour frames only, so the warp also moves RGB against depth; `act_color_jitter` is ACT with
+the same augmentation). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
 another training seed.
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
@@ -195,7 +197,7 @@ CONTENDERS = {
             "rgbd",
             overrides={"backbone_norm": "frozen_batch_norm"},
         ),
-        # LeRobot's image augmentation (brightness, contrast, saturation, hue, sharpness) skips depth maps.
+        # LeRobot's image augmentation (colour jitter, sharpness, a small affine warp) skips depth maps.
         Contender(
             "focal_cvae_color_jitter",
             "Focal-CVAE, colour jitter on RGB",

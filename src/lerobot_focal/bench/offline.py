@@ -12,7 +12,8 @@ preprocessor normalises observations and `action` with the training stats), over
 With `blank_depth` every `observation.images.<cam>_depth` frame is set to 0 ("no measurement" for the
 1-channel mm stream, which focal_cvae's preprocessor imputes, and for the depth-as-RGB code of the ACT
 view, `envs.depth_codec`) before the preprocessor. The ratio blanked / normal says how much the policy's
-actions depend on depth.
+actions depend on depth. `blank_rgb` does the same to every colour camera (a black frame, what the dim and
+background_color scenes come close to): how much they depend on colour.
 
 With `batch_statistics` every batch norm normalises with the scored batch's own statistics instead of the
 running statistics of training (test-time adaptation, not how a policy is deployed): a gap between a
@@ -35,7 +36,6 @@ from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.video_backend import video_backend
 
 FRAME_STRIDE = 5
-_IMAGE_PREFIX = "observation.images."
 _BATCH_NORMS = (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)
 
 
@@ -105,10 +105,6 @@ def _to_float(raw: dict, camera_keys: tuple[str, ...]) -> dict:
     return batch
 
 
-def depth_keys(batch: dict) -> list[str]:
-    return [k for k in batch if k.startswith(_IMAGE_PREFIX) and k.endswith(DEPTH_SUFFIX)]
-
-
 def _to_training_mode(module: torch.nn.Module, _inputs) -> None:
     module.train(True)  # returns None: a pre-hook's non-None result would replace the module's input
 
@@ -145,26 +141,35 @@ def action_l1(
     frames: HeldoutFrames,
     *,
     blank_depth: bool = False,
+    blank_rgb: bool = False,
     batch_statistics: bool = False,
 ) -> float:
     """Normalised action L1 of `policy` over `frames` (see the module docstring)."""
+    blanked = []
+    if blank_depth:
+        blanked += _streams(frames, depth=True, flag="blank_depth")
+    if blank_rgb:
+        blanked += _streams(frames, depth=False, flag="blank_rgb")
     policy.eval()
     with batch_norms_on_batch_statistics(policy) if batch_statistics else nullcontext():
-        return _summed_l1(policy, preprocessor, frames, blank_depth=blank_depth)
+        return _summed_l1(policy, preprocessor, frames, blanked)
 
 
-def _summed_l1(policy, preprocessor, frames: HeldoutFrames, *, blank_depth: bool) -> float:
+def _streams(frames: HeldoutFrames, *, depth: bool, flag: str) -> list[str]:
+    keys = [k for k in frames.camera_keys if k.endswith(DEPTH_SUFFIX) == depth]
+    if not keys:
+        kind = f"a `<cam>{DEPTH_SUFFIX}` stream" if depth else "a colour camera"
+        raise ValueError(f"`{flag}` needs {kind}; the held-out cameras are {list(frames.camera_keys)}.")
+    return keys
+
+
+def _summed_l1(policy, preprocessor, frames: HeldoutFrames, blanked: list[str]) -> float:
     total, count = 0.0, 0
     for raw in frames.batches:
         batch = _to_float(raw, frames.camera_keys)
-        if blank_depth:
-            keys = depth_keys(batch)
-            if not keys:
-                raise ValueError(
-                    f"`blank_depth` needs a `<cam>{DEPTH_SUFFIX}` stream; got keys {sorted(batch)}."
-                )
-            for key in keys:
-                batch[key] = torch.zeros_like(batch[key])  # 0 = no measurement, mm or depth-as-RGB code
+        for key in blanked:
+            # 0: "no measurement" for depth (mm or the depth-as-RGB code), a black frame for colour.
+            batch[key] = torch.zeros_like(batch[key])
         batch = preprocessor(batch)
         predicted = policy.predict_action_chunk(batch)
         target, valid = batch["action"], ~batch["action_is_pad"]
@@ -185,13 +190,14 @@ def heldout_action_l1(
     dataset_root: Path,
     *,
     blank_depth: bool = False,
+    blank_rgb: bool = False,
     max_frames: int | None = None,
     batch_size: int = 32,
 ) -> float:
     """Normalised action L1 of a `pretrained_model` checkpoint on a held-out LeRobotDataset (see module)."""
     policy, preprocessor, _ = load_checkpoint(Path(checkpoint))
     frames = load_heldout_frames(dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size)
-    return action_l1(policy, preprocessor, frames, blank_depth=blank_depth)
+    return action_l1(policy, preprocessor, frames, blank_depth=blank_depth, blank_rgb=blank_rgb)
 
 
 def offline_curve(
