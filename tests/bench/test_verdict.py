@@ -7,7 +7,13 @@ import pytest
 
 from lerobot_focal.bench.presets import CPU, SMOKE
 from lerobot_focal.bench.report import phase_rate
-from lerobot_focal.bench.verdict import choose_budget, compare_cells, comparison_table, fisher_p
+from lerobot_focal.bench.verdict import (
+    choose_budget,
+    compare_cells,
+    compare_with_rivals,
+    comparison_table,
+    fisher_p,
+)
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
 
@@ -103,3 +109,15 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     )
     assert table[4].endswith("| no phase differs (data cannot tell) |")  # dim: 1 vs 0 of 20
     assert "transferred 60 vs 10 (p=0.00)" in table[2]
+
+    # Every contender is compared with the rivals it names: the colour-jitter run with the ACT trained
+    # with the same augmentation, then plain ACT; the plain rows as before.
+    rows += [row("act_color_jitter", "dim", 8, 2, 1), row("focal_cvae_color_jitter", "dim", 15, 12, 9)]
+    keys = [(c["contender"], c["rival"], c["scene"]) for c in compare_with_rivals(rows)]
+    assert keys[:4] == [(c["contender"], c["rival"], c["scene"]) for c in cells]
+    assert keys[4:] == [
+        ("focal_cvae_color_jitter", "act_color_jitter", "dim"),
+        ("focal_cvae_color_jitter", "act", "dim"),
+    ]
+    jitter = comparison_table(compare_with_rivals(rows)[4:]).splitlines()
+    assert jitter[2].endswith("transferred: focal_cvae_color_jitter better |")  # 9 vs 1 of 20

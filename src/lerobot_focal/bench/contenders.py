@@ -53,6 +53,8 @@ class Contender:
     extra_flags: tuple[str, ...] = ()
     # The contender this one repeats with another training seed (results pool the replicates' curves).
     replicates: str | None = None
+    # The contenders its rollouts are compared with, cell by cell (Fisher test in results.md).
+    rivals: tuple[str, ...] = ()
 
     def policy_fields(self, preset: BenchPreset) -> dict[str, object]:
         """Config fields of this contender's policy: same widths, chunk, learning rate and device for
@@ -130,7 +132,7 @@ CONTENDERS = {
         Contender(
             "baseline_depth", "baseline + depth", "focal_cvae", "rgbd", use_mfa=False, use_saliency=False
         ),
-        Contender("focal_cvae", "Focal-CVAE (ours)", "focal_cvae", "rgbd"),
+        Contender("focal_cvae", "Focal-CVAE (ours)", "focal_cvae", "rgbd", rivals=("act", "act_depth")),
         Contender(
             "focal_cvae_paper",
             "Focal-CVAE, paper settings",
@@ -204,6 +206,7 @@ CONTENDERS = {
             "focal_cvae",
             "rgbd",
             extra_flags=("--dataset.image_transforms.enable=true",),
+            rivals=("act_color_jitter", "act"),
         ),
         # The same augmentation for ACT, so that a robustness comparison does not credit the policy with
         # what the augmentation does.

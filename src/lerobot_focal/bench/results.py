@@ -18,7 +18,7 @@ from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
 from lerobot_focal.bench.verdict import (
     SIGNIFICANCE,
     choose_budget,
-    compare_cells,
+    compare_with_rivals,
     comparison_table,
     read_rollout_curve,
     rollout_curve_table,
@@ -364,10 +364,13 @@ def write_results(
         "",
         to_markdown(rows) if rows else "_No evaluation finished._\n",
     ]
-    cells = compare_cells(rows)
+    cells = compare_with_rivals(rows)
     if cells:
         md += [
             "## focal_cvae against its rivals, cell by cell",
+            "",
+            "Each run against the rivals its contender names (`focal_cvae`: ACT and ACT + depth; "
+            "`focal_cvae_color_jitter`: ACT with the same augmentation, and ACT).",
             "",
             "Same training demonstrations (`x` against `act`, `x@scene` against `act@scene`), same "
             "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "

@@ -7,6 +7,7 @@ task's phases as `PhaseRate` dicts: successes, episodes, percent, 95% Wilson int
 
 from pathlib import Path
 
+from lerobot_focal.bench.contenders import CONTENDERS
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
@@ -129,13 +130,23 @@ def compare_cells(
     return cells
 
 
+def compare_with_rivals(rows: list[dict]) -> list[dict]:
+    """`compare_cells` for every contender that names its rivals (`Contender.rivals`), in their order."""
+    return [
+        cell
+        for name, contender in CONTENDERS.items()
+        if contender.rivals
+        for cell in compare_cells(rows, name, contender.rivals)
+    ]
+
+
 def comparison_table(cells: list[dict]) -> str:
     """One row per (contender, rival, scene, task): each phase as `contender % vs rival % (p)`, and a
     verdict: which phases differ at p < SIGNIFICANCE, in whose favour, or that the data cannot tell."""
     if not cells:
         return "_No cell has both focal_cvae and a rival evaluated._\n"
     lines = [
-        "| focal_cvae run | rival | scene | task | phases: focal_cvae % vs rival % (Fisher p) | n | verdict |",
+        "| run | rival | scene | task | phases: run % vs rival % (Fisher p) | n | verdict |",
         "|---|---|---|---|---|---|---|",
     ]
     for cell in cells:
@@ -144,7 +155,7 @@ def comparison_table(cells: list[dict]) -> str:
             for name, v in cell["phases"].items()
         )
         differ = [
-            f"{name}: {'focal_cvae' if v['contender'] > v['rival'] else cell['rival']} better"
+            f"{name}: {cell['contender'] if v['contender'] > v['rival'] else cell['rival']} better"
             for name, v in cell["phases"].items()
             if v["p"] < SIGNIFICANCE
         ]
