@@ -9,6 +9,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.offline import (
     FRAME_STRIDE,
+    HeldoutFrames,
     action_l1,
     batch_norms_on_batch_statistics,
     checkpoint_steps,
@@ -199,3 +200,14 @@ def test_load_checkpoint_applies_config_overrides_before_the_policy_is_built(set
         load_checkpoint(trained, n_action_steps=11)  # checked by the config like any other value
     with pytest.raises(TypeError, match="no_such_field"):
         load_checkpoint(trained, no_such_field=1)
+
+
+def test_blanking_a_stream_the_recording_lacks_names_the_cameras_it_has():
+    rgb_only = HeldoutFrames([], ("observation.images.top",))
+    with pytest.raises(
+        ValueError, match=r"`blank_depth` needs a `<cam>_depth` stream.*observation.images.top"
+    ):
+        action_l1(None, None, rgb_only, blank_depth=True)
+    depth_only = HeldoutFrames([], ("observation.images.top_depth",))
+    with pytest.raises(ValueError, match="`blank_rgb` needs a colour camera"):
+        action_l1(None, None, depth_only, blank_rgb=True)
