@@ -33,6 +33,20 @@ def test_flags_build_the_intended_policy(name):
         assert policy.n_encoder_layers == CPU.size.n_encoder_layers
 
 
+def test_photometric_augmentation_is_lerobots_default_less_the_warp():
+    from lerobot.transforms.transforms import ImageTransformsConfig
+
+    jitter = _parse(CONTENDERS["focal_cvae_color_jitter"].train_flags(CPU)).dataset.image_transforms
+    photometric = _parse(CONTENDERS["act_photometric"].train_flags(CPU)).dataset.image_transforms
+    assert jitter.enable and photometric.enable
+    assert jitter.tfs == ImageTransformsConfig().tfs and "affine" in jitter.tfs
+    assert sorted(photometric.tfs) == ["brightness", "contrast", "hue", "saturation", "sharpness"]
+    for name, tf in photometric.tfs.items():
+        default = jitter.tfs[name]
+        assert (tf.weight, tf.type) == (default.weight, default.type)
+        assert {k: tuple(v) for k, v in tf.kwargs.items()} == {k: tuple(v) for k, v in default.kwargs.items()}
+
+
 def test_runs_of_the_cpu_preset_match_the_issue():
     runs = CPU.runs()
     normal = {(r.contender, r.train_scene) for r in runs if r.train_scene == "normal"}

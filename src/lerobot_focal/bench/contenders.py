@@ -18,7 +18,8 @@ no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less 
 plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`:
 up to three of brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees and
 +-5% shift, on colour frames only, so the warp also moves RGB against depth; `act_color_jitter` is ACT with
-the same augmentation). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
+the same augmentation; `focal_cvae_photometric` and `act_photometric` use the same transforms less the
+affine warp). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
 another training seed.
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
@@ -28,13 +29,26 @@ video under the depth key, the env renders it the same way (`--env.depth_as_rgb=
 normalises it with the dataset's mean/std like any camera.
 """
 
+import json
 from dataclasses import dataclass, field
 from typing import Literal
+
+from lerobot.transforms.transforms import ImageTransformsConfig
 
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
 ALL_SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
+AUGMENTATION = "--dataset.image_transforms.enable=true"
+# LeRobot's default augmentation less its geometric warp: the colour frame stays aligned with the
+# (never augmented) depth map and with the actions. draccus takes the transform dict as JSON.
+PHOTOMETRIC_TRANSFORMS = "--dataset.image_transforms.tfs=" + json.dumps(
+    {
+        name: {"weight": tf.weight, "type": tf.type, "kwargs": tf.kwargs}
+        for name, tf in ImageTransformsConfig().tfs.items()
+        if tf.type != "RandomAffine"
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -205,7 +219,7 @@ CONTENDERS = {
             "Focal-CVAE, colour jitter on RGB",
             "focal_cvae",
             "rgbd",
-            extra_flags=("--dataset.image_transforms.enable=true",),
+            extra_flags=(AUGMENTATION,),
             rivals=("act_color_jitter", "act"),
         ),
         # The same augmentation for ACT, so that a robustness comparison does not credit the policy with
@@ -215,7 +229,22 @@ CONTENDERS = {
             "ACT, colour jitter on RGB",
             "act",
             "rgb",
-            extra_flags=("--dataset.image_transforms.enable=true",),
+            extra_flags=(AUGMENTATION,),
+        ),
+        Contender(
+            "focal_cvae_photometric",
+            "Focal-CVAE, photometric augmentation on RGB",
+            "focal_cvae",
+            "rgbd",
+            extra_flags=(AUGMENTATION, PHOTOMETRIC_TRANSFORMS),
+            rivals=("act_photometric", "act"),
+        ),
+        Contender(
+            "act_photometric",
+            "ACT, photometric augmentation on RGB",
+            "act",
+            "rgb",
+            extra_flags=(AUGMENTATION, PHOTOMETRIC_TRANSFORMS),
         ),
         # Second training seed of the two headline runs (`lerobot-train --seed`, which sets the initial
         # weights and the batch order; the runner's default is 1000): the seed-to-seed spread of the
