@@ -13,6 +13,7 @@ from lerobot_focal.bench.verdict import (
     compare_with_rivals,
     comparison_table,
     fisher_p,
+    rival_pairings,
 )
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
@@ -91,7 +92,7 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
         row("focal_cvae@background_color", "background_color", 10, 4, 2),
         row("focal_cvae@dim", "dim", 1, 1, 1),  # no ACT trained on dim demos: no cell
     ]
-    cells = compare_cells(rows)
+    cells = compare_cells(rows, "focal_cvae", ("act", "act_depth"))
     keys = [(c["contender"], c["rival"], c["scene"]) for c in cells]
     assert keys == [
         ("focal_cvae", "act", "normal"),
@@ -113,6 +114,7 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     # Every contender is compared with the rivals it names: the colour-jitter run with the ACT trained
     # with the same augmentation, then plain ACT; the plain rows as before.
     rows += [row("act_color_jitter", "dim", 8, 2, 1), row("focal_cvae_color_jitter", "dim", 15, 12, 9)]
+    assert rival_pairings()["focal_cvae"] == ("act", "act_depth")
     keys = [(c["contender"], c["rival"], c["scene"]) for c in compare_with_rivals(rows)]
     assert keys[:4] == [(c["contender"], c["rival"], c["scene"]) for c in cells]
     assert keys[4:] == [

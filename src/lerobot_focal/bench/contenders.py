@@ -216,7 +216,7 @@ CONTENDERS = {
         # LeRobot's image augmentation (colour jitter, sharpness, a small affine warp) skips depth maps.
         Contender(
             "focal_cvae_color_jitter",
-            "Focal-CVAE, colour jitter on RGB",
+            "Focal-CVAE, LeRobot's image augmentation on RGB",
             "focal_cvae",
             "rgbd",
             extra_flags=(AUGMENTATION,),
@@ -226,7 +226,7 @@ CONTENDERS = {
         # what the augmentation does.
         Contender(
             "act_color_jitter",
-            "ACT, colour jitter on RGB",
+            "ACT, LeRobot's image augmentation on RGB",
             "act",
             "rgb",
             extra_flags=(AUGMENTATION,),

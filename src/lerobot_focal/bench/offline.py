@@ -112,24 +112,22 @@ def _to_training_mode(module: torch.nn.Module, _inputs) -> None:
 @contextmanager
 def batch_norms_on_batch_statistics(policy: torch.nn.Module) -> Iterator[int]:
     """Inside, every batch norm of `policy` normalises with each batch's own statistics, even after
-    `policy.eval()`; on exit the norms' modes, momenta and buffers are as they were. Yields their number.
+    `policy.eval()`; on exit the norms' modes and buffers are as they were. Yields their number.
 
     A forward pre-hook switches each norm to training mode at every call, because `predict_action_chunk`
-    puts the whole policy in eval mode itself; momentum 0 keeps the running statistics from moving.
+    puts the whole policy in eval mode itself. In training mode the running statistics move but are not
+    used; they are put back on exit.
     """
     norms = [m for m in policy.modules() if isinstance(m, _BATCH_NORMS)]
-    saved = [(m.training, m.momentum, {k: v.clone() for k, v in m.named_buffers()}) for m in norms]
+    saved = [(m.training, {k: v.clone() for k, v in m.named_buffers()}) for m in norms]
     hooks = [m.register_forward_pre_hook(_to_training_mode) for m in norms]
-    for m in norms:
-        m.momentum = 0.0
     try:
         yield len(norms)
     finally:
         for hook in hooks:
             hook.remove()
-        for m, (training, momentum, buffers) in zip(norms, saved, strict=True):
+        for m, (training, buffers) in zip(norms, saved, strict=True):
             m.train(training)
-            m.momentum = momentum
             for name, value in buffers.items():
                 getattr(m, name).copy_(value)
 

@@ -21,6 +21,7 @@ from lerobot_focal.bench.verdict import (
     compare_with_rivals,
     comparison_table,
     read_rollout_curve,
+    rival_pairings,
     rollout_curve_table,
 )
 from lerobot_focal.constants import TASK_IDS
@@ -369,8 +370,12 @@ def write_results(
         md += [
             "## focal_cvae against its rivals, cell by cell",
             "",
-            "Each run against the rivals its contender names (`focal_cvae`: ACT and ACT + depth; "
-            "`focal_cvae_color_jitter`: ACT with the same augmentation, and ACT).",
+            "Each run against the rivals its contender names ("
+            + "; ".join(
+                f"`{name}`: " + ", ".join(f"`{r}`" for r in rivals)
+                for name, rivals in rival_pairings().items()
+            )
+            + ").",
             "",
             "Same training demonstrations (`x` against `act`, `x@scene` against `act@scene`), same "
             "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "

@@ -87,9 +87,7 @@ def fisher_p(a: dict, b: dict) -> float:
     return float(fisher_exact(table, alternative="two-sided").pvalue)
 
 
-def compare_cells(
-    rows: list[dict], contender: str = "focal_cvae", rivals: tuple[str, ...] = ("act", "act_depth")
-) -> list[dict]:
+def compare_cells(rows: list[dict], contender: str, rivals: tuple[str, ...]) -> list[dict]:
     """`contender` against each rival trained on the same demonstrations (same `@scene` tag), in every
     evaluation scene both were run in: per task and phase, both rates and the Fisher p-value."""
     by_key = {(r["policy"], r["scene"]): r for r in rows}
@@ -130,14 +128,14 @@ def compare_cells(
     return cells
 
 
+def rival_pairings() -> dict[str, tuple[str, ...]]:
+    """Contender -> the rivals it names (`Contender.rivals`), for every contender that names some."""
+    return {name: c.rivals for name, c in CONTENDERS.items() if c.rivals}
+
+
 def compare_with_rivals(rows: list[dict]) -> list[dict]:
-    """`compare_cells` for every contender that names its rivals (`Contender.rivals`), in their order."""
-    return [
-        cell
-        for name, contender in CONTENDERS.items()
-        if contender.rivals
-        for cell in compare_cells(rows, name, contender.rivals)
-    ]
+    """`compare_cells` for every contender that names its rivals, in `rival_pairings()` order."""
+    return [cell for name, rivals in rival_pairings().items() for cell in compare_cells(rows, name, rivals)]
 
 
 def comparison_table(cells: list[dict]) -> str:
