@@ -185,6 +185,28 @@ def test_offline_curve_keeps_the_steps_an_earlier_sitting_scored(setup):
     assert curve["action_l1"][1] == pytest.approx(heldout_action_l1(trained, root, max_frames=4), rel=1e-6)
 
 
+def test_offline_curve_rgb_blanked_is_the_black_frame_error(setup):
+    root, train_dir, zero, trained = setup
+    curve = offline_curve(train_dir, root, reads_depth=False, rgb_blanked=True, max_frames=4)
+    assert curve["action_l1_rgb_blanked"] == [
+        pytest.approx(heldout_action_l1(zero, root, max_frames=4, blank_rgb=True), rel=1e-6),
+        pytest.approx(heldout_action_l1(trained, root, max_frames=4, blank_rgb=True), rel=1e-6),
+    ]
+    assert curve["action_l1_rgb_blanked"][1] != pytest.approx(curve["action_l1"][1], rel=1e-6)
+    assert "action_l1_rgb_blanked" not in offline_curve(train_dir, root, reads_depth=False, max_frames=4)
+
+
+def test_offline_curve_adds_only_the_figures_an_earlier_curve_lacks(setup):
+    root, train_dir, zero, _ = setup
+    # A curve written before `rgb_blanked` existed: its steps keep their values, only the new figure is scored.
+    earlier = {"steps": [2, 4], "action_l1": [123.0, 124.0], "action_l1_depth_blanked": [456.0, 457.0]}
+    curve = offline_curve(train_dir, root, reads_depth=True, rgb_blanked=True, max_frames=4, scored=earlier)
+    assert curve["action_l1"] == [123.0, 124.0] and curve["action_l1_depth_blanked"] == [456.0, 457.0]
+    assert curve["action_l1_rgb_blanked"][0] == pytest.approx(
+        heldout_action_l1(zero, root, max_frames=4, blank_rgb=True), rel=1e-6
+    )
+
+
 def test_load_checkpoint_applies_config_overrides_before_the_policy_is_built(setup):
     _, _, _, trained = setup
     policy, _, _ = load_checkpoint(trained, n_action_steps=1)

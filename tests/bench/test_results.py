@@ -21,11 +21,22 @@ def test_offline_table_compares_each_run_with_act_on_the_same_demos():
         }
     )
     rows = {line.split(" | ")[0].removeprefix("| "): line for line in table.splitlines()[2:]}
-    assert rows["act"].endswith("| 0.200 | 0.100 | - | - (no depth) |")
-    assert rows["focal_cvae"].endswith("| 0.300 | 0.120 | 1.20x | 3.00x |")
-    assert rows["focal_cvae@background_color"].endswith("| 0.75x | 2.00x |")  # 0.15 / 0.2, 0.3 / 0.15
-    assert rows["focal_cvae@dim"].endswith("| - | 2.00x |")
+    assert rows["act"].endswith("| 0.200 | 0.100 | - | - (no depth) | - (not scored) |")
+    assert rows["focal_cvae"].endswith("| 0.300 | 0.120 | 1.20x | 3.00x | - (not scored) |")
+    assert rows["focal_cvae@background_color"].endswith("| 0.75x | 2.00x | - (not scored) |")  # 0.15 / 0.2
+    assert rows["focal_cvae@dim"].endswith("| - | 2.00x | - (not scored) |")
     assert "vs ACT, same demos (last step)" in table.splitlines()[0]
+
+
+def test_offline_table_gives_the_rgb_reliance_at_the_last_step():
+    camera_blind = {**_curve([0.2, 0.1], [None, None]), "action_l1_rgb_blanked": [0.4, 0.104]}
+    table = offline_table({"act": _curve([0.2, 0.1], [None, None]), "act_color_jitter": camera_blind})
+    header, rule, *lines = table.splitlines()
+    assert (
+        header.endswith("| RGB blanked / normal (last step) |") and rule.count("---") == 1 + 2 + 3
+    )  # run, two steps, three ratios
+    rows = {line.split(" | ")[0].removeprefix("| "): line for line in lines}
+    assert rows["act_color_jitter"].endswith("| 1.00x | - (no depth) | 1.04x |")  # 0.104 / 0.1
 
 
 def test_seed_replicates_are_pooled_and_compared_with_act_over_every_pairing():

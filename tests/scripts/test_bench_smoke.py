@@ -71,6 +71,8 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
             assert blanked == [None, None]
         else:
             assert len(blanked) == 2 and all(math.isfinite(v) and v > 0 for v in blanked)
+        no_rgb = curve["action_l1_rgb_blanked"]  # every contender reads colour
+        assert len(no_rgb) == 2 and all(math.isfinite(v) and v > 0 for v in no_rgb)
     assert (work / "datasets" / "aloha_transfer_cube_normal_heldout1ep_48x64" / "meta" / "info.json").exists()
     # The held-out demos re-recorded in the other evaluation scene: the same actions and depth (same seed,
     # only the light differs), other colours; every run scored on them at step 4 (shifted_heldout_every).
@@ -200,7 +202,7 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
     for label, curve in reference["offline"].items():
         got = results["offline"][label]
         assert got["steps"] == curve["steps"]
-        for key in ("action_l1", "action_l1_depth_blanked"):
+        for key in ("action_l1", "action_l1_depth_blanked", "action_l1_rgb_blanked"):
             expected = [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]]
             assert got[key] == expected, (label, key)
     for label, by_scene in reference["offline_shift"].items():

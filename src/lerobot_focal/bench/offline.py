@@ -203,6 +203,7 @@ def offline_curve(
     dataset_root: Path,
     *,
     reads_depth: bool,
+    rgb_blanked: bool = False,
     max_frames: int | None = None,
     batch_size: int = 32,
     scored: dict | None = None,
@@ -211,34 +212,42 @@ def offline_curve(
     """The held-out action L1 at every saved checkpoint of `train_dir` (`last` is a link to one of them).
 
     Returns {"steps": [...], "action_l1": [...], "action_l1_depth_blanked": [...]} (None entries when the
-    policy reads no depth). The frames are read once and scored by every checkpoint. `scored`, a curve this
-    function returned earlier for the same run, keeps its steps' values: lerobot-train writes a checkpoint
-    step once, so a resumed sitting scores only the checkpoints added since. With `every`, only the
-    checkpoints at multiples of it are scored.
+    policy reads no depth) and, with `rgb_blanked`, "action_l1_rgb_blanked": the same with every colour
+    frame black. That one flags a policy that stopped reading its camera, which the plain L1 cannot see:
+    proprioception alone continues a demonstration well, it just cannot find the object. The frames are
+    read once and scored by every checkpoint. `scored`, a curve this function returned earlier for the
+    same run, keeps its steps' values: lerobot-train writes a checkpoint step once, so a resumed sitting
+    scores only the checkpoints, or the figures (a curve from before `rgb_blanked`), added since. With
+    `every`, only the checkpoints at multiples of it are scored.
     """
     checkpoints = checkpoint_steps(train_dir, every)
     if not checkpoints:
         at = f" at a multiple of {every} steps" if every else ""
         raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model{at} under {train_dir}.")
-    known = {}
-    if scored:
-        values = zip(scored["action_l1"], scored["action_l1_depth_blanked"], strict=True)
-        known = dict(zip(scored["steps"], values, strict=True))
+    figures = {
+        "action_l1": {"blank_depth": False, "blank_rgb": False},
+        "action_l1_depth_blanked": {"blank_depth": True, "blank_rgb": False} if reads_depth else None,
+    }
+    if rgb_blanked:
+        figures["action_l1_rgb_blanked"] = {"blank_depth": False, "blank_rgb": True}
+    known: dict[int, dict[str, float | None]] = {}
+    for key in figures:
+        for step, value in zip((scored or {}).get("steps", []), (scored or {}).get(key, []), strict=False):
+            known.setdefault(step, {})[key] = value
     frames, chunk_size = None, None
-    curve = {"steps": [], "action_l1": [], "action_l1_depth_blanked": []}
+    curve: dict[str, list] = {"steps": [], **{key: [] for key in figures}}
     for step, path in checkpoints:
-        if step in known:
-            l1, blanked = known[step]
-        else:
+        values = known.get(step, {})
+        missing = [k for k, flags in figures.items() if flags is not None and values.get(k) is None]
+        if missing:
             policy, preprocessor, _ = load_checkpoint(path)
             if frames is None or policy.config.chunk_size != chunk_size:
                 chunk_size = policy.config.chunk_size
                 frames = load_heldout_frames(
                     dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size
                 )
-            l1 = action_l1(policy, preprocessor, frames)
-            blanked = action_l1(policy, preprocessor, frames, blank_depth=True) if reads_depth else None
+            values = {**values, **{k: action_l1(policy, preprocessor, frames, **figures[k]) for k in missing}}
         curve["steps"].append(step)
-        curve["action_l1"].append(l1)
-        curve["action_l1_depth_blanked"].append(blanked)
+        for key, flags in figures.items():
+            curve[key].append(values.get(key) if flags is not None else None)
     return curve

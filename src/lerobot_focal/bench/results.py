@@ -83,16 +83,18 @@ def _fmt(value: float | None) -> str:
 
 def offline_table(curves: dict[str, dict]) -> str:
     """Rows = runs, columns = checkpoint steps (held-out normalised action L1), then at each run's last
-    step: the ratio to LeRobot ACT trained on the same demonstrations (at that step), and the ratio
-    depth-blanked / normal."""
+    step: the ratio to LeRobot ACT trained on the same demonstrations (at that step), and the ratios
+    depth-blanked / normal and RGB-blanked / normal (a policy whose error barely moves without colour
+    has stopped reading its camera, which the L1 itself cannot show)."""
     if not curves:
         return "_No checkpoint was scored._\n"
     steps = sorted({s for c in curves.values() for s in c["steps"]})
     lines = [
         "| run | "
         + " | ".join(f"step {s}" for s in steps)
-        + " | vs ACT, same demos (last step) | depth blanked / normal (last step) |",
-        "|---|" + "---|" * (len(steps) + 2),
+        + " | vs ACT, same demos (last step) | depth blanked / normal (last step)"
+        + " | RGB blanked / normal (last step) |",
+        "|---|" + "---|" * (len(steps) + 3),
     ]
     for label, c in curves.items():
         by_step = dict(zip(c["steps"], c["action_l1"], strict=True))
@@ -101,8 +103,12 @@ def offline_table(curves: dict[str, dict]) -> str:
         act_last = dict(zip(act["steps"], act["action_l1"], strict=True)).get(last_step) if act else None
         vs_act = f"{last / act_last:.2f}x" if act_last and label != same_demos_label("act", label) else "-"
         ratio = f"{blanked / last:.2f}x" if blanked is not None and last else "- (no depth)"
+        no_rgb = (c.get("action_l1_rgb_blanked") or [None])[-1]
+        rgb_ratio = f"{no_rgb / last:.2f}x" if no_rgb is not None and last else "- (not scored)"
         lines.append(
-            f"| {label} | " + " | ".join(_fmt(by_step.get(s)) for s in steps) + f" | {vs_act} | {ratio} |"
+            f"| {label} | "
+            + " | ".join(_fmt(by_step.get(s)) for s in steps)
+            + f" | {vs_act} | {ratio} | {rgb_ratio} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -419,8 +425,10 @@ def write_results(
         f"checkpoint on {preset.heldout_demos} held-out demos per task and training scene (seeds from "
         f"{preset.heldout_seed}, never trained on), every {FRAME_STRIDE}th frame"
         + (f" ({preset.offline_frames} of them, spread evenly)" if preset.offline_frames else "")
-        + ". Depth blanked: every depth "
-        "pixel set to no measurement; a ratio above 1 means the actions depend on depth.",
+        + ". Depth blanked: every depth pixel set to no measurement; a ratio above 1 means the actions "
+        "depend on depth. RGB blanked: every colour frame black; a ratio near 1 means the policy does "
+        "not read its colour camera (its L1 can still be low: the proprioception continues a "
+        "demonstration, but cannot find the object; rollouts show it).",
         "",
     ]
     for task in offline if len(preset.tasks) > 1 else list(offline)[:1]:

@@ -179,7 +179,10 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
         def done() -> bool:
             steps = [step for step, _ in checkpoint_steps(bench.train_dir(run), step_every)]
             entry = scored()
-            return bool(steps) and entry is not None and entry["steps"] == steps
+            if not steps or entry is None or entry["steps"] != steps:
+                return False
+            # A curve scored before the RGB-blanked figure existed gets it on the next sitting.
+            return scene is not None or None not in entry.get("action_l1_rgb_blanked", [None])
 
         def ready() -> bool:
             has_checkpoints = bool(checkpoint_steps(bench.train_dir(run), step_every))
@@ -193,6 +196,9 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
                 bench.train_dir(run),
                 dataset,
                 reads_depth=reads_depth,
+                # In the other scenes colour is what changes; blanking it there repeats the training
+                # scene's figure (same frames, same depth).
+                rgb_blanked=scene is None,
                 max_frames=bench.preset.offline_frames,
                 scored=scored(),  # checkpoints scored in an earlier sitting
                 every=step_every,
