@@ -74,6 +74,16 @@ def test_curve_steps_are_checkpoint_steps_and_the_curve_run_trains_to_the_last()
     assert no_curve.train_steps(runs["act"]) == CPU.steps
 
 
+def test_a_compared_contender_is_rolled_out_at_the_curve_steps_up_to_the_budget():
+    runs = {r.label: r for r in CPU.runs()}
+    assert CPU.curve_steps(runs["act"]) == (2000, 4000, 6000, 8000, 10_000, 12_000)
+    assert CPU.curve_steps(runs["focal_cvae"]) == (2000, 4000, 6000, 8000)  # it stops at the budget
+    assert CPU.train_steps(runs["focal_cvae"]) == CPU.steps
+    assert CPU.curve_steps(runs["focal_cvae@background_color"]) == ()  # the curve is of normal demos
+    assert CPU.curve_steps(runs["act_depth"]) == ()
+    assert replace(CPU, rollout_curve_compared=()).curve_steps(runs["focal_cvae"]) == ()
+
+
 def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     def row(policy, scene, *successes):
         return {

@@ -103,6 +103,11 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     curve = results["rollout_curve"]["AlohaTransferCube-v0"]
     assert [p["step"] for p in curve] == [2, 4] and all(p["rates"]["touched"]["episodes"] == 1 for p in curve)
     assert results["budget"]["AlohaTransferCube-v0"]["step"] in (2, 4)
+    # focal_cvae's curve at the same steps (both up to the smoke budget of 4), the same episodes.
+    focal_curve = results["rollout_curve_compared"]["focal_cvae"]["AlohaTransferCube-v0"]
+    assert [p["step"] for p in focal_curve] == [2, 4]
+    assert all(p["rates"]["touched"]["episodes"] == 1 for p in focal_curve)
+    assert "`focal_cvae` trained on the same demos" in markdown
     assert {(c["rival"], c["scene"]) for c in results["comparisons"]} == {
         (r, s) for r in ("act", "act_depth") for s in ("normal", "background_color")
     }

@@ -118,6 +118,11 @@ class BenchPreset:
     rollout_curve_steps: tuple[int, ...] = ()
     rollout_curve_contender: str = "act"
     rollout_curve_episodes: int = 20
+    # Contenders whose normal-trained run is also rolled out at the curve steps up to `steps` (they do
+    # not train beyond the budget): a curve each beside the curve contender's, so that policies are
+    # compared over several checkpoints and not only at one, whose success can swing by tens of points
+    # between neighbouring checkpoints (README, ninth sitting: ACT 70 / 40 / 65% at 6000 / 8000 / 10k).
+    rollout_curve_compared: tuple[str, ...] = ()
     # The share of normal-scene episodes the curve's contender must transfer (the last phase) at the
     # budget: the report names the smallest curve step that reaches it, or the best one.
     rollout_curve_target: float = 0.5
@@ -137,6 +142,14 @@ class BenchPreset:
     def is_curve_run(self, run: Run) -> bool:
         """Whether `run` is the one the rollout curve is drawn from (its contender on normal demos)."""
         return run.contender == self.rollout_curve_contender and run.train_scene == "normal"
+
+    def curve_steps(self, run: Run) -> tuple[int, ...]:
+        """The rollout-curve steps at which `run`'s checkpoints are rolled out (none for most runs)."""
+        if self.is_curve_run(run):
+            return self.rollout_curve_steps
+        if run.contender in self.rollout_curve_compared and run.train_scene == "normal":
+            return tuple(step for step in self.rollout_curve_steps if step <= self.steps)
+        return ()
 
     def train_steps(self, run: Run) -> int:
         """Steps `run` trains for: `steps`, or the last rollout-curve step for the curve's run."""
@@ -195,6 +208,7 @@ SMOKE = BenchPreset(
     shifted_heldout_every=4,
     curve_points=2,
     rollout_curve_steps=(2, 4),
+    rollout_curve_compared=("focal_cvae",),
     rollout_curve_episodes=1,
 )
 
@@ -218,6 +232,7 @@ CPU = BenchPreset(
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
     curve_points=16,
     rollout_curve_steps=(2000, 4000, 6000, 8000, 10_000, 12_000),
+    rollout_curve_compared=("focal_cvae",),
     batch_size=8,
     lr=1e-4,
     eval_episodes=30,

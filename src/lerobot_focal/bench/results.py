@@ -263,19 +263,31 @@ def plot_phase_success(rows: list[dict], path: Path) -> None:
     _save_figure(fig, path)
 
 
-def plot_rollout_curve(curve: dict[str, list[dict]], target: float, path: Path) -> None:
-    """Each phase's success (95% interval) of the curve contender vs training step; dotted: the target."""
+def plot_rollout_curve(
+    curve: dict[str, list[dict]],
+    target: float,
+    path: Path,
+    *,
+    policy: str,
+    compared: dict[str, dict[str, list[dict]]] | None = None,
+) -> None:
+    """Each phase's success (95% interval) of the curve contender `policy` vs training step; dashed: the
+    last phase of each `compared` policy's curve; dotted: the target."""
     fig, axes = pyplot().subplots(1, len(curve), figsize=(6 * len(curve), 3.6), squeeze=False)
     for ax, (task, points) in zip(axes[0], curve.items(), strict=True):
-        steps = [p["step"] for p in points]
-        for name in phase_names(task):
-            rates = [p["rates"][name] for p in points]
+        names = phase_names(task)
+        series = [(f"{policy}: {name}", points, name, "o-") for name in names]
+        series += [
+            (f"{other}: {names[-1]}", c[task], names[-1], "s--") for other, c in (compared or {}).items()
+        ]
+        for label, pts, name, style in series:
+            rates = [p["rates"][name] for p in pts]
             ys = [r["percent"] for r in rates]
             errs = [
                 [y - r["ci_low"] for y, r in zip(ys, rates, strict=True)],
                 [r["ci_high"] - y for y, r in zip(ys, rates, strict=True)],
             ]
-            ax.errorbar(steps, ys, yerr=errs, marker="o", capsize=2, label=name)
+            ax.errorbar([p["step"] for p in pts], ys, yerr=errs, fmt=style, capsize=2, label=label)
         ax.axhline(100 * target, color="grey", linestyle=":", label=f"target {100 * target:.0f}%")
         ax.set_ylim(0, 100)
         ax.set_xlabel("training step")
@@ -390,6 +402,8 @@ def write_results(
             comparison_table(cells),
         ]
     curve = read_rollout_curve(work, preset)
+    compared = {c: read_rollout_curve(work, preset, c) for c in preset.rollout_curve_compared}
+    compared = {c: points for c, points in compared.items() if points}
     if preset.rollout_curve_steps:
         md += [
             "## Budget: the rollout curve",
@@ -402,8 +416,21 @@ def write_results(
             "",
             rollout_curve_table(curve, preset),
         ]
+        for other, points in compared.items():
+            md += [
+                f"`{other}` trained on the same demos, its checkpoints at the same steps up to the budget, "
+                "the same episodes:",
+                "",
+                rollout_curve_table(points, preset, other),
+            ]
         if curve:
-            plot_rollout_curve(curve, preset.rollout_curve_target, out / "rollout_curve.png")
+            plot_rollout_curve(
+                curve,
+                preset.rollout_curve_target,
+                out / "rollout_curve.png",
+                policy=preset.rollout_curve_contender,
+                compared={c: p for c, p in compared.items() if p.keys() <= curve.keys()},
+            )
             md += ["![rollout curve](rollout_curve.png)", ""]
     ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
     if len({contender_of(r["policy"]) for r in ablation_rows}) > 1:
@@ -499,6 +526,7 @@ def write_results(
                 "phase_success": rows,
                 "comparisons": cells,
                 "rollout_curve": curve,
+                "rollout_curve_compared": compared,
                 "budget": {
                     task: choose_budget(points, task, preset.rollout_curve_target)
                     for task, points in curve.items()

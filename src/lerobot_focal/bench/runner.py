@@ -133,9 +133,8 @@ class Benchmark:
                     if view != "rgbd":
                         add(self._view_stage(run.task, scene, view, heldout=True))
             add(self._train_stage(run))
-            if self.preset.is_curve_run(run):
-                for step in self.preset.rollout_curve_steps:
-                    add(self._curve_stage(run, step))
+            for step in self.preset.curve_steps(run):
+                add(self._curve_stage(run, step))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))
         return stages

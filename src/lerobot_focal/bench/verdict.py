@@ -16,16 +16,17 @@ from lerobot_focal.envs.phases import TASKS, phase_names
 SIGNIFICANCE = 0.05
 
 
-def read_rollout_curve(work: Path, preset: BenchPreset) -> dict[str, list[dict]]:
+def read_rollout_curve(work: Path, preset: BenchPreset, policy: str | None = None) -> dict[str, list[dict]]:
     """{gym task id: [{"step": s, "rates": {phase: PhaseRate dict}}, ...] by step} of the finished
-    `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`); the label is the curve
-    contender's normal-trained run."""
+    `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`) of `policy`'s normal-trained
+    run: by default the curve contender, or one of `preset.rollout_curve_compared`."""
+    policy = policy or preset.rollout_curve_contender
     curve: dict[str, list[dict]] = {}
     for step_dir in sorted((work / "curve").glob("[0-9]*")):
-        if not any(step_dir.glob("*/*/normal/eval_info.json")):
+        if not any(step_dir.glob(f"{policy}/*/normal/eval_info.json")):
             continue
         for row in build_report([step_dir]):
-            if row["policy"] != preset.rollout_curve_contender:
+            if row["policy"] != policy:
                 continue
             for task, rates in row["tasks"].items():
                 if rates is not None:
@@ -47,8 +48,9 @@ def choose_budget(points: list[dict], task: str, target: float) -> dict:
     return {"step": best["step"], "reached": False, "rate": best["rates"][final]}
 
 
-def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset) -> str:
-    """Per task: one row per curve step with every phase as `rate [95% CI]`, then the budget line."""
+def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset, policy: str | None = None) -> str:
+    """Per task: one row per curve step with every phase as `rate [95% CI]`, then, for the curve
+    contender's curve (`policy` None), the budget line."""
     if not curve:
         return "_No rollout-curve point finished._\n"
     lines = []
@@ -63,6 +65,9 @@ def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset) -> st
             lines.append(
                 f"| {point['step']} | " + " | ".join(cells) + f" | {point['rates'][names[0]]['episodes']} |"
             )
+        if policy not in (None, preset.rollout_curve_contender):
+            lines.append("")
+            continue
         choice = choose_budget(points, task, preset.rollout_curve_target)
         target = f"{100 * preset.rollout_curve_target:.0f}%"
         if choice["reached"]:
