@@ -14,6 +14,7 @@ from lerobot_focal.bench.verdict import (
     comparison_table,
     fisher_p,
     rival_pairings,
+    rollout_curve_table,
 )
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
@@ -133,3 +134,24 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     ]
     jitter = comparison_table(compare_with_rivals(rows)[4:]).splitlines()
     assert jitter[2].endswith("transferred: focal_cvae_color_jitter better |")  # 9 vs 1 of 20
+
+
+def test_a_compared_curve_gives_fisher_p_against_the_curve_contender_at_each_step():
+    act = {CUBE: [{"step": 2000, "rates": _rates(5, 3, 2)}, {"step": 4000, "rates": _rates(4, 0, 0)}]}
+    focal = {
+        CUBE: [
+            {"step": 2000, "rates": _rates(5, 3, 2)},
+            {"step": 4000, "rates": _rates(20, 18, 17)},
+            {"step": 6000, "rates": _rates(20, 18, 18)},  # no ACT point at this step
+        ]
+    }
+    header, rule, *rows = rollout_curve_table(focal, CPU, "focal_cvae", against=act).strip().splitlines()
+    assert header.endswith("| n | Fisher p vs act (touched / lifted / transferred) |")
+    assert rule.count("---") == 1 + 3 + 1 + 1
+    assert rows[0].endswith("| 20 | 1 / 1 / 1 |")  # identical counts
+    expected = " / ".join(f"{_fisher_two_sided(a, 20, b, 20):.2g}" for a, b in ((20, 4), (18, 0), (17, 0)))
+    assert rows[1].endswith(f"| 20 | {expected} |") and rows[2].endswith("| 20 | - |")
+    assert "smallest step" not in rollout_curve_table(focal, CPU, "focal_cvae")  # the budget is ACT's
+    assert "no step up to 4000 reaches 50% transferred; the best is **2000** (10%)" in rollout_curve_table(
+        act, CPU
+    )

@@ -224,7 +224,9 @@ CPU = BenchPreset(
     height=120,
     width=160,
     # The budget: 8000 steps, the smallest rollout-curve step at which LeRobot ACT transfers in at least
-    # half of 20 normal episodes (README: 40% at 6000, 90% at 8000; ACT trains on to 12k for the curve).
+    # half of 20 normal episodes (README, fourth sitting: 40% at 6000, 90% at 8000; ACT trains on to 12k
+    # for the curve). The ninth sitting's rebuilt run gave 70 / 40 / 65 / 100% at 6000 / 8000 / 10k / 12k:
+    # single checkpoints are that noisy, hence focal_cvae's curve beside ACT's (rollout_curve_compared).
     # A step takes about 0.8 s (ACT) and 1.0 s (focal_cvae) on one core beside another run: about two
     # hours per contender, 3.2 epochs of the 20k demo frames.
     steps=8000,

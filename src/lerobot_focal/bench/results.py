@@ -421,7 +421,7 @@ def write_results(
                 f"`{other}` trained on the same demos, its checkpoints at the same steps up to the budget, "
                 "the same episodes:",
                 "",
-                rollout_curve_table(points, preset, other),
+                rollout_curve_table(points, preset, other, against=curve),
             ]
         if curve:
             plot_rollout_curve(

@@ -48,23 +48,39 @@ def choose_budget(points: list[dict], task: str, target: float) -> dict:
     return {"step": best["step"], "reached": False, "rate": best["rates"][final]}
 
 
-def rollout_curve_table(curve: dict[str, list[dict]], preset: BenchPreset, policy: str | None = None) -> str:
+def rollout_curve_table(
+    curve: dict[str, list[dict]],
+    preset: BenchPreset,
+    policy: str | None = None,
+    against: dict[str, list[dict]] | None = None,
+) -> str:
     """Per task: one row per curve step with every phase as `rate [95% CI]`, then, for the curve
-    contender's curve (`policy` None), the budget line."""
+    contender's curve (`policy` None), the budget line. With `against` (the curve contender's curve) a
+    compared policy's rows also give the two-sided Fisher p per phase against it at the same step."""
     if not curve:
         return "_No rollout-curve point finished._\n"
     lines = []
     for task, points in curve.items():
         names = phase_names(task)
+        reference = {p["step"]: p["rates"] for p in (against or {}).get(task, [])}
+        p_column = (
+            f" Fisher p vs {preset.rollout_curve_contender} ({' / '.join(names)}) |" if reference else ""
+        )
         lines += [
-            f"| {TASK_LABELS[task]}: step | " + " | ".join(f"{n} %" for n in names) + " | n |",
-            "|---|" + "---|" * (len(names) + 1),
+            f"| {TASK_LABELS[task]}: step | " + " | ".join(f"{n} %" for n in names) + " | n |" + p_column,
+            "|---|" + "---|" * (len(names) + 1 + bool(reference)),
         ]
         for point in points:
             cells = [format_rate(point["rates"][n]) for n in names]
-            lines.append(
-                f"| {point['step']} | " + " | ".join(cells) + f" | {point['rates'][names[0]]['episodes']} |"
-            )
+            cells.append(str(point["rates"][names[0]]["episodes"]))
+            if reference:
+                rival = reference.get(point["step"])
+                cells.append(
+                    " / ".join(f"{fisher_p(point['rates'][n], rival[n]):.2g}" for n in names)
+                    if rival
+                    else "-"
+                )
+            lines.append(f"| {point['step']} | " + " | ".join(cells) + " |")
         if policy not in (None, preset.rollout_curve_contender):
             lines.append("")
             continue
