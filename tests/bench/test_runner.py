@@ -137,9 +137,13 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
     bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
     stages = {s.name: s for s in bench.plan()}
     curve = [n for n in stages if n.startswith("curve/")]
-    assert curve == ["curve/act/transfer_cube/2", "curve/act/transfer_cube/4"]  # ACT only, normal demos
+    # ACT's (the budget) and the compared focal_cvae's, both of their normal-demo runs only.
+    assert sorted(curve) == [f"curve/{c}/transfer_cube/{s}" for c in ("act", "focal_cvae") for s in (2, 4)]
     names = list(stages)
-    assert names.index("train/act/transfer_cube") < names.index(curve[0]) < names.index(curve[1])
+    for contender in ("act", "focal_cvae"):
+        points = [names.index(f"curve/{contender}/transfer_cube/{s}") for s in (2, 4)]
+        assert names.index(f"train/{contender}/transfer_cube") < points[0] < points[1]
+    assert stages["curve/focal_cvae/transfer_cube/4"].needs == ["train/focal_cvae/transfer_cube"]
 
     stage = stages["curve/act/transfer_cube/2"]
     assert stage.needs == ["train/act/transfer_cube"] and not stage.ready() and not stage.done()
