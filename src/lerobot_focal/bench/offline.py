@@ -224,21 +224,22 @@ def offline_curve(
     if not checkpoints:
         at = f" at a multiple of {every} steps" if every else ""
         raise FileNotFoundError(f"No checkpoints/<step>/pretrained_model{at} under {train_dir}.")
-    figures = {
-        "action_l1": {"blank_depth": False, "blank_rgb": False},
-        "action_l1_depth_blanked": {"blank_depth": True, "blank_rgb": False} if reads_depth else None,
-    }
+    # The figures scored, as action_l1's blanking flags; the depth column stays None without depth.
+    figures: dict[str, dict[str, bool]] = {"action_l1": {}}
+    if reads_depth:
+        figures["action_l1_depth_blanked"] = {"blank_depth": True}
     if rgb_blanked:
-        figures["action_l1_rgb_blanked"] = {"blank_depth": False, "blank_rgb": True}
+        figures["action_l1_rgb_blanked"] = {"blank_rgb": True}
+    columns = ["action_l1", "action_l1_depth_blanked", *(["action_l1_rgb_blanked"] if rgb_blanked else [])]
     known: dict[int, dict[str, float | None]] = {}
     for key in figures:
         for step, value in zip((scored or {}).get("steps", []), (scored or {}).get(key, []), strict=False):
             known.setdefault(step, {})[key] = value
     frames, chunk_size = None, None
-    curve: dict[str, list] = {"steps": [], **{key: [] for key in figures}}
+    curve: dict[str, list] = {"steps": [], **{key: [] for key in columns}}
     for step, path in checkpoints:
         values = known.get(step, {})
-        missing = [k for k, flags in figures.items() if flags is not None and values.get(k) is None]
+        missing = [key for key in figures if values.get(key) is None]
         if missing:
             policy, preprocessor, _ = load_checkpoint(path)
             if frames is None or policy.config.chunk_size != chunk_size:
@@ -248,6 +249,6 @@ def offline_curve(
                 )
             values = {**values, **{k: action_l1(policy, preprocessor, frames, **figures[k]) for k in missing}}
         curve["steps"].append(step)
-        for key, flags in figures.items():
-            curve[key].append(values.get(key) if flags is not None else None)
+        for key in columns:
+            curve[key].append(values.get(key))
     return curve

@@ -20,7 +20,7 @@ from lerobot_focal.bench.verdict import (
     choose_budget,
     compare_with_rivals,
     comparison_table,
-    read_rollout_curve,
+    read_rollout_curves,
     rival_pairings,
     rollout_curve_table,
 )
@@ -401,9 +401,8 @@ def write_results(
             "",
             comparison_table(cells),
         ]
-    curve = read_rollout_curve(work, preset)
-    compared = {c: read_rollout_curve(work, preset, c) for c in preset.rollout_curve_compared}
-    compared = {c: points for c, points in compared.items() if points}
+    compared = read_rollout_curves(work, preset)
+    curve = compared.pop(preset.rollout_curve_contender, {})
     if preset.rollout_curve_steps:
         md += [
             "## Budget: the rollout curve",

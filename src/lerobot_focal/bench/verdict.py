@@ -16,22 +16,27 @@ from lerobot_focal.envs.phases import TASKS, phase_names
 SIGNIFICANCE = 0.05
 
 
-def read_rollout_curve(work: Path, preset: BenchPreset, policy: str | None = None) -> dict[str, list[dict]]:
-    """{gym task id: [{"step": s, "rates": {phase: PhaseRate dict}}, ...] by step} of the finished
-    `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`) of `policy`'s normal-trained
-    run: by default the curve contender, or one of `preset.rollout_curve_compared`."""
-    policy = policy or preset.rollout_curve_contender
-    curve: dict[str, list[dict]] = {}
+def read_rollout_curves(work: Path, preset: BenchPreset) -> dict[str, dict[str, list[dict]]]:
+    """{policy: {gym task id: [{"step": s, "rates": {phase: PhaseRate dict}}, ...] by step}} of the
+    finished `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`), for the curve
+    contender and each of `preset.rollout_curve_compared` that has a point (their normal-trained runs)."""
+    policies = (preset.rollout_curve_contender, *preset.rollout_curve_compared)
+    curves: dict[str, dict[str, list[dict]]] = {}
     for step_dir in sorted((work / "curve").glob("[0-9]*")):
-        if not any(step_dir.glob(f"{policy}/*/normal/eval_info.json")):
+        if not any(step_dir.glob("*/*/normal/eval_info.json")):
             continue
         for row in build_report([step_dir]):
-            if row["policy"] != policy:
+            if row["policy"] not in policies:
                 continue
             for task, rates in row["tasks"].items():
                 if rates is not None:
-                    curve.setdefault(task, []).append({"step": int(step_dir.name), "rates": rates})
-    return {task: sorted(points, key=lambda p: p["step"]) for task, points in curve.items()}
+                    points = curves.setdefault(row["policy"], {}).setdefault(task, [])
+                    points.append({"step": int(step_dir.name), "rates": rates})
+    return {
+        policy: {task: sorted(points, key=lambda p: p["step"]) for task, points in curves[policy].items()}
+        for policy in policies
+        if policy in curves
+    }
 
 
 def choose_budget(points: list[dict], task: str, target: float) -> dict:
