@@ -1,9 +1,19 @@
 """The held-out action error tables of results.md: ratios to ACT on the same demos, depth reliance and
-runs pooled over training seeds."""
+runs pooled over training seeds; the rollout-curve section."""
 
 import pytest
 
-from lerobot_focal.bench.results import offline_table, pooled_seeds, seed_table, shift_table
+from lerobot_focal.bench.presets import CPU
+from lerobot_focal.bench.report import phase_rate
+from lerobot_focal.bench.results import (
+    offline_table,
+    pooled_seeds,
+    rollout_curve_section,
+    seed_table,
+    shift_table,
+)
+from lerobot_focal.constants import TRANSFER_CUBE
+from lerobot_focal.envs.phases import phase_names
 
 
 def _curve(l1: list[float], blanked: list[float | None]) -> dict:
@@ -75,3 +85,42 @@ def test_shift_table_gives_each_scene_and_its_ratio_to_the_training_scene():
     assert lines[2] == "| act | 1000 | 0.100 | 0.200 (2.00x) | 0.300 (3.00x) |"
     assert lines[3] == "| focal_cvae | 1000 | 0.120 | 0.132 (1.10x) | - |"
     assert shift_table(curves, {}) == ""
+
+
+def _rollout_curve(*points: tuple[int, tuple[int, ...]]) -> dict:
+    return {
+        TRANSFER_CUBE: [
+            {
+                "step": step,
+                "rates": {
+                    n: vars(phase_rate(k, 20)) for n, k in zip(phase_names(TRANSFER_CUBE), ks, strict=True)
+                },
+            }
+            for step, ks in points
+        ]
+    }
+
+
+def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_the_seeds(tmp_path):
+    curves = {
+        "act": _rollout_curve((2000, (5, 4, 2)), (4000, (4, 0, 0))),
+        "focal_cvae": _rollout_curve((2000, (14, 14, 10)), (4000, (18, 18, 17))),
+        "act_seed2": _rollout_curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
+        "focal_cvae_seed2": _rollout_curve((2000, (12, 9, 7)), (4000, (16, 15, 12))),
+    }
+    md = "\n".join(rollout_curve_section(curves, CPU, tmp_path))
+    assert "ACT, training seed 2000) trained on the same demos" in md
+    assert "Fisher p against `act_seed2`:" in md  # the second-seed focal_cvae against the second-seed ACT
+    assert "| n | Fisher p vs act_seed2 (touched / lifted / transferred) |" in md
+    assert "`focal_cvae` pooled over its 2 training seeds" in md and "against `act` pooled likewise" in md
+    assert "| n | Fisher p vs act, pooled (touched / lifted / transferred) |" in md
+    # 34, 33 and 29 of 40 pooled (18 + 16, 18 + 15, 17 + 12), with 95% Wilson intervals.
+    assert "| 4000 | 85.0 [70.9, 92.9] | 82.5 [68.1, 91.3] | 72.5 [57.2, 83.9] | 40 |" in md
+    assert (tmp_path / "rollout_curve.png").stat().st_size > 0
+    assert md.count("smallest step") == 1  # the budget is ACT's (seed 1000) only
+
+    # Only the second-seed pair (e.g. a rebuilt work dir): each is still tested against the other.
+    seeds_only = {k: v for k, v in curves.items() if k.endswith("seed2")}
+    md = "\n".join(rollout_curve_section(seeds_only, CPU, tmp_path / "seeds"))
+    assert "_No rollout-curve point finished._" in md and "(`act` has no curve here)" in md
+    assert "Fisher p vs act_seed2" in md and "pooled" not in md

@@ -144,6 +144,13 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
         points = [names.index(f"curve/{contender}/transfer_cube/{s}") for s in (2, 4)]
         assert names.index(f"train/{contender}/transfer_cube") < points[0] < points[1]
     assert stages["curve/focal_cvae/transfer_cube/4"].needs == ["train/focal_cvae/transfer_cube"]
+    # Second-seed replicates of the two curve policies get curves too; other contenders do not.
+    replicates = Benchmark(
+        SMOKE, SMOKE.runs(contenders=("act_seed2", "focal_cvae_seed2", "baseline")), tmp_path
+    )
+    assert sorted(n for n in (s.name for s in replicates.plan()) if n.startswith("curve/")) == [
+        f"curve/{c}/transfer_cube/{s}" for c in ("act_seed2", "focal_cvae_seed2") for s in (2, 4)
+    ]
 
     stage = stages["curve/act/transfer_cube/2"]
     assert stage.needs == ["train/act/transfer_cube"] and not stage.ready() and not stage.done()

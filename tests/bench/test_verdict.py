@@ -12,7 +12,9 @@ from lerobot_focal.bench.verdict import (
     compare_cells,
     compare_with_rivals,
     comparison_table,
+    curve_rival,
     fisher_p,
+    pool_replicates,
     rival_pairings,
     rollout_curve_table,
 )
@@ -83,6 +85,13 @@ def test_a_compared_contender_is_rolled_out_at_the_curve_steps_up_to_the_budget(
     assert CPU.curve_steps(runs["focal_cvae@background_color"]) == ()  # the curve is of normal demos
     assert CPU.curve_steps(runs["act_depth"]) == ()
     assert replace(CPU, rollout_curve_compared=()).curve_steps(runs["focal_cvae"]) == ()
+    # A second-seed replicate of either curve policy: rolled out up to the budget, never trained beyond.
+    seeds = {r.label: r for r in CPU.runs(contenders=("act_seed2", "focal_cvae_seed2"))}
+    assert CPU.curve_steps(seeds["act_seed2"], replicates="act") == (2000, 4000, 6000, 8000)
+    assert CPU.curve_steps(seeds["focal_cvae_seed2"], replicates="focal_cvae") == (2000, 4000, 6000, 8000)
+    assert CPU.train_steps(seeds["act_seed2"]) == CPU.steps
+    assert CPU.curve_steps(seeds["act_seed2"]) == ()  # without its replicated contender: not a curve run
+    assert CPU.curve_steps(runs["act_depth"], replicates="act_depth") == ()
 
 
 def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
@@ -155,3 +164,39 @@ def test_a_compared_curve_gives_fisher_p_against_the_curve_contender_at_each_ste
     assert "no step up to 4000 reaches 50% transferred; the best is **2000** (10%)" in rollout_curve_table(
         act, CPU
     )
+
+
+def test_replicate_curves_are_tested_against_the_same_seed_rival_and_pooled_over_seeds():
+    def curve(*points):
+        return {CUBE: [{"step": step, "rates": _rates(*successes)} for step, successes in points]}
+
+    curves = {
+        "act": curve((2000, (5, 3, 2)), (4000, (4, 0, 0))),
+        "focal_cvae": curve((2000, (14, 14, 10)), (4000, (18, 18, 17))),
+        "act_seed2": curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
+        "focal_cvae_seed2": curve((2000, (12, 9, 7))),  # its 4000 checkpoint not rolled out yet
+    }
+    assert curve_rival("focal_cvae_seed2", curves, CPU) == "act_seed2"
+    assert curve_rival("focal_cvae_seed2", {"act": curves["act"]}, CPU) == "act"  # no second-seed ACT yet
+    assert curve_rival("focal_cvae", curves, CPU) == "act"
+    assert curve_rival("act_seed2", curves, CPU) == "act"  # seed against seed: the spread of one policy
+
+    pooled = pool_replicates(curves)
+    assert set(pooled) == {"act", "focal_cvae"}
+    assert [p["step"] for p in pooled["act"][CUBE]] == [2000, 4000]
+    assert [p["step"] for p in pooled["focal_cvae"][CUBE]] == [2000]  # only where every seed has a point
+    rate = pooled["focal_cvae"][CUBE][0]["rates"]["transferred"]
+    assert (rate["successes"], rate["episodes"], pooled["focal_cvae"][CUBE][0]["seeds"]) == (17, 40, 2)
+    assert rate["percent"] == pytest.approx(42.5)
+    assert pool_replicates({"act": curves["act"], "focal_cvae": curves["focal_cvae"]}) == {}
+
+    table = rollout_curve_table(
+        pooled["focal_cvae"], CPU, "focal_cvae, pooled", against=pooled["act"], against_label="act, pooled"
+    )
+    header, _, row = table.strip().splitlines()
+    assert header.endswith("| n | Fisher p vs act, pooled (touched / lifted / transferred) |")
+    expected = " / ".join(
+        f"{_fisher_two_sided(a, 40, b, 40):.2g}"
+        for a, b in ((14 + 12, 5 + 6), (14 + 9, 3 + 2), (10 + 7, 2 + 1))
+    )
+    assert row == f"| 2000 | {' | '.join(row.split(' | ')[1:4])} | 40 | {expected} |"

@@ -264,6 +264,7 @@ CONTENDERS = {
             "rgbd",
             extra_flags=("--seed=2000",),
             replicates="focal_cvae",
+            rivals=("act_seed2",),
         ),
     )
 }

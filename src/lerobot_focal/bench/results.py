@@ -20,6 +20,8 @@ from lerobot_focal.bench.verdict import (
     choose_budget,
     compare_with_rivals,
     comparison_table,
+    curve_rival,
+    pool_replicates,
     read_rollout_curves,
     rival_pairings,
     rollout_curve_table,
@@ -335,6 +337,60 @@ def attention_table(episodes: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def rollout_curve_section(
+    curves: dict[str, dict[str, list[dict]]], preset: BenchPreset, out: Path
+) -> list[str]:
+    """results.md's budget section from `read_rollout_curves`: the curve contender's curve and budget,
+    each compared or replicate curve with Fisher p against its `curve_rival`, the curves pooled over
+    training seeds (`pool_replicates`), and rollout_curve.png."""
+    compared = dict(curves)
+    curve = compared.pop(preset.rollout_curve_contender, {})
+    md = [
+        "## Budget: the rollout curve",
+        "",
+        f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
+        f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000). "
+        f"The budget is the smallest step at which it transfers in at least "
+        f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does; every "
+        f"contender is trained for {preset.steps} steps.",
+        "",
+        rollout_curve_table(curve, preset),
+    ]
+    for other, points in compared.items():
+        rival = curve_rival(other, curves, preset)
+        against = f"; Fisher p against `{rival}`" if rival in curves else f" (`{rival}` has no curve here)"
+        md += [
+            f"`{other}` ({CONTENDERS[other].paper_row}) trained on the same demos, its checkpoints at "
+            f"the same steps up to the budget, the same episodes{against}:",
+            "",
+            rollout_curve_table(points, preset, other, against=curves.get(rival), against_label=rival),
+        ]
+    pooled = pool_replicates(curves)
+    for policy, points in pooled.items():
+        rival = curve_rival(policy, curves, preset)
+        against = pooled.get(rival) if rival != policy else None
+        seeds = next(iter(points.values()))[0]["seeds"]
+        md += [
+            f"`{policy}` pooled over its {seeds} training seeds (the episodes of every seed added up at "
+            "the steps all of them reached; a rate over seeds and episodes alike)"
+            + (f", Fisher p against `{rival}` pooled likewise:" if against else ":"),
+            "",
+            rollout_curve_table(
+                points, preset, f"{policy}, pooled", against=against, against_label=f"{rival}, pooled"
+            ),
+        ]
+    if curve:
+        plot_rollout_curve(
+            curve,
+            preset.rollout_curve_target,
+            out / "rollout_curve.png",
+            policy=preset.rollout_curve_contender,
+            compared={c: p for c, p in compared.items() if p.keys() <= curve.keys()},
+        )
+        md += ["![rollout curve](rollout_curve.png)", ""]
+    return md
+
+
 def write_results(
     preset: BenchPreset,
     work: Path,
@@ -401,36 +457,9 @@ def write_results(
             "",
             comparison_table(cells),
         ]
-    compared = read_rollout_curves(work, preset)
-    curve = compared.pop(preset.rollout_curve_contender, {})
+    rollout_curves = read_rollout_curves(work, preset)
     if preset.rollout_curve_steps:
-        md += [
-            "## Budget: the rollout curve",
-            "",
-            f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
-            f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000). "
-            f"The budget is the smallest step at which it transfers in at least "
-            f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does; every "
-            f"contender is trained for {preset.steps} steps.",
-            "",
-            rollout_curve_table(curve, preset),
-        ]
-        for other, points in compared.items():
-            md += [
-                f"`{other}` trained on the same demos, its checkpoints at the same steps up to the budget, "
-                "the same episodes:",
-                "",
-                rollout_curve_table(points, preset, other, against=curve),
-            ]
-        if curve:
-            plot_rollout_curve(
-                curve,
-                preset.rollout_curve_target,
-                out / "rollout_curve.png",
-                policy=preset.rollout_curve_contender,
-                compared={c: p for c, p in compared.items() if p.keys() <= curve.keys()},
-            )
-            md += ["![rollout curve](rollout_curve.png)", ""]
+        md += rollout_curve_section(rollout_curves, preset, out)
     ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
     if len({contender_of(r["policy"]) for r in ablation_rows}) > 1:
         md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
@@ -524,11 +553,14 @@ def write_results(
                 "stage_seconds": wall_s,
                 "phase_success": rows,
                 "comparisons": cells,
-                "rollout_curve": curve,
-                "rollout_curve_compared": compared,
+                "rollout_curve": rollout_curves.get(preset.rollout_curve_contender, {}),
+                "rollout_curve_compared": {
+                    p: c for p, c in rollout_curves.items() if p != preset.rollout_curve_contender
+                },
+                "rollout_curve_pooled": pool_replicates(rollout_curves),
                 "budget": {
                     task: choose_budget(points, task, preset.rollout_curve_target)
-                    for task, points in curve.items()
+                    for task, points in rollout_curves.get(preset.rollout_curve_contender, {}).items()
                 },
                 "measurements": measurements,
                 "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),

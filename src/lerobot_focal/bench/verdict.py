@@ -9,18 +9,25 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import CONTENDERS
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
-from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate
+from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate, phase_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
 
 # p below this is called a difference in the tables' words; the p-values themselves are always printed.
 SIGNIFICANCE = 0.05
 
 
+def curve_policies(preset: BenchPreset) -> list[str]:
+    """The policies with a rollout curve: the curve contender, the compared contenders, then the
+    contenders that replicate one of those with another training seed."""
+    policies = [preset.rollout_curve_contender, *preset.rollout_curve_compared]
+    return policies + [name for name, c in CONTENDERS.items() if c.replicates in policies]
+
+
 def read_rollout_curves(work: Path, preset: BenchPreset) -> dict[str, dict[str, list[dict]]]:
     """{policy: {gym task id: [{"step": s, "rates": {phase: PhaseRate dict}}, ...] by step}} of the
-    finished `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`), for the curve
-    contender and each of `preset.rollout_curve_compared` that has a point (their normal-trained runs)."""
-    policies = (preset.rollout_curve_contender, *preset.rollout_curve_compared)
+    finished `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`), for each of
+    `curve_policies(preset)` that has a point (their normal-trained runs)."""
+    policies = curve_policies(preset)
     curves: dict[str, dict[str, list[dict]]] = {}
     for step_dir in sorted((work / "curve").glob("[0-9]*")):
         if not any(step_dir.glob("*/*/normal/eval_info.json")):
@@ -37,6 +44,48 @@ def read_rollout_curves(work: Path, preset: BenchPreset) -> dict[str, dict[str, 
         for policy in policies
         if policy in curves
     }
+
+
+def curve_rival(policy: str, curves: dict[str, dict], preset: BenchPreset) -> str:
+    """Whose curve `policy`'s rollouts are tested against: the first of its rivals (`Contender.rivals`)
+    that has a curve (a second-seed focal_cvae against the second-seed ACT), else the curve contender."""
+    contender = CONTENDERS.get(policy)
+    rivals = contender.rivals if contender is not None else ()
+    return next((r for r in rivals if r in curves), preset.rollout_curve_contender)
+
+
+def pool_replicates(curves: dict[str, dict[str, list[dict]]]) -> dict[str, dict[str, list[dict]]]:
+    """{policy: its curve with the episodes of every training seed summed} for each policy whose
+    replicates (`Contender.replicates`) have curves too: at the steps where all its seeds have a point,
+    successes and episodes added per phase (a rate over seeds and episodes alike; the per-seed tables
+    show how far the seeds differ)."""
+    pooled: dict[str, dict[str, list[dict]]] = {}
+    for policy in curves:
+        seeds = [policy, *(n for n, c in CONTENDERS.items() if c.replicates == policy and n in curves)]
+        if len(seeds) < 2:
+            continue
+        for task in curves[policy]:
+            by_step = [{p["step"]: p["rates"] for p in curves[s].get(task, [])} for s in seeds]
+            steps = sorted(set.intersection(*(set(b) for b in by_step)))
+            if not steps:
+                continue
+            pooled.setdefault(policy, {})[task] = [
+                {
+                    "step": step,
+                    "seeds": len(seeds),
+                    "rates": {
+                        name: vars(
+                            phase_rate(
+                                sum(b[step][name]["successes"] for b in by_step),
+                                sum(b[step][name]["episodes"] for b in by_step),
+                            )
+                        )
+                        for name in phase_names(task)
+                    },
+                }
+                for step in steps
+            ]
+    return pooled
 
 
 def choose_budget(points: list[dict], task: str, target: float) -> dict:
@@ -58,10 +107,12 @@ def rollout_curve_table(
     preset: BenchPreset,
     policy: str | None = None,
     against: dict[str, list[dict]] | None = None,
+    against_label: str | None = None,
 ) -> str:
     """Per task: one row per curve step with every phase as `rate [95% CI]`, then, for the curve
-    contender's curve (`policy` None), the budget line. With `against` (the curve contender's curve) a
-    compared policy's rows also give the two-sided Fisher p per phase against it at the same step."""
+    contender's curve (`policy` None), the budget line. With `against` (another policy's curve, named
+    `against_label`, by default the curve contender) a compared policy's rows also give the two-sided
+    Fisher p per phase against it at the same step."""
     if not curve:
         return "_No rollout-curve point finished._\n"
     lines = []
@@ -69,7 +120,9 @@ def rollout_curve_table(
         names = phase_names(task)
         reference = {p["step"]: p["rates"] for p in (against or {}).get(task, [])}
         p_column = (
-            f" Fisher p vs {preset.rollout_curve_contender} ({' / '.join(names)}) |" if reference else ""
+            f" Fisher p vs {against_label or preset.rollout_curve_contender} ({' / '.join(names)}) |"
+            if reference
+            else ""
         )
         lines += [
             f"| {TASK_LABELS[task]}: step | " + " | ".join(f"{n} %" for n in names) + " | n |" + p_column,
