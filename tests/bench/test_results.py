@@ -1,6 +1,8 @@
 """The held-out action error tables of results.md: ratios to ACT on the same demos, depth reliance and
 runs pooled over training seeds; the rollout-curve section."""
 
+import json
+
 import pytest
 
 from lerobot_focal.bench.presets import CPU
@@ -8,12 +10,14 @@ from lerobot_focal.bench.report import phase_rate
 from lerobot_focal.bench.results import (
     offline_table,
     pooled_seeds,
+    report_curves,
     rollout_curve_section,
     seed_table,
     shift_table,
 )
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
+from lerobot_focal.errors import UserError
 
 
 def _curve(l1: list[float], blanked: list[float | None]) -> dict:
@@ -124,3 +128,19 @@ def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_t
     md = "\n".join(rollout_curve_section(seeds_only, CPU, tmp_path / "seeds"))
     assert "_No rollout-curve point finished._" in md and "(`act` has no curve here)" in md
     assert "Fisher p vs act_seed2" in md and "pooled" not in md
+
+
+def test_curves_of_two_reports_are_merged_but_never_replaced(tmp_path):
+    first, second = tmp_path / "first.json", tmp_path / "second.json"
+    act, focal = _rollout_curve((2000, (5, 4, 2))), _rollout_curve((2000, (14, 14, 10)))
+    seed2 = _rollout_curve((2000, (6, 2, 1)))
+    first.write_text(
+        json.dumps({"preset": "cpu", "rollout_curve": act, "rollout_curve_compared": {"focal_cvae": focal}})
+    )
+    # A rebuilt work dir with only the second-seed pair: no curve of ACT's first seed.
+    second.write_text(
+        json.dumps({"preset": "cpu", "rollout_curve": {}, "rollout_curve_compared": {"act_seed2": seed2}})
+    )
+    assert report_curves([first, second]) == {"act": act, "focal_cvae": focal, "act_seed2": seed2}
+    with pytest.raises(UserError, match="'act' has a rollout curve in both .*first.json and .*first.json"):
+        report_curves([first, first])

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, get_preset, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
 from lerobot_focal.bench.verdict import (
     SIGNIFICANCE,
@@ -389,6 +389,30 @@ def rollout_curve_section(
         )
         md += ["![rollout curve](rollout_curve.png)", ""]
     return md
+
+
+def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
+    """{policy: {task: points}} of the rollout curves in several results.json files (`rollout_curve` and
+    `rollout_curve_compared`), e.g. a second-seed pair trained in another work dir beside the first. A
+    policy may have its curve in one report only, so that no curve is silently replaced by another's."""
+    curves: dict[str, dict[str, list[dict]]] = {}
+    origin: dict[str, Path] = {}
+    for report in reports:
+        results = json.loads(report.read_text())
+        found = {
+            get_preset(results["preset"]).rollout_curve_contender: results.get("rollout_curve") or {},
+            **results.get("rollout_curve_compared", {}),
+        }
+        for policy, curve in found.items():
+            if not curve:
+                continue
+            if policy in curves:
+                raise UserError(
+                    f"Policy {policy!r} has a rollout curve in both {origin[policy]} and {report}: expected "
+                    "each policy's curve in one report only (give the reports of disjoint runs)."
+                )
+            curves[policy], origin[policy] = curve, report
+    return curves
 
 
 def write_results(
