@@ -107,7 +107,8 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     focal_curve = results["rollout_curve_compared"]["focal_cvae"]["AlohaTransferCube-v0"]
     assert [p["step"] for p in focal_curve] == [2, 4]
     assert all(p["rates"]["touched"]["episodes"] == 1 for p in focal_curve)
-    assert "`focal_cvae` trained on the same demos" in markdown
+    assert "`focal_cvae` (Focal-CVAE (ours)) trained on the same demos" in markdown
+    assert "Fisher p against `act`:" in markdown and results["rollout_curve_pooled"] == {}  # one seed each
     assert {(c["rival"], c["scene"]) for c in results["comparisons"]} == {
         (r, s) for r in ("act", "act_depth") for s in ("normal", "background_color")
     }
