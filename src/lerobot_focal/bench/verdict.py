@@ -7,7 +7,7 @@ task's phases as `PhaseRate` dicts: successes, episodes, percent, 95% Wilson int
 
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import CONTENDERS
+from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate, phase_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
@@ -59,12 +59,14 @@ def pool_replicates(curves: dict[str, dict[str, list[dict]]]) -> dict[str, dict[
     replicates (`Contender.replicates`) have curves too: at the steps where all its seeds have a point,
     successes and episodes added per phase (a rate over seeds and episodes alike; the per-seed tables
     show how far the seeds differ)."""
+    groups: dict[str, list[str]] = {}
+    for label in curves:
+        groups.setdefault(replicated_contender(label), []).append(label)
     pooled: dict[str, dict[str, list[dict]]] = {}
-    for policy in curves:
-        seeds = [policy, *(n for n, c in CONTENDERS.items() if c.replicates == policy and n in curves)]
+    for policy, seeds in groups.items():
         if len(seeds) < 2:
             continue
-        for task in curves[policy]:
+        for task in curves[seeds[0]]:
             by_step = [{p["step"]: p["rates"] for p in curves[s].get(task, [])} for s in seeds]
             steps = sorted(set.intersection(*(set(b) for b in by_step)))
             if not steps:
