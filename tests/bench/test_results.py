@@ -144,3 +144,38 @@ def test_curves_of_two_reports_are_merged_but_never_replaced(tmp_path):
     assert report_curves([first, second]) == {"act": act, "focal_cvae": focal, "act_seed2": seed2}
     with pytest.raises(UserError, match="'act' has a rollout curve in both .*first.json and .*first.json"):
         report_curves([first, first])
+
+
+def test_a_report_is_never_replaced_by_one_from_an_emptier_work_dir(tmp_path, capsys):
+    """A committed report (its work dir gone) keeps its finished stages: writing it from another work dir
+    that lacks them is refused before anything runs, naming them; the producing work dir and
+    --overwrite-report still write."""
+    from lerobot_focal.scripts.bench import main
+
+    def work_dir(name: str, stages: list[str]) -> str:
+        work = tmp_path / name
+        work.mkdir()
+        (work / "status.json").write_text(json.dumps({s: {"status": "done", "seconds": 1.0} for s in stages}))
+        return str(work)
+
+    full = work_dir("full", ["record/transfer_cube/normal", "train/act/transfer_cube"])
+    rebuilt = work_dir("rebuilt", ["record/transfer_cube/normal"])
+    out = tmp_path / "report"
+
+    def bench(work: str, *extra: str) -> None:
+        main(["--preset", "cpu", "--report-only", "--work-dir", work, "--output", str(out), *extra])
+
+    bench(full)
+    written = (out / "results.json").read_bytes()
+    assert set(json.loads(written)["status"]) == {"record/transfer_cube/normal", "train/act/transfer_cube"}
+    bench(full)  # the same work dir only adds stages
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as refused:
+        bench(rebuilt)
+    assert refused.value.code == 2
+    message = capsys.readouterr().err
+    assert "1 finished stage(s) that this work dir has not finished (train/act/transfer_cube)" in message
+    assert "--overwrite-report" in message and "--output" in message
+    assert (out / "results.json").read_bytes() == written
+    bench(rebuilt, "--overwrite-report")
+    assert set(json.loads((out / "results.json").read_text())["status"]) == {"record/transfer_cube/normal"}

@@ -415,6 +415,34 @@ def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
     return curves
 
 
+def check_report_target(out: Path, status: dict, *, overwrite: bool = False) -> None:
+    """Refuse to replace a report in `out` that holds finished stages the work dir's `status` lacks.
+
+    A report folder may be committed (docs/benchmarks/<preset>) and its work dir long gone: rewriting it
+    from another, emptier work dir would silently drop those results. The same work dir only adds
+    stages, so resumed runs and `--report-only` pass.
+    """
+    existing = out / "results.json"
+    if overwrite or not existing.exists():
+        return
+    try:
+        old_status = json.loads(existing.read_text()).get("status", {})
+    except (json.JSONDecodeError, AttributeError) as error:
+        raise UserError(
+            f"{existing} is not a benchmark results.json ({error}); expected the JSON object this command "
+            "writes. Pass --output <another folder>, or --overwrite-report to replace it."
+        ) from error
+    done = {name for name, s in status.items() if s.get("status") == "done"}
+    lost = sorted(name for name, s in old_status.items() if s.get("status") == "done" and name not in done)
+    if lost:
+        shown = ", ".join(lost[:5]) + (f" and {len(lost) - 5} more" if len(lost) > 5 else "")
+        raise UserError(
+            f"{existing} holds {len(lost)} finished stage(s) that this work dir has not finished ({shown}); "
+            "writing the report there would lose them. Choose: the work dir that produced it (--work-dir), "
+            "a new folder (--output <folder>), or --overwrite-report to replace it."
+        )
+
+
 def write_results(
     preset: BenchPreset,
     work: Path,
@@ -426,13 +454,16 @@ def write_results(
     offline: dict | None = None,
     offline_shift: dict | None = None,
     pending: list[str] | None = None,
+    overwrite: bool = False,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path.
 
     `offline` is `offline.json` ({task: {run label: curve}}); results.json holds it as
     {run label: curve} for a one-task preset, as is for a preset of several tasks. `offline_shift`
-    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way.
+    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way. A report in `out`
+    with finished stages that `status` lacks is kept unless `overwrite` (see `check_report_target`).
     """
+    check_report_target(out, status, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
     pending = pending or []
     offline = {task: curves for task, curves in (offline or {}).items() if curves}

@@ -13,7 +13,9 @@ without depth: the learning curves), measures cost and the modality attention sh
 `results.json` and plots to `--output` (default `docs/benchmarks/<preset>`; for the smoke preset, whose
 numbers mean nothing, `<work dir>/report`). Work files (datasets, checkpoints, eval folders, logs,
 status.json) live in `--work-dir` (default `outputs/bench/<preset>`); started again with the same
-arguments it resumes from what is finished.
+arguments it resumes from what is finished. It refuses to write into a report folder whose results.json
+holds finished stages that the work dir lacks (a committed report built elsewhere) unless told
+`--overwrite-report`.
 """
 
 import argparse
@@ -29,7 +31,7 @@ from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
 from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
 from lerobot_focal.bench.presets import PRESETS, Run, get_preset
-from lerobot_focal.bench.results import pyplot, write_results
+from lerobot_focal.bench.results import check_report_target, pyplot, write_results
 from lerobot_focal.bench.runner import Benchmark, Stage
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -82,6 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--report-only",
         action="store_true",
         help="run nothing: write results.md/json from the stages finished so far (e.g. while a run goes on)",
+    )
+    parser.add_argument(
+        "--overwrite-report",
+        action="store_true",
+        help="replace a report in --output even if it holds finished stages this work dir lacks (refused "
+        "otherwise, so a committed report is never silently replaced by an emptier one)",
     )
     return parser
 
@@ -255,6 +263,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     work = args.work_dir or Path("outputs/bench") / preset.name
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
+    check_report_target(out, bench.status, overwrite=args.overwrite_report)  # now, not after hours of stages
     measurements_file = work / "measurements.json"
     offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
     stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
@@ -279,6 +288,7 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
         offline=offline,
         offline_shift=offline_shift,
         pending=pending,
+        overwrite=args.overwrite_report,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)
