@@ -11,6 +11,7 @@ from lerobot_focal.bench.offline import (
     FRAME_STRIDE,
     HeldoutFrames,
     action_l1,
+    action_l1_by_segment,
     batch_norms_on_batch_statistics,
     checkpoint_steps,
     heldout_action_l1,
@@ -55,8 +56,11 @@ def setup(tmp_path_factory):
     return root, train_dir, zero, trained
 
 
-def _hand_l1(checkpoint, root, *, blank_depth: bool, blank_rgb: bool = False) -> tuple[float, int]:
-    """preprocess -> predict -> masked mean |error|, one frame at a time; and the number of pads seen."""
+def _hand_l1(
+    checkpoint, root, *, blank_depth: bool, blank_rgb: bool = False, frame_range: tuple[int, int] = (0, 10**9)
+) -> tuple[float, int]:
+    """preprocess -> predict -> masked mean |error|, one frame at a time (those whose frame_index is in
+    [start, end)); and the number of pads seen."""
     policy, pre, _ = load_checkpoint(checkpoint)
     chunk = policy.config.chunk_size
     ds = LeRobotDataset(
@@ -65,6 +69,8 @@ def _hand_l1(checkpoint, root, *, blank_depth: bool, blank_rgb: bool = False) ->
     total, count, pads = 0.0, 0, 0
     with torch.no_grad():
         for i in range(0, len(ds), FRAME_STRIDE):
+            if not frame_range[0] <= int(ds[i]["frame_index"]) < frame_range[1]:
+                continue
             batch = {k: v.unsqueeze(0) for k, v in ds[i].items() if isinstance(v, torch.Tensor)}
             if blank_depth:
                 batch["observation.images.top_depth"] = torch.zeros_like(
@@ -97,6 +103,24 @@ def test_heldout_l1_equals_a_hand_computation(setup):
     assert no_rgb == pytest.approx(expected, rel=1e-5)
     # A random tiny trunk barely reads colour, but it does (0.9037 against 0.9044 when written).
     assert abs(no_rgb - values[False]) > 1e-5 and abs(no_rgb - values[True]) > 1e-5
+
+
+def test_segment_l1_is_the_l1_of_the_frames_inside_each_segment(setup):
+    """Each segment against the hand computation over its frames (frame_index 0, 5 | 10, 15 of both
+    episodes; the late ones carry the padded chunks), a segment with no scored frame is None, and the
+    whole-episode segment is the overall figure."""
+    root, _, _, trained = setup
+    policy, pre, _ = load_checkpoint(trained)
+    frames = load_heldout_frames(root, policy.config, batch_size=3)
+    segments = {"early": (0, 10), "late": (10, FRAMES), "after": (FRAMES, 2 * FRAMES), "all": (0, FRAMES)}
+    for blank in (False, True):
+        got = action_l1_by_segment(policy, pre, frames, segments, blank_depth=blank)
+        for name in ("early", "late"):
+            expected, _ = _hand_l1(trained, root, blank_depth=blank, frame_range=segments[name])
+            assert got[name] == pytest.approx(expected, rel=1e-5), (name, blank)
+        assert got["after"] is None
+        assert got["all"] == pytest.approx(action_l1(policy, pre, frames, blank_depth=blank), rel=1e-9)
+        assert got["early"] != pytest.approx(got["late"], rel=1e-3)
 
 
 def test_zero_action_head_gives_the_mean_normalised_target(setup):

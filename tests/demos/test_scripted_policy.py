@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lerobot_focal.demos.rollout import EPISODE_LENGTH, SUCCESS_REWARD, DemoGenerator, get_task_spec
-from lerobot_focal.demos.scripted_policy import CUBE_REST_Z, transfer_cube_waypoints
+from lerobot_focal.demos.scripted_policy import CUBE_REST_Z, TRANSFER_CUBE_SEGMENTS, transfer_cube_waypoints
 from lerobot_focal.demos.waypoints import validate_trajectory
 
 
@@ -30,6 +30,28 @@ def test_transfer_cube_grasps_the_resting_cube():
     assert grasp.xyz[:2] == pytest.approx((0.1, 0.45))
     assert grasp.xyz[2] < CUBE_REST_Z  # below the cube centre, above the table
     assert grasp.xyz[2] > 0.0
+
+
+def test_transfer_cube_segments_tile_the_episode_at_the_right_arms_waypoints():
+    """The segments cover 0-400 without gap; "reach"/"grasp" are the only ones whose targets move with the
+    cube, and "grasp" is the gripper closing on it."""
+    bounds = list(TRANSFER_CUBE_SEGMENTS.values())
+    assert bounds[0][0] == 0 and bounds[-1][1] == EPISODE_LENGTH
+    assert all(a[1] == b[0] for a, b in zip(bounds, bounds[1:], strict=False))
+    pose = np.array([0.3, 0.5, 0.3, 1, 0, 0, 0])
+    right = {
+        shift: transfer_cube_waypoints(
+            init_left=-pose, init_right=pose, cube_pose=np.array([*cube, 1, 0, 0, 0])
+        )[1]
+        for shift, cube in (("a", (0.1, 0.45, 0.05)), ("b", (0.0, 0.6, 0.05)))
+    }
+    times = [wp.t for wp in right["a"]]
+    assert {start for start, _ in bounds} <= {*times, 0} and {end for _, end in bounds} <= set(times)
+    moved = {wp.t for wp, other in zip(right["a"], right["b"], strict=True) if wp.xyz != other.xyz}
+    assert moved == {90, 130, 170}  # waypoints inside reach (90, 130) and grasp's end (170)
+    start, end = TRANSFER_CUBE_SEGMENTS["grasp"]
+    by_t = {wp.t: wp for wp in right["a"]}
+    assert by_t[start].gripper == 1.0 and by_t[end].gripper == 0.0
 
 
 @pytest.mark.parametrize("task", ["transfer_cube", "insertion"])

@@ -132,6 +132,15 @@ def batch_norms_on_batch_statistics(policy: torch.nn.Module) -> Iterator[int]:
                 getattr(m, name).copy_(value)
 
 
+def _blanked_keys(frames: HeldoutFrames, blank_depth: bool, blank_rgb: bool) -> list[str]:
+    blanked = []
+    if blank_depth:
+        blanked += _streams(frames, depth=True, flag="blank_depth")
+    if blank_rgb:
+        blanked += _streams(frames, depth=False, flag="blank_rgb")
+    return blanked
+
+
 @torch.no_grad()
 def action_l1(
     policy,
@@ -143,14 +152,38 @@ def action_l1(
     batch_statistics: bool = False,
 ) -> float:
     """Normalised action L1 of `policy` over `frames` (see the module docstring)."""
-    blanked = []
-    if blank_depth:
-        blanked += _streams(frames, depth=True, flag="blank_depth")
-    if blank_rgb:
-        blanked += _streams(frames, depth=False, flag="blank_rgb")
+    blanked = _blanked_keys(frames, blank_depth, blank_rgb)
     policy.eval()
     with batch_norms_on_batch_statistics(policy) if batch_statistics else nullcontext():
-        return _summed_l1(policy, preprocessor, frames, blanked)
+        _, sums, counts = _frame_errors(policy, preprocessor, frames, blanked)
+    if counts.sum() == 0:
+        raise ValueError("No non-padded action to score.")
+    return float(sums.sum() / counts.sum())
+
+
+@torch.no_grad()
+def action_l1_by_segment(
+    policy,
+    preprocessor,
+    frames: HeldoutFrames,
+    segments: dict[str, tuple[int, int]],
+    *,
+    blank_depth: bool = False,
+    blank_rgb: bool = False,
+) -> dict[str, float | None]:
+    """`action_l1` over the scored frames whose episode `frame_index` lies in each [start, end) segment
+    (e.g. the phases of a scripted demo); None for a segment with no scored frame. The chunk-wide L1 is
+    dominated by the long stretches a state-following policy gets right; this shows the short ones (the
+    grasp) where it must see the object."""
+    blanked = _blanked_keys(frames, blank_depth, blank_rgb)
+    policy.eval()
+    frame_index, sums, counts = _frame_errors(policy, preprocessor, frames, blanked)
+    result: dict[str, float | None] = {}
+    for name, (start, end) in segments.items():
+        inside = (frame_index >= start) & (frame_index < end)
+        count = counts[inside].sum()
+        result[name] = float(sums[inside].sum() / count) if count > 0 else None
+    return result
 
 
 def _streams(frames: HeldoutFrames, *, depth: bool, flag: str) -> list[str]:
@@ -161,13 +194,18 @@ def _streams(frames: HeldoutFrames, *, depth: bool, flag: str) -> list[str]:
     return keys
 
 
-def _summed_l1(policy, preprocessor, frames: HeldoutFrames, blanked: list[str]) -> float:
-    total, count = 0.0, 0
+def _frame_errors(
+    policy, preprocessor, frames: HeldoutFrames, blanked: list[str]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per scored frame: its episode frame_index, the summed |error| over its non-padded chunk entries and
+    their number (three (frames,) arrays)."""
+    indices, sums, counts = [], [], []
     for raw in frames.batches:
         batch = _to_float(raw, frames.camera_keys)
         for key in blanked:
             # 0: "no measurement" for depth (mm or the depth-as-RGB code), a black frame for colour.
             batch[key] = torch.zeros_like(batch[key])
+        indices.append(raw["frame_index"].reshape(-1).numpy())
         batch = preprocessor(batch)
         predicted = policy.predict_action_chunk(batch)
         target, valid = batch["action"], ~batch["action_is_pad"]
@@ -175,12 +213,10 @@ def _summed_l1(policy, preprocessor, frames: HeldoutFrames, blanked: list[str]) 
             raise ValueError(
                 f"Predicted chunk {tuple(predicted.shape)} does not match the target {tuple(target.shape)}."
             )
-        err = (predicted - target).abs()[valid]  # (valid entries, action_dim)
-        total += float(err.double().sum())
-        count += err.numel()
-    if count == 0:
-        raise ValueError("No non-padded action to score.")
-    return total / count
+        err = (predicted - target).abs().double() * valid.unsqueeze(-1)  # (b, chunk, action_dim), pads 0
+        sums.append(err.sum(dim=(1, 2)).numpy())
+        counts.append((valid.sum(dim=1) * target.shape[-1]).numpy())
+    return np.concatenate(indices), np.concatenate(sums), np.concatenate(counts)
 
 
 def heldout_action_l1(

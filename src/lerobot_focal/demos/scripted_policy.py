@@ -39,6 +39,15 @@ LEFT_MEET_OFFSET = (-0.1, 0.0, -0.02)  # left gripper waits 10 cm to the left, 2
 LEFT_GRASP_OFFSET = (0.02, 0.0, -0.02)  # left gripper closes 2 cm past the meet point, onto the cube
 RIGHT_PRE_MEET_OFFSET = (0.05, 0.0, 0.0)
 RIGHT_RETREAT_OFFSET = (0.1, 0.0, 0.0)
+# A transfer-cube demo cut at the right arm's waypoints, [start, end) in steps: only "reach" and "grasp"
+# depend on where the cube lies (what a camera must see); from "carry" on, every target is a fixed point.
+TRANSFER_CUBE_SEGMENTS = {
+    "reach": (0, 130),  # above the cube, then down around it
+    "grasp": (130, 170),  # close on it
+    "carry": (170, 220),  # lift it to the meet point
+    "handover": (220, 310),  # hold it there until the left gripper has it
+    "retreat": (310, 400),
+}
 
 # Insertion.
 INSERTION_APPROACH_HEIGHT = 0.08
