@@ -129,7 +129,9 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
         "| 20 / 20 | touched: focal_cvae better; lifted: focal_cvae better; transferred: focal_cvae better |"
     )
     assert table[4].endswith("| no phase differs (data cannot tell) |")  # dim: 1 vs 0 of 20
-    assert "transferred 60 vs 10 (p=0.00)" in table[2]
+    assert "transferred 60 vs 10 (p=0.0022)" in table[2] and "(p=1)" in table[4]
+    tiny = {**cells[0], "phases": {"transferred": {**normal["transferred"], "p": 7.8e-13}}}
+    assert "transferred 60 vs 10 (p<0.001)" in comparison_table([tiny])  # not "p=0.00"
 
     # Every contender is compared with the rivals it names: the colour-jitter run with the ACT trained
     # with the same augmentation, then plain ACT; the plain rows as before.

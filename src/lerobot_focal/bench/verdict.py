@@ -219,6 +219,11 @@ def compare_with_rivals(rows: list[dict]) -> list[dict]:
     return [cell for name, rivals in rival_pairings().items() for cell in compare_cells(rows, name, rivals)]
 
 
+def _p_text(p: float) -> str:
+    """Two significant digits, so a small p does not print as 0.00."""
+    return "p<0.001" if p < 0.001 else f"p={p:.2g}"
+
+
 def comparison_table(cells: list[dict]) -> str:
     """One row per (contender, rival, scene, task): each phase as `contender % vs rival % (p)`, and a
     verdict: which phases differ at p < SIGNIFICANCE, in whose favour, or that the data cannot tell."""
@@ -230,7 +235,7 @@ def comparison_table(cells: list[dict]) -> str:
     ]
     for cell in cells:
         phases = "; ".join(
-            f"{name} {v['contender']:.0f} vs {v['rival']:.0f} (p={v['p']:.2f})"
+            f"{name} {v['contender']:.0f} vs {v['rival']:.0f} ({_p_text(v['p'])})"
             for name, v in cell["phases"].items()
         )
         differ = [
