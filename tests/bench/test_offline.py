@@ -69,9 +69,10 @@ def _hand_l1(
     total, count, pads = 0.0, 0, 0
     with torch.no_grad():
         for i in range(0, len(ds), FRAME_STRIDE):
-            if not frame_range[0] <= int(ds[i]["frame_index"]) < frame_range[1]:
+            item = ds[i]
+            if not frame_range[0] <= int(item["frame_index"]) < frame_range[1]:
                 continue
-            batch = {k: v.unsqueeze(0) for k, v in ds[i].items() if isinstance(v, torch.Tensor)}
+            batch = {k: v.unsqueeze(0) for k, v in item.items() if isinstance(v, torch.Tensor)}
             if blank_depth:
                 batch["observation.images.top_depth"] = torch.zeros_like(
                     batch["observation.images.top_depth"]

@@ -454,16 +454,14 @@ def write_results(
     offline: dict | None = None,
     offline_shift: dict | None = None,
     pending: list[str] | None = None,
-    overwrite: bool = False,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path.
 
     `offline` is `offline.json` ({task: {run label: curve}}); results.json holds it as
     {run label: curve} for a one-task preset, as is for a preset of several tasks. `offline_shift`
-    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way. A report in `out`
-    with finished stages that `status` lacks is kept unless `overwrite` (see `check_report_target`).
+    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way. It replaces what
+    `out` holds: callers check it first with `check_report_target`.
     """
-    check_report_target(out, status, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
     pending = pending or []
     offline = {task: curves for task, curves in (offline or {}).items() if curves}

@@ -288,7 +288,6 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
         offline=offline,
         offline_shift=offline_shift,
         pending=pending,
-        overwrite=args.overwrite_report,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)
