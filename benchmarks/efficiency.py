@@ -13,6 +13,13 @@ saliency sites, depth path: `lerobot_focal.bench.contenders`), at its image size
 --height/--width) are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
 `--train-step` adds the median forward + backward + AdamW step at the training batch size.
 
+Trained checkpoints instead, side by side in one run (the bench's Table 7 measurement for checkpoints
+that several benchmark runs left behind), with ratios against the one named `--reference`:
+
+    python benchmarks/efficiency.py --train-step --reference act_depth --checkpoints \
+        act=<work>/train/act@background_color/AlohaTransferCube-v0/checkpoints/008000/pretrained_model \
+        act_depth=<...>/act_depth/... focal_cvae=<...>/focal_cvae@background_color/...
+
 How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter plus our
 grid_sample formula, median
 latency of `predict_action_chunk` at batch 1 on the CPU after a warm-up call). Inputs are random tensors
@@ -32,6 +39,7 @@ from lerobot.policies.act.modeling_act import ACTPolicy
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.efficiency import inference_cost, train_step_time
+from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.presets import PRESETS, get_preset
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
@@ -90,16 +98,30 @@ def measure(contender: Contender, repeats: int, train_batch: int | None) -> dict
     return cost
 
 
+def load_checkpoints(items: list[str]) -> list[Contender]:
+    """NAME=PATH items (PATH a `pretrained_model` folder) as contenders, loaded as lerobot-eval does."""
+    contenders = []
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not (sep and name and Path(path, "config.json").is_file()):
+            raise SystemExit(
+                f"--checkpoints takes NAME=PATH items, PATH a pretrained_model folder with a config.json. "
+                f"Got {item!r}."
+            )
+        contenders.append(Contender(name, load_checkpoint(Path(path))[0].eval()))
+    return contenders
+
+
 def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) -> str:
     ref = rows[reference]
     train = all("train_step_s" in r for r in rows.values())
     header = (
-        "| contender | params (M) | GFLOPs | latency (ms) | FLOPs vs ACT + depth | latency vs ACT + depth |"
+        f"| contender | params (M) | GFLOPs | latency (ms) | FLOPs vs {reference} | latency vs {reference} |"
     )
     lines = [
         f"### {title}",
         "",
-        header + (" train step (s) | train step vs ACT + depth |" if train else ""),
+        header + (f" train step (s) | train step vs {reference} |" if train else ""),
         "|---|---|---|---|---|---|" + ("---|---|" if train else ""),
     ]
     for name, r in rows.items():
@@ -152,6 +174,16 @@ def main() -> None:
         metavar="FIELD=VALUE",
         help="override a FocalCVAEConfig field, e.g. --focal-override depth_downsample=1 (JSON values)",
     )
+    parser.add_argument(
+        "--checkpoints",
+        nargs="+",
+        default=None,
+        metavar="NAME=PATH",
+        help="measure these trained checkpoints (pretrained_model folders) instead of fresh contenders",
+    )
+    parser.add_argument(
+        "--reference", default=None, help="with --checkpoints: the NAME the ratios are taken against"
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -183,6 +215,18 @@ def main() -> None:
         + (f", train step at batch {train_batch}" if train_batch else "")
     )
     tables = []
+    if args.checkpoints:
+        contenders = load_checkpoints(args.checkpoints)
+        names = [c.name for c in contenders]
+        reference = args.reference or names[0]
+        if reference not in names:
+            raise SystemExit(f"--reference must be one of the checkpoint names {names}. Got {reference!r}.")
+        rows = {c.name: measure(c, args.repeats, train_batch) for c in contenders}
+        for name, row in rows.items():
+            print(f"  {name}: {row}", flush=True)
+        results["checkpoints"] = rows
+        tables.append(format_table("Trained checkpoints", rows, reference))
+        sizes = []  # the checkpoints fix their own input size
     for height, width in sizes:
         for cameras in args.cameras:
             rows = {}

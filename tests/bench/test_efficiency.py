@@ -59,3 +59,42 @@ def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
     assert "train step vs ACT + depth" in proc.stdout and "64x96" in proc.stdout
     bad = subprocess.run([sys.executable, str(script), "--sizes", "120by160"], capture_output=True, text=True)
     assert bad.returncode != 0 and "HEIGHTxWIDTH" in bad.stderr
+
+
+@pytest.mark.slow
+def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path):
+    """`--checkpoints NAME=PATH`: saved policies loaded as lerobot-eval loads them, measured in one run,
+    with ratios against `--reference`; an RGB-D checkpoint costs more than the same model without depth."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from lerobot_focal.policy.processor_focal_cvae import make_focal_cvae_pre_post_processors
+
+    paths = {}
+    for name, depth in (("rgbd", True), ("rgb", False)):
+        config = make_config(depth=depth)
+        paths[name] = tmp_path / name / "pretrained_model"
+        FocalCVAEPolicy(config).save_pretrained(paths[name])
+        for processor in make_focal_cvae_pre_post_processors(config, dataset_stats=None):
+            processor.save_pretrained(paths[name])
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "efficiency.py"
+    out = tmp_path / "cost.json"
+    cmd = [sys.executable, str(script), "--checkpoints", *(f"{n}={p}" for n, p in paths.items())]
+    cmd += ["--reference", "rgb", "--repeats", "1", "--train-step", "--threads", "1", "--json", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = json.loads(out.read_text())["checkpoints"]
+    assert list(rows) == ["rgbd", "rgb"]
+    assert all(r["latency_ms"] > 0 and r["train_step_s"] > 0 for r in rows.values())
+    assert (
+        rows["rgbd"]["gflops"] > rows["rgb"]["gflops"] and rows["rgbd"]["params_m"] > rows["rgb"]["params_m"]
+    )
+    assert "latency vs rgb" in proc.stdout and "| rgb | " in proc.stdout
+    bad = subprocess.run([*cmd[:2], "--checkpoints", f"x={tmp_path}"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "NAME=PATH items" in bad.stderr
+    wrong = subprocess.run([*cmd[:4], "--reference", "act"], capture_output=True, text=True)
+    assert (
+        wrong.returncode != 0 and "--reference must be one of the checkpoint names ['rgbd']" in wrong.stderr
+    )

@@ -2,6 +2,7 @@
 runs pooled over training seeds; the rollout-curve section."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -179,3 +180,71 @@ def test_a_report_is_never_replaced_by_one_from_an_emptier_work_dir(tmp_path, ca
     assert (out / "results.json").read_bytes() == written
     bench(rebuilt, "--overwrite-report")
     assert set(json.loads((out / "results.json").read_text())["status"]) == {"record/transfer_cube/normal"}
+
+
+def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, capsys):
+    """`--include-report`: a new work dir's stages join a committed report's in one results.json; the
+    report's finished stages count as finished (not pending), its rows, curves and costs fill in what the
+    new work dir lacks and are marked with where they come from; the new work dir's own results win."""
+    from lerobot_focal.scripts.bench import main
+    from tests.scripts.test_report import write_eval_info
+
+    def work_dir(name: str, runs: dict[str, list[float]], l1: dict[str, float], cost: dict) -> Path:
+        work = tmp_path / name
+        for label, rewards in runs.items():
+            write_eval_info(work / "eval" / label / "AlohaTransferCube-v0" / "normal", rewards)
+        stages = ["record/transfer_cube/normal"]
+        stages += [
+            f"{k}/{label}/transfer_cube{s}" for label in runs for k, s in (("train", ""), ("eval", "/normal"))
+        ]
+        (work / "status.json").write_text(
+            json.dumps({s: {"status": "done", "seconds": 60.0} for s in stages})
+        )
+        curves = {label: _curve([v, v / 2], [None, None]) for label, v in l1.items()}
+        (work / "offline.json").write_text(json.dumps({"transfer_cube": curves}))
+        (work / "measurements.json").write_text(json.dumps({"cost": cost}))
+        return work
+
+    cost = {"params_m": 15.0, "gflops": 1.5, "latency_ms": 30.0, "train_step_s": 0.5}
+    lost = work_dir("lost", {"act": [4, 4, 4, 0]}, {"act": 0.2, "focal_cvae": 0.3}, {"act": cost})
+    new = work_dir("new", {"act_depth": [4, 0, 0, 0]}, {"act_depth": 0.25, "focal_cvae": 0.1}, {})
+    committed = tmp_path / "committed"
+
+    def bench(work: Path, *extra: str) -> int:
+        args = ["--preset", "cpu", "--report-only", "--work-dir", str(work), "--output", str(committed)]
+        return main([*args, *extra])
+
+    bench(lost)
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # without it, the committed report would lose the lost work dir's stages
+        bench(new)
+    assert bench(new, "--include-report", str(committed)) == 0
+    results = json.loads((committed / "results.json").read_text())
+    report_json = str(committed / "results.json")
+    assert results["included_reports"] == [report_json]
+    assert results["status"]["train/act/transfer_cube"]["from"] == report_json
+    assert "from" not in results["status"]["train/act_depth/transfer_cube"]
+    assert not {"train/act/transfer_cube", "train/act_depth/transfer_cube"} & set(results["pending"])
+    assert "train/focal_cvae/transfer_cube" in results["pending"]
+    rates = {r["policy"]: r["tasks"]["AlohaTransferCube-v0"]["transferred"] for r in results["phase_success"]}
+    assert {p: (r["successes"], r["episodes"]) for p, r in rates.items()} == {
+        "act": (3, 4),
+        "act_depth": (1, 4),
+    }
+    offline = results["offline"]
+    assert offline["act"]["action_l1"] == [0.2, 0.1] and offline["act_depth"]["action_l1"] == [0.25, 0.125]
+    assert offline["focal_cvae"]["action_l1"] == [0.1, 0.05]  # the new work dir's curve, not the report's
+    assert results["measurements"]["cost"]["act"] == {**cost, "measured_in": report_json}
+    markdown = (committed / "results.md").read_text()
+    assert f"- 2 finished stage(s) taken from `{report_json}`" in markdown
+    assert f"act in `{report_json}`" in markdown
+    # Including it again adds nothing twice: the marks keep the first report's path.
+    assert bench(new, "--include-report", str(committed)) == 0
+    assert json.loads((committed / "results.json").read_text())["phase_success"] == results["phase_success"]
+
+    smoke = tmp_path / "smoke.json"
+    smoke.write_text(json.dumps({"preset": "smoke", "status": {}}))
+    with pytest.raises(SystemExit) as refused:
+        bench(new, "--include-report", str(smoke))
+    assert refused.value.code == 2
+    assert "is a report of preset 'smoke'; expected one of 'cpu'" in capsys.readouterr().err

@@ -76,6 +76,13 @@ def efficiency_table(costs: dict[str, dict]) -> str:
             f"| {name} | {CONTENDERS[name].paper_row} | {c['params_m']:.1f} | {c['gflops']:.2f} | "
             f"{c['latency_ms']:.0f} | {c['train_step_s']:.2f} | {ratio_f} | {ratio_l} |"
         )
+    elsewhere = {name: c["measured_in"] for name, c in costs.items() if c.get("measured_in")}
+    if elsewhere:
+        lines += [
+            "",
+            "Measured in an earlier run, not beside the others (times compare only on the same machine "
+            "load): " + "; ".join(f"{name} in `{path}`" for name, path in elsewhere.items()) + ".",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -415,6 +422,90 @@ def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
     return curves
 
 
+def load_included_reports(paths: list[Path], preset: BenchPreset) -> list[dict]:
+    """The results.json of earlier runs of `preset` (each a report folder or its results.json), with their
+    path under "path", for a report that continues them from another work dir (`--include-report`)."""
+    included = []
+    for given in paths:
+        path = given / "results.json" if given.is_dir() else given
+        if not path.is_file():
+            raise UserError(
+                f"--include-report {given}: expected a report folder or its results.json; found none."
+            )
+        try:
+            results = json.loads(path.read_text())
+            found = results["preset"]
+        except (json.JSONDecodeError, KeyError, TypeError) as error:
+            raise UserError(
+                f"--include-report {path} is not a benchmark results.json ({error}); expected the JSON object "
+                "lerobot-focal-bench writes."
+            ) from error
+        if found != preset.name:
+            raise UserError(
+                f"--include-report {path} is a report of preset {found!r}; expected one of {preset.name!r} "
+                "(only the same demonstrations, budget and seeds can share a table)."
+            )
+        included.append({**results, "path": str(path)})
+    return included
+
+
+def merged_status(status: dict, included: list[dict]) -> dict:
+    """The work dir's stage status with the stages finished in `included` reports that it has not finished,
+    each marked with the report it comes from ("from"); earlier reports first, the work dir wins."""
+    merged = dict(status)
+    for report in included:
+        for name, stage in report.get("status", {}).items():
+            if stage.get("status") == "done" and merged.get(name, {}).get("status") != "done":
+                merged[name] = {**stage, "from": stage.get("from", report["path"])}
+    return merged
+
+
+def _merge_included(
+    preset: BenchPreset,
+    included: list[dict],
+    rows: list[dict],
+    rollout_curves: dict,
+    measurements: dict,
+    offline: dict,
+    offline_shift: dict,
+) -> None:
+    """Fill in, in place, what the work dir lacks from the `included` reports: phase rows per (policy,
+    scene), rollout curves and held-out curves per run label, costs per contender (marked with the report
+    they were measured in) and attention episodes per scene. The work dir's own results always win."""
+
+    def per_task(held: dict) -> dict:  # results.json holds one task's curves unwrapped
+        return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
+
+    have = {(r["policy"], r["scene"]) for r in rows}
+    for report in included:
+        for row in report.get("phase_success", []):
+            if (row["policy"], row["scene"]) not in have:
+                rows.append(row)
+                have.add((row["policy"], row["scene"]))
+        found = {preset.rollout_curve_contender: report.get("rollout_curve") or {}}
+        found.update(report.get("rollout_curve_compared", {}))
+        for policy, curve in found.items():
+            if curve and policy not in rollout_curves:
+                rollout_curves[policy] = curve
+        for mine, theirs in (
+            (offline, report.get("offline", {})),
+            (offline_shift, report.get("offline_shift", {})),
+        ):
+            for task, curves in per_task(theirs).items():
+                for label, curve in curves.items():
+                    mine.setdefault(task, {}).setdefault(label, curve)
+        held = report.get("measurements", {})
+        for contender, cost in held.get("cost", {}).items():
+            measurements.setdefault("cost", {}).setdefault(
+                contender, {**cost, "measured_in": cost.get("measured_in", report["path"])}
+            )
+        scenes = {e["scene"] for e in measurements.get("attention", [])}
+        measurements.setdefault("attention", []).extend(
+            e for e in held.get("attention", []) if e["scene"] not in scenes
+        )
+    rows.sort(key=lambda r: (r["policy"], SCENES.index(r["scene"])))
+
+
 def check_report_target(out: Path, status: dict, *, overwrite: bool = False) -> None:
     """Refuse to replace a report in `out` that holds finished stages the work dir's `status` lacks.
 
@@ -454,22 +545,32 @@ def write_results(
     offline: dict | None = None,
     offline_shift: dict | None = None,
     pending: list[str] | None = None,
+    included: list[dict] | None = None,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path.
 
     `offline` is `offline.json` ({task: {run label: curve}}); results.json holds it as
     {run label: curve} for a one-task preset, as is for a preset of several tasks. `offline_shift`
-    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way. It replaces what
-    `out` holds: callers check it first with `check_report_target`.
+    ({task: {run label: {scene: curve}}}, `offline_shift.json`) is held the same way. `included`
+    (`load_included_reports`) fills in what the work dir lacks from reports of earlier runs of the preset;
+    `status` is then `merged_status`. It replaces what `out` holds: callers check it first with
+    `check_report_target`.
     """
     out.mkdir(parents=True, exist_ok=True)
     pending = pending or []
-    offline = {task: curves for task, curves in (offline or {}).items() if curves}
+    included = included or []
+    offline = {task: dict(curves) for task, curves in (offline or {}).items() if curves}
+    offline_shift = {task: dict(curves) for task, curves in (offline_shift or {}).items()}
+    measurements = {**measurements, "cost": dict(measurements.get("cost", {}))}
+    measurements["attention"] = list(measurements.get("attention", []))
     # Finished evaluations only: <label>/<task>/<scene>/eval_info.json (not .partial or .failed-* folders).
     finished = [
         p.parent for p in sorted((work / "eval").glob("*/*/*/eval_info.json")) if p.parent.name in SCENES
     ]
     rows = build_report(finished) if finished else []
+    rollout_curves = read_rollout_curves(work, preset)
+    _merge_included(preset, included, rows, rollout_curves, measurements, offline, offline_shift)
+    from_reports = {r["path"]: sum(s.get("from") == r["path"] for s in status.values()) for r in included}
     wall_s = sum(s.get("seconds", 0) for s in status.values())
     failed = {n: s for n, s in status.items() if s.get("status") in ("failed", "skipped")}
     md = [
@@ -480,6 +581,10 @@ def write_results(
         f"- command: `{command}`",
         f"- machine: {machine_description()}",
         f"- stage time (sum of all stages, across sittings): {wall_s / 60:.1f} min",
+        *(
+            f"- {n} finished stage(s) taken from `{path}` (an earlier run of this preset in another work dir)"
+            for path, n in from_reports.items()
+        ),
         f"- data: {preset.num_demos} scripted demos per task and training scene, {preset.height}x{preset.width} top "
         f"camera RGB-D; {preset.steps} training steps at batch {preset.batch_size} for every contender; "
         f"{preset.eval_episodes} evaluation episodes per cell (seeds from 100000), episodes of "
@@ -510,7 +615,6 @@ def write_results(
             "",
             comparison_table(cells),
         ]
-    rollout_curves = read_rollout_curves(work, preset)
     if preset.rollout_curve_steps:
         md += rollout_curve_section(rollout_curves, preset, out)
     ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
@@ -617,7 +721,7 @@ def write_results(
                 },
                 "measurements": measurements,
                 "offline": offline if len(preset.tasks) > 1 else next(iter(offline.values()), {}),
-                "offline_shift": offline_shift or {}
+                "offline_shift": offline_shift
                 if len(preset.tasks) > 1
                 else next(iter((offline_shift or {}).values()), {}),
                 "offline_seeds": {task: pooled_seeds(curves) for task, curves in offline.items()}
@@ -625,6 +729,7 @@ def write_results(
                 else pooled_seeds(next(iter(offline.values()), {})),
                 "status": status,
                 "pending": list(pending),
+                "included_reports": [r["path"] for r in included],
             },
             indent=2,
         )

@@ -15,7 +15,8 @@ numbers mean nothing, `<work dir>/report`). Work files (datasets, checkpoints, e
 status.json) live in `--work-dir` (default `outputs/bench/<preset>`); started again with the same
 arguments it resumes from what is finished. It refuses to write into a report folder whose results.json
 holds finished stages that the work dir lacks (a committed report built elsewhere) unless told
-`--overwrite-report`.
+`--overwrite-report`; `--include-report <that report>` continues it instead: a run in a new work dir adds
+its stages to the earlier report's, which fill in what the new work dir lacks.
 """
 
 import argparse
@@ -31,7 +32,13 @@ from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
 from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
 from lerobot_focal.bench.presets import PRESETS, Run, get_preset
-from lerobot_focal.bench.results import check_report_target, pyplot, write_results
+from lerobot_focal.bench.results import (
+    check_report_target,
+    load_included_reports,
+    merged_status,
+    pyplot,
+    write_results,
+)
 from lerobot_focal.bench.runner import Benchmark, Stage
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -84,6 +91,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--report-only",
         action="store_true",
         help="run nothing: write results.md/json from the stages finished so far (e.g. while a run goes on)",
+    )
+    parser.add_argument(
+        "--include-report",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="REPORT",
+        help="a report (folder or results.json) of an earlier run of this preset in another work dir: its "
+        "finished stages count as finished and its results fill in what this work dir lacks (repeatable; "
+        "this work dir's own results win)",
     )
     parser.add_argument(
         "--overwrite-report",
@@ -263,7 +280,9 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     work = args.work_dir or Path("outputs/bench") / preset.name
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
-    check_report_target(out, bench.status, overwrite=args.overwrite_report)  # now, not after hours of stages
+    included = load_included_reports(args.include_report, preset)
+    # Now, not after hours of stages.
+    check_report_target(out, merged_status(bench.status, included), overwrite=args.overwrite_report)
     measurements_file = work / "measurements.json"
     offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
     stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
@@ -273,7 +292,8 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
         bench.execute(stages, only=args.only)
-    pending = [stage.name for stage in stages if not stage.done()]
+    status = merged_status(bench.status, included)
+    pending = [s.name for s in stages if not s.done() and status.get(s.name, {}).get("status") != "done"]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
     offline = json.loads(offline_file.read_text()) if offline_file.exists() else {}
     offline_shift = json.loads(shift_file.read_text()) if shift_file.exists() else {}
@@ -283,11 +303,12 @@ def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
         work,
         out,
         command=command,
-        status=bench.status,
+        status=status,
         measurements=measurements,
         offline=offline,
         offline_shift=offline_shift,
         pending=pending,
+        included=included,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this sitting: %.1f min)", path, (time.time() - start) / 60)
