@@ -208,6 +208,8 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
     cost = {"params_m": 15.0, "gflops": 1.5, "latency_ms": 30.0, "train_step_s": 0.5}
     lost = work_dir("lost", {"act": [4, 4, 4, 0]}, {"act": 0.2, "focal_cvae": 0.3}, {"act": cost})
     new = work_dir("new", {"act_depth": [4, 0, 0, 0]}, {"act_depth": 0.25, "focal_cvae": 0.1}, {})
+    # The lost work dir also held an older training of act_depth, which the new one trains again.
+    write_eval_info(lost / "eval" / "act_depth" / "AlohaTransferCube-v0" / "dim", [4, 4, 4, 4])
     committed = tmp_path / "committed"
 
     def bench(work: Path, *extra: str) -> int:
@@ -227,6 +229,11 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
     assert not {"train/act/transfer_cube", "train/act_depth/transfer_cube"} & set(results["pending"])
     assert "train/focal_cvae/transfer_cube" in results["pending"]
     rates = {r["policy"]: r["tasks"]["AlohaTransferCube-v0"]["transferred"] for r in results["phase_success"]}
+    # act_depth's rows are the new work dir's only: none of the older training's (its dim row) mixes in.
+    assert [(r["policy"], r["scene"]) for r in results["phase_success"]] == [
+        ("act", "normal"),
+        ("act_depth", "normal"),
+    ]
     assert {p: (r["successes"], r["episodes"]) for p, r in rates.items()} == {
         "act": (3, 4),
         "act_depth": (1, 4),

@@ -468,41 +468,44 @@ def _merge_included(
     measurements: dict,
     offline: dict,
     offline_shift: dict,
+    own_runs: set[str],
 ) -> None:
-    """Fill in, in place, what the work dir lacks from the `included` reports: phase rows per (policy,
-    scene), rollout curves and held-out curves per run label, costs per contender (marked with the report
-    they were measured in) and attention episodes per scene. The work dir's own results always win."""
+    """Fill in, in place, the runs the work dir does not have from the `included` reports: their phase
+    rows, rollout and held-out curves, costs (marked with the report they were measured in) and, for
+    focal_cvae's normal run, the attention episodes. A run (label) with any stage in the work dir
+    (`own_runs`) takes nothing from a report, so no table mixes two trainings of one label; among reports,
+    the first that has a run gives all of it."""
 
     def per_task(held: dict) -> dict:  # results.json holds one task's curves unwrapped
         return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
 
-    have = {(r["policy"], r["scene"]) for r in rows}
+    taken = set(own_runs)
     for report in included:
-        for row in report.get("phase_success", []):
-            if (row["policy"], row["scene"]) not in have:
-                rows.append(row)
-                have.add((row["policy"], row["scene"]))
-        found = {preset.rollout_curve_contender: report.get("rollout_curve") or {}}
-        found.update(report.get("rollout_curve_compared", {}))
-        for policy, curve in found.items():
-            if curve and policy not in rollout_curves:
-                rollout_curves[policy] = curve
-        for mine, theirs in (
-            (offline, report.get("offline", {})),
-            (offline_shift, report.get("offline_shift", {})),
-        ):
-            for task, curves in per_task(theirs).items():
-                for label, curve in curves.items():
-                    mine.setdefault(task, {}).setdefault(label, curve)
+        theirs = {r["policy"] for r in report.get("phase_success", [])}
+        curves = {preset.rollout_curve_contender: report.get("rollout_curve") or {}}
+        curves.update(report.get("rollout_curve_compared", {}))
         held = report.get("measurements", {})
-        for contender, cost in held.get("cost", {}).items():
-            measurements.setdefault("cost", {}).setdefault(
-                contender, {**cost, "measured_in": cost.get("measured_in", report["path"])}
-            )
-        scenes = {e["scene"] for e in measurements.get("attention", [])}
-        measurements.setdefault("attention", []).extend(
-            e for e in held.get("attention", []) if e["scene"] not in scenes
+        held_offline, held_shift = (
+            per_task(report.get("offline", {})),
+            per_task(report.get("offline_shift", {})),
         )
+        theirs |= {p for p, c in curves.items() if c} | set(held.get("cost", {}))
+        theirs |= {label for by_label in (*held_offline.values(), *held_shift.values()) for label in by_label}
+        new = theirs - taken
+        rows += [r for r in report.get("phase_success", []) if r["policy"] in new]
+        rollout_curves.update({p: c for p, c in curves.items() if c and p in new})
+        for mine, held_curves in ((offline, held_offline), (offline_shift, held_shift)):
+            for task, by_label in held_curves.items():
+                mine.setdefault(task, {}).update({k: v for k, v in by_label.items() if k in new})
+        for contender, cost in held.get("cost", {}).items():
+            if contender in new:
+                measurements["cost"][contender] = {
+                    **cost,
+                    "measured_in": cost.get("measured_in", report["path"]),
+                }
+        if "focal_cvae" in new:
+            measurements["attention"] += held.get("attention", [])
+        taken |= new
     rows.sort(key=lambda r: (r["policy"], SCENES.index(r["scene"])))
 
 
@@ -569,7 +572,16 @@ def write_results(
     ]
     rows = build_report(finished) if finished else []
     rollout_curves = read_rollout_curves(work, preset)
-    _merge_included(preset, included, rows, rollout_curves, measurements, offline, offline_shift)
+    # A run is the work dir's if any of its stages ran here (a stage taken from a report carries "from").
+    own_runs = {
+        name.split("/")[1]
+        for name, stage in status.items()
+        if "from" not in stage
+        and name.split("/")[0] in ("train", "eval", "curve", "offline", "offline-shift")
+    }
+    own_runs |= {r["policy"] for r in rows} | set(rollout_curves) | set(measurements["cost"])
+    own_runs |= {label for by_label in (*offline.values(), *offline_shift.values()) for label in by_label}
+    _merge_included(preset, included, rows, rollout_curves, measurements, offline, offline_shift, own_runs)
     from_reports = {r["path"]: sum(s.get("from") == r["path"] for s in status.values()) for r in included}
     wall_s = sum(s.get("seconds", 0) for s in status.values())
     failed = {n: s for n, s in status.items() if s.get("status") in ("failed", "skipped")}
