@@ -213,18 +213,14 @@ class MultiHeadAttention(nn.Module):
         query: Tensor,
         key: Tensor,
         value: Tensor,
-        *,
-        key_padding_mask: Tensor | None = None,
-        always_active: Tensor | None = None,
-        need_weights: bool = False,
+        **attention_inputs: Tensor | bool | None,
     ) -> MultiHeadAttentionOutput:
         """Project, attend per head, merge the heads and project back.
 
         Args:
             query: (B, L_Q, D); key: (B, L_K, D); value: (B, L_K, D).
-            key_padding_mask: (B, L_K) bool, True = padded key.
-            always_active: (L_Q,) bool, queries the saliency attention must keep active.
-            need_weights: also return the (B, h, L_Q, L_K) attention weights.
+            attention_inputs: key_padding_mask, always_active and need_weights, passed unchanged to the
+                inner attention, as `InnerAttention.forward` documents them (weights: (B, h, L_Q, L_K)).
 
         Returns:
             MultiHeadAttentionOutput(out (B, L_Q, D), weights (B, h, L_Q, L_K) or None, active or None).
@@ -233,8 +229,6 @@ class MultiHeadAttention(nn.Module):
             rearrange(proj(t), "b n (h d) -> b h n d", h=self.heads)
             for proj, t in ((self.to_q, query), (self.to_k, key), (self.to_v, value))
         )
-        res = self.attention(
-            q, k, v, key_padding_mask=key_padding_mask, always_active=always_active, need_weights=need_weights
-        )
+        res = self.attention(q, k, v, **attention_inputs)
         out = self.out_dropout(self.to_out(rearrange(res.out, "b h n d -> b n (h d)")))
         return MultiHeadAttentionOutput(out, res.weights, res.active)

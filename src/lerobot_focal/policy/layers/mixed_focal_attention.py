@@ -66,21 +66,11 @@ class FocalBlock(nn.Module):
         self.attn_residual = Residual(dim, dropout=dropout)
         self.ff_residual = Residual(dim, dropout=dropout)
 
-    def forward(
-        self,
-        x: Tensor,
-        *,
-        context: Tensor | None = None,
-        query_pos: Tensor | None = None,
-        key_pos: Tensor | None = None,
-    ) -> Tensor:
-        """Args: x (B, C, H, W); context (B, C, H', W') or None; positions as :class:`FocalAttention`.
-
-        Returns:
-            (B, H*W, C) tokens.
-        """
+    def forward(self, x: Tensor, **attention_inputs: Tensor | None) -> Tensor:
+        """x: (B, C, H, W) -> (B, H*W, C) tokens; `attention_inputs` (context, query_pos, key_pos) reach
+        the focal attention unchanged, as `FocalAttention.forward` documents them."""
         tokens = rearrange(x, "b c h w -> b (h w) c")
-        attended = self.attn(x, context=context, query_pos=query_pos, key_pos=key_pos)
+        attended = self.attn(x, **attention_inputs)
         tokens = self.attn_residual(tokens, lambda _: attended)
         return self.ff_residual(tokens, self.ff)
 
