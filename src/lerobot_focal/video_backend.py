@@ -9,6 +9,7 @@ traceback before it falls back to PyAV. Our datasets, and the `lerobot-train` ru
 import contextlib
 import functools
 import logging
+import os
 from collections.abc import Iterator
 
 VIDEO_BACKEND = "pyav"
@@ -16,6 +17,24 @@ VIDEO_BACKEND = "pyav"
 _PROBE_LOGGER = "lerobot.utils.import_utils"
 
 logger = logging.getLogger(__name__)
+
+# Read when `datasets` is imported and when the SVT-AV1 encoder loads: our CLIs set them first.
+QUIET_WRITING_ENV = {
+    # SVT-AV1, LeRobot's video encoder, logs its whole configuration for every video it starts; 1 keeps
+    # its errors.
+    "SVT_LOG": "1",
+    # `datasets` draws a "Map" bar per episode written, which would break our tqdm bars.
+    "HF_DATASETS_DISABLE_PROGRESS_BARS": "1",
+}
+
+
+def quiet_dataset_writing() -> None:
+    """Silence the encoder's and `datasets`' per-video chatter in this process and those it starts.
+
+    A variable the user set keeps its value. Call before `datasets` or PyAV is imported.
+    """
+    for name, value in QUIET_WRITING_ENV.items():
+        os.environ.setdefault(name, value)
 
 
 @functools.cache

@@ -141,6 +141,18 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert json.loads((out / "results.json").read_text())["offline"] == offline
 
 
+@pytest.mark.slow
+def test_smoke_benchmark_console_is_quiet(smoke_run):
+    """The README's main job prints our bars and stage lines, not a configuration dump of the SVT-AV1
+    encoder per video written, per-episode `datasets` Map bars, or a torchcodec loading traceback."""
+    _, out, _, stderr = smoke_run
+    stages = json.loads((out / "results.json").read_text())["status"]
+    assert sorted(_done_stages(stderr)) == sorted(stages)  # every stage reported once, on stderr
+    assert "view/transfer_cube/normal/depth_rgb" in stages  # the stage that writes depth-as-RGB videos
+    for noise in ("Svt[info]", "Svt[warn]", "Map:", "Traceback"):
+        assert noise not in stderr, f"{noise!r} in the bench's console output"
+
+
 def _done_stages(stderr: str) -> list[str]:
     """Stages a bench process reported finished ("done: <stage> in N s")."""
     return [line.split()[1] for line in stderr.splitlines() if line.startswith("done: ")]

@@ -346,6 +346,7 @@ class Benchmark:
         for s in stages:
             if s.done() and self.status.get(s.name, {}).get("status") != "done":
                 self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
+        # The bar and the stage lines (`tqdm.write`) share stderr: stdout stays free for the report.
         bar = tqdm(pending, desc=f"bench {self.preset.name}", unit="stage", dynamic_ncols=True)
         for stage in bar:
             bar.set_postfix_str(stage.name)
@@ -355,12 +356,16 @@ class Benchmark:
                 failed.add(stage.name)
                 continue
             if stage.ready is not None and not stage.ready():
-                tqdm.write(f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
+                tqdm.write(
+                    f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)", file=sys.stderr
+                )
                 continue
             # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
             unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
             if stage.ready is None and unmet:
-                tqdm.write(f"waiting: {stage.name} needs {unmet}, not done (it stays pending)")
+                tqdm.write(
+                    f"waiting: {stage.name} needs {unmet}, not done (it stays pending)", file=sys.stderr
+                )
                 continue
             log = self.log(stage.name)
             start = time.time()
@@ -379,7 +384,7 @@ class Benchmark:
                 continue
             failed.discard(stage.name)
             self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1))
-            tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s")
+            tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
 
     def _set(self, name: str, **fields) -> None:
         """Record one stage's status; re-reads the file first, so benchmark processes running disjoint

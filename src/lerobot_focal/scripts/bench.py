@@ -27,22 +27,26 @@ import sys
 import time
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import CONTENDERS, get_contender
-from lerobot_focal.bench.datasets import view_root
-from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
-from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
-from lerobot_focal.bench.presets import PRESETS, Run, get_preset
-from lerobot_focal.bench.results import (
+from lerobot_focal.video_backend import quiet_dataset_writing
+
+quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
+
+from lerobot_focal.bench.contenders import CONTENDERS, get_contender  # noqa: E402
+from lerobot_focal.bench.datasets import view_root  # noqa: E402
+from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json  # noqa: E402
+from lerobot_focal.bench.offline import checkpoint_steps, offline_curve  # noqa: E402
+from lerobot_focal.bench.presets import PRESETS, Run, get_preset  # noqa: E402
+from lerobot_focal.bench.results import (  # noqa: E402
     check_report_target,
     load_included_reports,
     merged_status,
     pyplot,
     write_results,
 )
-from lerobot_focal.bench.runner import Benchmark, Stage
-from lerobot_focal.constants import TASK_IDS
-from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
-from lerobot_focal.errors import UserError
+from lerobot_focal.bench.runner import Benchmark, Stage  # noqa: E402
+from lerobot_focal.constants import TASK_IDS  # noqa: E402
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
+from lerobot_focal.errors import UserError  # noqa: E402
 
 logger = logging.getLogger("lerobot_focal.bench")
 

@@ -19,18 +19,15 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from pathlib import Path
 
-# SVT-AV1 logs its whole configuration for every video it starts; keep its errors (before it loads).
-os.environ.setdefault("SVT_LOG", "1")
-# LeRobot's per-episode "Map" bars of `datasets` would break ours, in this process and the workers.
-os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+from lerobot_focal.video_backend import quiet_dataset_writing, video_backend
+
+quiet_dataset_writing()  # before `datasets` and the encoder load, in this process and the workers
 
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
 from lerobot_focal.errors import UserError  # noqa: E402
-from lerobot_focal.video_backend import video_backend  # noqa: E402
 
 TASK_CHOICES = ("transfer_cube", "insertion")
 HUB_PATTERNS = ["meta/*", "data/*", "videos/*"]  # the dataset itself, not the recorder's staging area
