@@ -10,6 +10,7 @@ import contextlib
 import functools
 import logging
 import os
+import warnings
 from collections.abc import Iterator
 
 VIDEO_BACKEND = "pyav"
@@ -35,6 +36,9 @@ def quiet_dataset_writing() -> None:
     """
     for name, value in QUIET_WRITING_ENV.items():
         os.environ.setdefault(name, value)
+    # LeRobot's `SuppressProgressBars` re-enables the bars on exit, which `datasets` refuses with a warning
+    # while the variable is set: the refusal is what we asked for.
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars", category=UserWarning)
 
 
 @functools.cache

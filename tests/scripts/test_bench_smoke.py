@@ -35,7 +35,9 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
     cmd = smoke_cmd(work, out)
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
+    # A user's shell: tests that import `lerobot-focal-record-sim`'s module set its variables in this process.
+    env = {k: v for k, v in os.environ.items() if k not in ("SVT_LOG", "HF_DATASETS_DISABLE_PROGRESS_BARS")}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500, env=env)
     assert proc.returncode == 0, proc.stderr[-4000:]
     return work, out, cmd, proc.stderr
 
@@ -149,7 +151,7 @@ def test_smoke_benchmark_console_is_quiet(smoke_run):
     stages = json.loads((out / "results.json").read_text())["status"]
     assert sorted(_done_stages(stderr)) == sorted(stages)  # every stage reported once, on stderr
     assert "view/transfer_cube/normal/depth_rgb" in stages  # the stage that writes depth-as-RGB videos
-    for noise in ("Svt[info]", "Svt[warn]", "Map:", "Traceback"):
+    for noise in ("Svt[info]", "Svt[warn]", "Map:", "Cannot enable progress bars", "Traceback"):
         assert noise not in stderr, f"{noise!r} in the bench's console output"
 
 
