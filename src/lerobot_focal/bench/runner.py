@@ -346,7 +346,7 @@ class Benchmark:
         for s in stages:
             if s.done() and self.status.get(s.name, {}).get("status") != "done":
                 self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
-        # The bar and the stage lines (`tqdm.write`) share stderr: stdout stays free for the report.
+        # The stage lines (`tqdm.write`) go to stderr, the bar's stream, so tqdm can clear and redraw it.
         bar = tqdm(pending, desc=f"bench {self.preset.name}", unit="stage", dynamic_ncols=True)
         for stage in bar:
             bar.set_postfix_str(stage.name)
