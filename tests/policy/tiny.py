@@ -50,6 +50,7 @@ def make_config(
         "encoder_dim_feedforward": 48,
         "proprio_hidden_dim": 32,
         "latent_dim": 8,
+        "track_modality_attention": True,
         "n_vae_encoder_layers": 2,
         "n_encoder_layers": 1,
         "n_encoder_layers_without_mfa": 2,

@@ -76,6 +76,7 @@ class Contender:
         size = preset.size
         fields: dict[str, object] = {
             "device": preset.device,
+            "use_amp": preset.use_amp,
             "pretrained_backbone_weights": None,
             "dim_model": size.dim_model,
             "n_heads": size.n_heads,

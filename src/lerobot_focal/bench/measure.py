@@ -56,7 +56,7 @@ def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
     from lerobot.scripts.lerobot_eval import rollout
 
     # Query the model at every step so the share is known per step; one action of each chunk is used.
-    policy, pre, post = load_checkpoint(checkpoint, n_action_steps=1)
+    policy, pre, post = load_checkpoint(checkpoint, n_action_steps=1, track_modality_attention=True)
     if policy.config.type != "focal_cvae" or not policy.config.depth_enabled:
         raise ValueError(f"The attention episode needs an RGB-D focal_cvae checkpoint. Got {checkpoint}.")
     env = env_config.create_envs(1, use_async_envs=False)["aloha_rgbd"][0]

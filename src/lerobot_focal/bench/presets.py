@@ -90,6 +90,9 @@ class BenchPreset:
     episode_length: int = 400
     num_workers: int = 1
     device: str = "cpu"
+    # Mixed precision in training, for every contender alike (`lerobot-train --policy.use_amp`: bf16
+    # autocast on the CPU, Accelerate's default half type on CUDA). Evaluation always runs in fp32.
+    use_amp: bool = False
     size: ModelSize = field(default_factory=ModelSize)
     # Scenes of the Fig. 5 modality-attention episode (focal_cvae trained on normal demos).
     attention_scenes: tuple[str, ...] = ("normal", "background_color")

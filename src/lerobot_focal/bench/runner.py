@@ -2,7 +2,7 @@
 
 Each (task, training scene) also gets a held-out recording (`record-heldout/...`, `preset.heldout_demos`
 episodes from seed `preset.heldout_seed`) and its views, which the offline stages
-(`lerobot_focal.scripts.bench.offline_stages`) score every saved checkpoint on; with
+(`lerobot_focal.bench.stages.offline_stages`) score every saved checkpoint on; with
 `preset.shifted_heldout_every`, so does each other evaluation scene of a run (the same seeds re-recorded
 under that scene's light).
 
@@ -313,6 +313,9 @@ class Benchmark:
             str(BIN / "lerobot-eval"),
             f"--policy.path={checkpoint}",
             f"--policy.device={p.device}",
+            # Rollouts run in full precision whatever the training used: at batch 1 autocast only adds
+            # casts (docs/benchmarks/efficiency).
+            "--policy.use_amp=false",
             "--env.type=aloha_rgbd",
             f"--env.task={TASK_IDS[run.task]}",
             f"--env.scene={scene}",

@@ -73,9 +73,8 @@ class FocalCVAEConfig(PreTrainedConfig):
     # the action queries and its cross-attention to the memory. The paper says "in the encoder and the
     # decoder" without naming sub-attentions; the paper preset lists all four. The default leaves out the
     # decoder cross-attention, the only place where action queries read the scene (at chunk 50, 30 of
-    # the 50 queries of every head would get one mean of the memory). Measured with the held-out action
-    # error at 1000 steps (README, "Choosing the settings"): saliency in the other three sites costs
-    # nothing against dense attention (0.118 vs 0.122).
+    # the 50 queries of every head would get one mean of the memory); docs/benchmarks/log.md has the
+    # held-out measurement behind the choice.
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self")
 
     # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
@@ -88,8 +87,8 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Normalisation layers of both ResNet trunks, one of BACKBONE_NORMS. "auto": frozen batch norm with
     # pretrained weights (ACT's choice, it keeps ImageNet statistics), batch norm without them - a frozen
     # batch norm with random statistics is the identity, so a trunk trained from scratch would have no
-    # normalisation at all. Batch norm rather than group norm because it measured better: held-out action
-    # L1 0.102 against 0.118 at 1000 steps on the cpu preset's data (README, "Choosing the settings").
+    # normalisation at all. Batch norm rather than group norm because it gave the lower held-out action
+    # error on the cpu preset's data (docs/benchmarks/log.md).
     backbone_norm: str = "auto"
     # Integer factor by which depth maps are area-downsampled before the depth ResNet. Depth is smooth
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
@@ -158,8 +157,8 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Loss (eq. 4-6): kl_weight * KL + reconstruction_weight * reconstruction, padded actions excluded.
     kl_weight: float = 10.0
     reconstruction_weight: float = 1.0
-    # "l1" (ACT's) by default: at 1000 steps it gave a 10% lower held-out action error than the paper's
-    # "mse" (0.118 vs 0.130, README "Choosing the settings"); the paper preset sets "mse".
+    # "l1" (ACT's) by default: it gave a lower held-out action error than the paper's "mse" on the cpu
+    # preset's data (docs/benchmarks/log.md); the paper preset sets "mse".
     reconstruction_loss: Literal["mse", "l1"] = "l1"
     # Training only: probability, per sample, that a whole modality (all RGB cameras, or all depth
     # maps) is replaced by "no measurement" (0 after normalisation); never both at once. Makes the
@@ -170,8 +169,9 @@ class FocalCVAEConfig(PreTrainedConfig):
     # n_action_steps == 1.
     temporal_ensemble_coeff: float | None = None
     # Record the decoder's cross-attention share on depth vs RGB tokens after every inference call
-    # (paper Fig. 5); read it from `FocalCVAEPolicy.last_modality_attention`. Outputs are unchanged.
-    track_modality_attention: bool = True
+    # (paper Fig. 5); read it from `FocalCVAEPolicy.last_modality_attention`. Outputs are unchanged, but
+    # every attention then builds its full weight matrix (the slow path), so it is off unless measured.
+    track_modality_attention: bool = False
 
     # Training preset.
     optimizer_lr: float = 1e-5

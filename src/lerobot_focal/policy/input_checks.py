@@ -9,6 +9,8 @@
 Nothing here changes a tensor; every check raises or returns None.
 """
 
+import math
+
 import torch
 from torch import Tensor, nn
 
@@ -87,15 +89,20 @@ def refuse_non_finite_actions(actions: Tensor, *, policy: nn.Module, batch: dict
 
 
 def refuse_non_finite_loss(
-    loss: Tensor, loss_terms: dict[str, float], *, weights: dict[str, float], policy: nn.Module, batch: dict
+    loss_terms: dict[str, float], *, weights: dict[str, float], policy: nn.Module, batch: dict
 ) -> None:
-    """RuntimeError naming the loss terms, their weights and `diagnose_non_finite` if `loss` is NaN or inf."""
-    if not bool(torch.isfinite(loss)):
+    """RuntimeError naming the loss terms, their weights and `diagnose_non_finite` if a term is NaN or inf.
+
+    The loss is a weighted sum of the terms, so it is finite exactly when they are (with finite weights);
+    the terms are Python floats already fetched for logging, so the check costs no device sync.
+    """
+    values = [*loss_terms.values(), *weights.values()]
+    if not all(math.isfinite(value) for value in values):
         terms = ", ".join(f"{name}={value}" for name, value in loss_terms.items())
         weighting = ", ".join(f"{name}={value}" for name, value in weights.items())
         raise RuntimeError(
-            f"focal_cvae training loss is non-finite ({loss.item()}): {terms} "
-            f"({weighting}). {diagnose_non_finite(policy, batch)}"
+            f"focal_cvae training loss is non-finite: {terms} ({weighting}). "
+            f"{diagnose_non_finite(policy, batch)}"
         )
 
 

@@ -108,9 +108,9 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         self.eval()
         check_camera_frames(batch, self.camera_shapes)
         if self.temporal_ensembler is not None:
-            return self.temporal_ensembler.update(self.predict_action_chunk(batch))
+            return self.temporal_ensembler.update(self._predict_checked(batch))
         if not self._action_queue:
-            actions = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
+            actions = self._predict_checked(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(actions.transpose(0, 1))  # queue of (B, action_dim)
         return self._action_queue.popleft()
 
@@ -123,13 +123,30 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         """
         self.eval()
         check_camera_frames(batch, self.camera_shapes)
+        return self._predict_checked(batch)
+
+    def _predict_checked(self, batch: dict[str, Tensor]) -> Tensor:
+        """`predict_action_chunk` on frames `check_camera_frames` has already accepted."""
         out = self.model(batch, need_attention=self.config.track_modality_attention)
         refuse_non_finite_actions(out.actions, policy=self, batch=batch)
         self.last_modality_attention = out.modality_attention
         return out.actions
 
-    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon."""
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon.
+
+        The loss and its terms are computed in fp32 whatever the autocast dtype of the network. The terms
+        LeRobot logs are fetched from the device in one copy, which also serves the finiteness check.
+
+        Args:
+            batch: the training batch (see `FocalCVAE.forward`).
+            reduction: "mean" (a scalar) or "none": one loss per sample (B,), each the sample's own
+                reconstruction error over its valid actions plus its KL term, for LeRobot's sample
+                weighting (`lerobot-train --sample_weighting...`). Their mean over samples with equal
+                numbers of valid actions is the "mean" loss.
+        """
+        if reduction not in ("mean", "none"):
+            raise ValueError(f"`reduction` must be 'mean' or 'none'. Got {reduction!r}.")
         check_action_chunk(
             batch,
             action_key=ACTION,
@@ -140,24 +157,33 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             batch = self._drop_modalities(batch)
         out = self.model(batch)
         valid = ~batch["action_is_pad"].unsqueeze(-1)  # (B, S, 1)
+        actions, target = out.actions.float(), batch[ACTION].float()
         if self.config.reconstruction_loss == "mse":
-            err = F.mse_loss(out.actions, batch[ACTION], reduction="none")
+            err = F.mse_loss(actions, target, reduction="none")
         else:
-            err = F.l1_loss(out.actions, batch[ACTION], reduction="none")
-        num_valid = (valid.sum() * err.shape[-1]).clamp_min(1)
-        recon = (err * valid).sum() / num_valid
-        loss_dict = {f"{self.config.reconstruction_loss}_loss": recon.item()}
+            err = F.l1_loss(actions, target, reduction="none")
+        err = err * valid
+        if reduction == "none":
+            # Per sample: its own valid entries (B,).
+            recon = err.sum((1, 2)) / (valid.sum((1, 2)) * err.shape[-1]).clamp_min(1)
+        else:
+            recon = err.sum() / (valid.sum() * err.shape[-1]).clamp_min(1)
+        terms = {f"{self.config.reconstruction_loss}_loss": recon.mean()}
         loss = self.config.reconstruction_weight * recon
         if out.mu is not None:
             # KL per sample summed over latent dims, averaged over the batch (Kingma & Welling, App. B).
-            kld = (-0.5 * (1 + out.log_sigma_x2 - out.mu.pow(2) - out.log_sigma_x2.exp())).sum(-1).mean()
-            loss_dict["kld_loss"] = kld.item()
-            loss = loss + self.config.kl_weight * kld
+            mu, log_sigma_x2 = out.mu.float(), out.log_sigma_x2.float()
+            kld = (-0.5 * (1 + log_sigma_x2 - mu.pow(2) - log_sigma_x2.exp())).sum(-1)  # (B,)
+            terms["kld_loss"] = kld.mean()
+            loss = loss + self.config.kl_weight * (kld if reduction == "none" else kld.mean())
+        # One device-to-host copy for the logged terms and the check (the loss is their weighted sum).
+        values = torch.stack([t.detach() for t in terms.values()]).tolist()
+        loss_dict = dict(zip(terms, values, strict=True))
         weights = {
             "reconstruction_weight": self.config.reconstruction_weight,
             "kl_weight": self.config.kl_weight,
         }
-        refuse_non_finite_loss(loss, loss_dict, weights=weights, policy=self, batch=batch)
+        refuse_non_finite_loss(loss_dict, weights=weights, policy=self, batch=batch)
         return loss, loss_dict
 
     def _drop_modalities(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
@@ -205,7 +231,7 @@ def _inner_attention(config: FocalCVAEConfig, site: str) -> InnerAttention:
 class VisualTokens(NamedTuple):
     tokens: Tensor  # (B, N, D) F_v
     pos: Tensor  # (1, N, D) 2-D sine positions of every token
-    is_depth: Tensor  # (N,) bool, True where a token comes from a depth map
+    is_depth: Tensor  # (N,) bool on the CPU, True where a token comes from a depth map
 
 
 class RGBDTokenizer(nn.Module):
@@ -280,8 +306,8 @@ class RGBDTokenizer(nn.Module):
                 cam_tokens = torch.cat([einops.rearrange(m, "b d h w -> b (h w) d") for m, _, _ in maps], 1)
             tokens.append(cam_tokens)
             positions.extend(flat_pos)
-            for (m, _, depth_flag), p in zip(maps, flat_pos, strict=True):
-                is_depth.append(torch.full((p.shape[1],), depth_flag, dtype=torch.bool, device=m.device))
+            for (_, _, depth_flag), p in zip(maps, flat_pos, strict=True):
+                is_depth.append(torch.full((p.shape[1],), depth_flag, dtype=torch.bool))
         return VisualTokens(torch.cat(tokens, 1), torch.cat(positions, 1), torch.cat(is_depth))
 
 
@@ -407,11 +433,8 @@ class FocalCVAE(nn.Module):
         )  # (B, k+2, D)
         not_pad = torch.zeros(batch_size, 2, dtype=torch.bool, device=tokens.device)
         key_padding_mask = torch.cat([not_pad, batch["action_is_pad"]], dim=1)  # (B, k+2)
-        always_active = torch.zeros(tokens.shape[1], dtype=torch.bool, device=tokens.device)
-        always_active[0] = True  # the CLS token produces z
-        out = self.vae_encoder(
-            tokens, pos=self.vae_pos, key_padding_mask=key_padding_mask, always_active=always_active
-        )
+        # The CLS token (position 0) produces z: always attended fully.
+        out = self.vae_encoder(tokens, pos=self.vae_pos, key_padding_mask=key_padding_mask, always_active=1)
         params = self.vae_latent_proj(out[:, 0])  # (B, 2 * latent_dim)
         return params.chunk(2, dim=-1)
 
@@ -440,9 +463,8 @@ class FocalCVAE(nn.Module):
         # Concatenated as (L, D) rows, so memory_1d_pos gets a gradient with its own strides: a slice of a
         # (1, 2 + N, D) gradient keeps stride (2 + N) * D on the size-1 axis, which DDP's buckets warn about.
         memory_pos = torch.cat([self.memory_1d_pos[0], visual.pos[0]]).unsqueeze(0)  # (1, 2 + N, D)
-        always_active = torch.zeros(memory.shape[1], dtype=torch.bool, device=memory.device)
-        always_active[:2] = True  # z and F_p condition every action: never replace them by the mean
-        memory = self.encoder(memory, pos=memory_pos, always_active=always_active)
+        # z and F_p (positions 0, 1) condition every action: never replace them by the mean of V.
+        memory = self.encoder(memory, pos=memory_pos, always_active=2)
 
         x = memory.new_zeros(batch_size, self.config.chunk_size, self.config.dim_model)
         cross_weights, cross_active = [], []
@@ -461,12 +483,15 @@ class FocalCVAE(nn.Module):
         cross_weights: list[Tensor], cross_active: list[Tensor | None], is_depth: Tensor
     ) -> ModalityAttentionShare | None:
         """Mass of the cross-attention on depth vs RGB tokens; memory = [z, F_p, F_v]."""
-        if not bool(is_depth.any()):
+        n_depth = int(is_depth.sum())  # is_depth lives on the CPU: no device sync
+        if n_depth == 0:
             return None
         weights = torch.stack(cross_weights)  # (layers, B, h, k, 2 + N)
         visual = weights[..., 2:]
-        depth_mass = visual[..., is_depth].sum(-1)
-        rgb_mass = visual[..., ~is_depth].sum(-1)
+        # Token indices on the host, then gathered on the device (a boolean mask index would sync).
+        depth_idx, rgb_idx = (idx.nonzero()[:, 0].to(weights.device) for idx in (is_depth, ~is_depth))
+        depth_mass = visual.index_select(-1, depth_idx).sum(-1)
+        rgb_mass = visual.index_select(-1, rgb_idx).sum(-1)
         row_share = depth_mass / (depth_mass + rgb_mass).clamp_min(torch.finfo(weights.dtype).tiny)
         depth_share = einops.reduce(row_share, "n b h k -> b", "mean")
         if any(a is None for a in cross_active):  # dense attention: every row is active
@@ -476,7 +501,7 @@ class FocalCVAE(nn.Module):
             depth_active = einops.reduce(row_share * active, "n b h k -> b", "sum") / einops.reduce(
                 active, "n b h k -> b", "sum"
             ).clamp_min(1)
-        uniform = float(is_depth.sum()) / is_depth.numel()
+        uniform = n_depth / is_depth.numel()
         return ModalityAttentionShare(
             rgb=1 - depth_share, depth=depth_share, depth_active=depth_active, uniform_depth=uniform
         )

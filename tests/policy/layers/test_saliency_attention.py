@@ -69,10 +69,8 @@ def test_saliency_with_all_queries_active_equals_dense(dtype, masked):
 def test_inactive_queries_get_mean_of_valid_values_and_always_active_is_kept():
     q, k, v = make_qkv()
     mask = padding_mask()
-    always = torch.zeros(LQ, dtype=torch.bool)
-    always[0] = True
     attn = SaliencyAttention(saliency_factor=1.0)  # u = ceil(ln 12) = 3
-    res = attn(q, k, v, key_padding_mask=mask, always_active=always, need_weights=True)
+    res = attn(q, k, v, key_padding_mask=mask, always_active=1, need_weights=True)
     assert res.active.sum(-1).eq(3).all()
     assert res.active[..., 0].all()
     valid = (~mask).to(v.dtype)[:, None, :, None]
@@ -96,9 +94,7 @@ def test_inactive_queries_get_mean_of_valid_values_and_always_active_is_kept():
 
 def test_more_always_active_than_u_grows_u():
     q, k, v = make_qkv()
-    always = torch.zeros(LQ, dtype=torch.bool)
-    always[:5] = True
-    res = SaliencyAttention(saliency_factor=1.0)(q, k, v, always_active=always)
+    res = SaliencyAttention(saliency_factor=1.0)(q, k, v, always_active=5)
     assert res.active[..., :5].all() and res.active.sum(-1).eq(5).all()
 
 
@@ -153,7 +149,7 @@ def test_bad_inputs_raise():
     with pytest.raises(TypeError, match="key_padding_mask"):
         DenseAttention()(q, k, v, key_padding_mask=torch.zeros(B, LK))
     with pytest.raises(ValueError, match="always_active"):
-        SaliencyAttention()(q, k, v, always_active=torch.zeros(LQ + 1, dtype=torch.bool))
+        SaliencyAttention()(q, k, v, always_active=LQ + 1)
     with pytest.raises(ValueError, match="disagree"):
         DenseAttention()(q, k[..., :4], v)
     with pytest.raises(ValueError, match="divisible"):

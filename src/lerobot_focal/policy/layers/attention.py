@@ -7,6 +7,10 @@ and one set of input checks, so :class:`DenseAttention` and ``SaliencyAttention`
 one-line comparison. Key padding is honoured everywhere; masking uses ``torch.finfo(dtype).min`` and rows
 without any valid key output zeros instead of NaN.
 
+Mixed precision: the scores q k^T / sqrt(d) are computed from a pre-scaled q (no overflow of the fp16
+matmul) and returned in fp32, so the softmax and the saliency measure run in fp32 under autocast; the
+weighted sum of V runs in V's dtype.
+
 Axis legend: b - batch, h - heads, i - query positions (L_Q), j - key positions (L_K), d - head dim,
 D = h * d the token width.
 """
@@ -53,6 +57,12 @@ def valid_keys(key_padding_mask: Tensor | None, batch: int, key_len: int, device
     """(B, L_K) bool, True for keys that may be attended (the inverse of the padding mask)."""
     if key_padding_mask is None:
         return torch.ones(batch, key_len, dtype=torch.bool, device=device)
+    check_key_padding_mask(key_padding_mask, batch, key_len)
+    return ~key_padding_mask
+
+
+def check_key_padding_mask(key_padding_mask: Tensor, batch: int, key_len: int) -> None:
+    """Raise unless `key_padding_mask` is a (B, L_K) bool tensor (True = padded)."""
     if key_padding_mask.dtype != torch.bool:
         raise TypeError(
             f"`key_padding_mask` must be a bool tensor (True = padded). Got {key_padding_mask.dtype}."
@@ -62,7 +72,6 @@ def valid_keys(key_padding_mask: Tensor | None, batch: int, key_len: int, device
             f"`key_padding_mask` must have shape (B, L_K) = {(batch, key_len)}. "
             f"Got {tuple(key_padding_mask.shape)}."
         )
-    return ~key_padding_mask
 
 
 def check_qkv(q: Tensor, k: Tensor, v: Tensor) -> None:
@@ -79,8 +88,12 @@ def check_qkv(q: Tensor, k: Tensor, v: Tensor) -> None:
 
 
 def scaled_scores(q: Tensor, k: Tensor) -> Tensor:
-    """q k^T / sqrt(d): (B, h, i, d) x (B, h, j, d) -> (B, h, i, j)."""
-    return torch.einsum("bhid,bhjd->bhij", q, k) / math.sqrt(q.shape[-1])
+    """q k^T / sqrt(d): (B, h, i, d) x (B, h, j, d) -> (B, h, i, j), in fp32.
+
+    q is scaled before the matmul, so a half-precision matmul (autocast) cannot overflow where the
+    unscaled product would; the result is upcast so that softmax and saliency measure run in fp32.
+    """
+    return torch.einsum("bhid,bhjd->bhij", q * (1.0 / math.sqrt(q.shape[-1])), k).float()
 
 
 def masked_softmax(scores: Tensor, valid: Tensor) -> Tensor:
@@ -123,7 +136,7 @@ class InnerAttention(nn.Module):
         v: Tensor,
         *,
         key_padding_mask: Tensor | None = None,
-        always_active: Tensor | None = None,
+        always_active: int = 0,
         need_weights: bool = False,
     ) -> AttentionOutput:
         """Attend the queries to the valid keys.
@@ -131,29 +144,32 @@ class InnerAttention(nn.Module):
         Args:
             q: (B, h, L_Q, d); k: (B, h, L_K, d); v: (B, h, L_K, d_v).
             key_padding_mask: (B, L_K) bool, True = padded key.
-            always_active: (L_Q,) bool, queries that must get full attention (every query does in dense
-                attention, which accepts it for interface parity).
+            always_active: the number of leading queries that must get full attention (e.g. the CLS
+                token); every query does in dense attention, which accepts it for interface parity. A
+                Python int, so that choosing the active set needs no device-to-host copy.
             need_weights: also return the (B, h, L_Q, L_K) attention weights.
 
         Returns:
             AttentionOutput(out (B, h, L_Q, d_v), weights or None, active (B, h, L_Q) or None).
         """
         check_qkv(q, k, v)
-        valid = valid_keys(key_padding_mask, k.shape[0], k.shape[2], k.device)
-        if always_active is not None and (
-            always_active.dtype != torch.bool or always_active.shape != (q.shape[2],)
-        ):
+        valid = None
+        if key_padding_mask is not None:
+            check_key_padding_mask(key_padding_mask, k.shape[0], k.shape[2])
+            valid = ~key_padding_mask
+        if not isinstance(always_active, int) or not 0 <= always_active <= q.shape[2]:
             raise ValueError(
-                f"`always_active` must be a bool tensor of shape (L_Q,) = ({q.shape[2]},). "
-                f"Got {always_active.dtype} {tuple(always_active.shape)}."
+                f"`always_active` must be an int in [0, L_Q = {q.shape[2]}] (the leading queries that always "
+                f"get full attention). Got {always_active!r}."
             )
         return self.attend(q, k, v, valid=valid, always_active=always_active, need_weights=need_weights)
 
     @abstractmethod
     def attend(
-        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor, always_active: Tensor | None, need_weights: bool
+        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor | None, always_active: int, need_weights: bool
     ) -> AttentionOutput:
-        """The attention itself on checked inputs; `valid` (B, L_K) bool marks the keys that may be attended.
+        """The attention itself on checked inputs; `valid` (B, L_K) bool marks the keys that may be
+        attended, None when every key may (no padding mask: the fast path without any mask).
 
         Each subclass (dense, saliency) implements it; the base class only checks the inputs.
         """
@@ -162,21 +178,28 @@ class InnerAttention(nn.Module):
 class DenseAttention(InnerAttention):
     """Standard scaled dot-product attention with key padding (the ``use_saliency=False`` path).
 
-    Uses ``F.scaled_dot_product_attention`` unless the weights are asked for.
+    Uses ``F.scaled_dot_product_attention`` unless the weights are asked for, with no mask at all when
+    nothing is padded (a boolean mask rules out the fused kernels).
     """
 
     def attend(
-        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor, always_active: Tensor | None, need_weights: bool
+        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor | None, always_active: int, need_weights: bool
     ) -> AttentionOutput:
         """Every query attends to every valid key; `always_active` changes nothing here."""
-        has_key = valid.any(-1)[:, None, None, None]  # (b, 1, 1, 1)
         if not need_weights:
+            if valid is None:
+                return AttentionOutput(
+                    F.scaled_dot_product_attention(q, k, v, dropout_p=self.dropout_p), None, None
+                )
+            has_key = valid.any(-1)[:, None, None, None]  # (b, 1, 1, 1)
             # Rows with no valid key would be NaN in SDPA: let them see all keys, then zero them.
             attn_mask = (valid | ~has_key[:, 0, 0])[:, None, None, :]
             out = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, dropout_p=self.dropout_p)
             return AttentionOutput(out * has_key, None, None)
+        if valid is None:
+            valid = valid_keys(None, k.shape[0], k.shape[2], k.device)
         weights = masked_softmax(scaled_scores(q, k), valid)
-        out = torch.einsum("bhij,bhjd->bhid", F.dropout(weights, self.dropout_p), v)
+        out = torch.einsum("bhij,bhjd->bhid", F.dropout(weights, self.dropout_p).to(v.dtype), v)
         return AttentionOutput(out, weights, None)
 
 

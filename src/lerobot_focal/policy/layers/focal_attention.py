@@ -36,6 +36,10 @@ Choices where the paper is silent, and why:
   the displacement between each query's pixel centre and each sampling point (DAT). Both maps are
   normalised to [-1, 1] over the same field of view, so displacements are meaningful across modalities
   whose maps differ in size.
+- Sampling geometry is at least fp32 whatever the autocast dtype: the reference grids and offset bounds (built
+  once per map size and device, so a step copies nothing from the host), the offsets, and both
+  ``grid_sample`` calls (features and the relative-position table), which run with autocast off. In
+  bf16 a table coordinate would be off by a sizeable fraction of a cell.
 - ``query_pos`` / ``key_pos`` are added to the projected q and k (the paper adds position embeddings
   to the Q and K matrices in the cross stage); ``key_pos`` is given per key/value-map position and
   sampled at the same points as the features. The offsets are predicted from q before the embedding
@@ -167,6 +171,10 @@ class FocalAttention(nn.Module):
         table_h, table_w = rpe_table_size
         self.rpe_table = nn.Parameter(torch.empty(heads, 2 * table_h - 1, 2 * table_w - 1))
         nn.init.trunc_normal_(self.rpe_table, std=0.02)
+        # (height, width, device, dtype) -> reference grid (height, width, 2) and offset bound (2,):
+        # constants, not state.
+        self._grids: dict[tuple, Tensor] = {}
+        self._bounds: dict[tuple, Tensor] = {}
 
     def grid_size(self, height: int, width: int) -> tuple[int, int]:
         """(Hg, Wg) = (ceil(height / r), ceil(width / r)) for a key/value map of that size, r the largest
@@ -222,9 +230,10 @@ class FocalAttention(nn.Module):
         q_map = rearrange(q, "b (h w) c -> b c h w", h=h, w=w).contiguous()
         raw = self.offset_net(F.adaptive_avg_pool2d(q_map, (grid_h, grid_w)))  # (b, 2g, Hg, Wg)
         raw = rearrange(raw, "b (g xy) gh gw -> b g gh gw xy", g=g, xy=2)
-        scale = offset_scale(grid_h, grid_w, device=x.device, dtype=x.dtype)
-        reference = reference_points(grid_h, grid_w, device=x.device, dtype=x.dtype)  # (Hg, Wg, 2)
-        offsets = in_map_offsets(raw.tanh(), reference, self.offset_range_factor * scale)
+        geometry = torch.promote_types(x.dtype, torch.float32)  # fp32 at least, fp64 kept
+        reference = self._reference(grid_h, grid_w, x.device, geometry)  # (Hg, Wg, 2)
+        bound = self._bound(grid_h, grid_w, x.device, geometry)
+        offsets = in_map_offsets(raw.to(geometry).tanh(), reference, bound)
         points = reference + offsets  # (b, g, Hg, Wg, 2), inside [-1, 1]
 
         # Bilinear features (and key position embeddings) at reference + offset; x/y order for grid_sample.
@@ -238,16 +247,17 @@ class FocalAttention(nn.Module):
             q = q + query_pos
 
         # phi(B^; R): the relative-position table sampled at query-to-point displacements.
-        query_grid = reference_points(h, w, device=x.device, dtype=x.dtype).reshape(1, 1, h * w, 1, 2)
+        query_grid = self._reference(h, w, x.device, geometry).reshape(1, 1, h * w, 1, 2)
         displacement = query_grid - rearrange(points, "b g gh gw xy -> b g 1 (gh gw) xy")  # (b, g, i, n, 2)
         table = rearrange(self.rpe_table, "(g m) th tw -> g m th tw", g=g)
         table = table.unsqueeze(0).expand(b, -1, -1, -1, -1).reshape(b * g, -1, *table.shape[-2:])
-        bias = F.grid_sample(
-            table,
-            rearrange(displacement_to_table_coords(displacement), "b g i n xy -> (b g) i n xy"),
-            mode="bilinear",
-            align_corners=True,
-        )  # (b g, m, i, n)
+        with torch.autocast(x.device.type, enabled=False):
+            bias = F.grid_sample(
+                table.to(geometry),
+                rearrange(displacement_to_table_coords(displacement), "b g i n xy -> (b g) i n xy"),
+                mode="bilinear",
+                align_corners=True,
+            )  # (b g, m, i, n)
         bias = rearrange(bias, "(b g) m i n -> b (g m) i n", b=b)
 
         q, k, v = (rearrange(t, "b n (m d) -> b m n d", m=self.heads) for t in (q, k, v))
@@ -262,7 +272,28 @@ class FocalAttention(nn.Module):
         """Sample each channel group of (B, C, H, W) at its (B*G, Hg, Wg, 2) points -> (B, Hg*Wg, C)."""
         g = self.offset_groups
         grouped = rearrange(feature_map, "b (g c) h w -> (b g) c h w", g=g)
-        sampled = F.grid_sample(
-            grouped, flat_points, mode="bilinear", padding_mode="zeros", align_corners=True
-        )
-        return rearrange(sampled, "(b g) c gh gw -> b (gh gw) (g c)", g=g)
+        with torch.autocast(feature_map.device.type, enabled=False):
+            sampled = F.grid_sample(
+                grouped.to(flat_points.dtype),
+                flat_points,
+                mode="bilinear",
+                padding_mode="zeros",
+                align_corners=True,
+            )
+        # Back to the map's dtype: the fp32 part is where the points fall, not the features' width.
+        return rearrange(sampled.to(feature_map.dtype), "(b g) c gh gw -> b (gh gw) (g c)", g=g)
+
+    def _reference(self, height: int, width: int, device: torch.device, dtype: torch.dtype) -> Tensor:
+        """The (height, width, 2) reference grid of a map of that size, built once per device and dtype."""
+        key = (height, width, device, dtype)
+        if key not in self._grids:
+            self._grids[key] = reference_points(height, width, device=device, dtype=dtype)
+        return self._grids[key]
+
+    def _bound(self, grid_height: int, grid_width: int, device: torch.device, dtype: torch.dtype) -> Tensor:
+        """The (2,) offset bound, offset_range_factor * offset_scale, of a reference grid."""
+        key = (grid_height, grid_width, device, dtype)
+        if key not in self._bounds:
+            scale = offset_scale(grid_height, grid_width, device=device, dtype=dtype)
+            self._bounds[key] = self.offset_range_factor * scale
+        return self._bounds[key]

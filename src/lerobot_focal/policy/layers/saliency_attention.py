@@ -8,7 +8,9 @@ so "saliency with u >= L_Q equals dense attention" is a one-line comparison. Dep
 ProbSparse, on purpose: the measure is exact (computed from the full score matrix, which the active rows
 then reuse) instead of estimated from randomly sampled keys, so the layer is deterministic; key padding is
 honoured in the measure, in the softmax and in the mean of V; masking uses ``torch.finfo(dtype).min`` and
-rows without any valid key output zeros instead of NaN.
+rows without any valid key output zeros instead of NaN. Under autocast the scores, the measure, the top-u
+choice and the softmax are fp32 (``scaled_scores``); the weighted sums run in V's dtype, and the mean of
+V is cast to it before the active rows are merged in (CUDA's autocast computes ``sum`` in fp32).
 
 Axis legend: b - batch, h - heads, i - query positions (L_Q), j - key positions (L_K), d - head dim,
 u - number of active queries.
@@ -82,8 +84,8 @@ class SaliencyAttention(InnerAttention):
     """Saliency attention (eq. 3): full attention for the top-u salient queries, mean of V for the rest.
 
     Deterministic: the measure is exact and the selection is a ``topk`` (no key sampling, no RNG).
-    ``always_active`` queries are forced into the active set (e.g. the CLS token); they count towards u,
-    and if there are more of them than u, u grows to their number. With ``need_weights`` the inactive
+    The ``always_active`` leading queries are forced into the active set (e.g. the CLS token); they count
+    towards u, and if there are more of them than u, u grows to their number. With ``need_weights`` the inactive
     rows are uniform over the valid keys (that is what "mean of V" means), so every row with a valid key
     sums to 1.
     """
@@ -99,31 +101,35 @@ class SaliencyAttention(InnerAttention):
         self.saliency_factor = saliency_factor
 
     def attend(
-        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor, always_active: Tensor | None, need_weights: bool
+        self, q: Tensor, k: Tensor, v: Tensor, valid: Tensor | None, always_active: int, need_weights: bool
     ) -> AttentionOutput:
         """Attend the top-u queries fully and give the others the mean of the valid values."""
         b, h, len_q, _ = q.shape
+        if valid is None:
+            valid = valid_keys(None, k.shape[0], k.shape[2], k.device)
         has_key = valid.any(-1)[:, None, None, None]  # (b, 1, 1, 1)
 
-        # Eq. 3 from the full score matrix; the active rows reuse these scores below.
+        # Eq. 3 from the full score matrix (fp32); the active rows reuse these scores below.
         scores = scaled_scores(q, k)
         measure = _saliency_from_scores(scores, valid)  # (b, h, i)
-        u = num_active_queries(len_q, self.saliency_factor)
-        if always_active is not None:
-            u = max(u, int(always_active.sum()))
-            measure = measure.masked_fill(always_active.to(measure.device), torch.finfo(measure.dtype).max)
+        u = max(num_active_queries(len_q, self.saliency_factor), always_active)
+        if always_active:
+            forced = torch.arange(len_q, device=measure.device) < always_active  # (i,)
+            measure = measure.masked_fill(forced, torch.finfo(measure.dtype).max)
         top = measure.topk(u, dim=-1).indices  # (b, h, u)
 
         # Full attention for the active queries only.
         top_scores = scores.gather(2, top[..., None].expand(-1, -1, -1, scores.shape[-1]))  # (b, h, u, j)
         top_weights = masked_softmax(top_scores, valid)
-        top_out = torch.einsum("bhuj,bhjd->bhud", F.dropout(top_weights, self.dropout_p), v)
+        top_out = torch.einsum("bhuj,bhjd->bhud", F.dropout(top_weights, self.dropout_p).to(v.dtype), v)
 
         # Inactive queries: mean of V over the valid keys (zeros when there is none).
         valid_f = valid[:, None, :, None].to(v.dtype)  # (b, 1, j, 1)
         mean_v = (v * valid_f).sum(2, keepdim=True) / valid_f.sum(2, keepdim=True).clamp(min=1)
-        out = mean_v.expand(b, h, len_q, v.shape[-1]).scatter(
-            2, top[..., None].expand(-1, -1, -1, v.shape[-1]), top_out
+        out = (
+            mean_v.to(top_out.dtype)
+            .expand(b, h, len_q, v.shape[-1])
+            .scatter(2, top[..., None].expand(-1, -1, -1, v.shape[-1]), top_out)
         )
         active = torch.zeros(b, h, len_q, dtype=torch.bool, device=q.device).scatter(2, top, True)
 
@@ -133,6 +139,6 @@ class SaliencyAttention(InnerAttention):
                 valid[:, None, None, :].to(scores.dtype) / valid.sum(-1).clamp(min=1)[:, None, None, None]
             )
             weights = uniform.expand(b, h, len_q, scores.shape[-1]).scatter(
-                2, top[..., None].expand(-1, -1, -1, scores.shape[-1]), top_weights
+                2, top[..., None].expand(-1, -1, -1, scores.shape[-1]), top_weights.to(scores.dtype)
             )
         return AttentionOutput(out * has_key, weights, active)

@@ -102,7 +102,7 @@ class EncoderLayer(nn.Module):
         *,
         pos: Tensor | None = None,
         key_padding_mask: Tensor | None = None,
-        always_active: Tensor | None = None,
+        always_active: int = 0,
     ) -> Tensor:
         """x: (b, l, d); pos: (b or 1, l, d); key_padding_mask: (b, l) True = padded -> (b, l, d)."""
 
@@ -123,7 +123,7 @@ class Encoder(nn.Module):
         self.layers = nn.ModuleList(layers)
         self.norm = nn.LayerNorm(dim) if pre_norm else nn.Identity()
 
-    def forward(self, x: Tensor, **layer_inputs: Tensor | None) -> Tensor:
+    def forward(self, x: Tensor, **layer_inputs: Tensor | int | None) -> Tensor:
         """x: (b, l, d) -> (b, l, d); `layer_inputs` (pos, key_padding_mask, always_active) reach every
         layer unchanged, as `EncoderLayer.forward` documents them."""
         for layer in self.layers:

@@ -1,0 +1,164 @@
+"""Stages that score what the runner's stages produced: the cost and attention measurements of each
+contender's checkpoint, and the held-out action error of every saved checkpoint (the learning curves).
+
+The runner (`bench.runner.Benchmark.plan`) plans the record, view, train and eval stages; these come after
+them, and `lerobot-focal-bench` runs both lists.
+"""
+
+import json
+from pathlib import Path
+
+from lerobot_focal.bench.contenders import get_contender
+from lerobot_focal.bench.datasets import view_root
+from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
+from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
+from lerobot_focal.bench.presets import Run
+from lerobot_focal.bench.runner import Benchmark, Stage
+from lerobot_focal.constants import TASK_IDS
+
+
+def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]:
+    """Cost of each contender's normal-scene checkpoint (first task) and the Fig. 5 episodes."""
+
+    def load() -> dict:
+        return json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
+
+    def set_cost(contender: str, cost: dict) -> None:
+        data = load()
+        data.setdefault("cost", {})[contender] = cost
+        write_json(measurements_file, data)
+
+    def add_attention(episode: dict) -> None:
+        data = load()
+        data["attention"] = [e for e in data.get("attention", []) if e["scene"] != episode["scene"]] + [
+            episode
+        ]
+        write_json(measurements_file, data)
+
+    stages = []
+    first_task = bench.runs[0].task if bench.runs else None
+    for run in [r for r in bench.runs if r.task == first_task and r.train_scene == "normal"]:
+        stages.append(
+            Stage(
+                f"measure/cost/{run.contender}",
+                "measure",
+                lambda run=run: run.contender in load().get("cost", {}),
+                lambda log, run=run: set_cost(
+                    run.contender, measure_cost(bench.checkpoint(run), bench.preset.batch_size)
+                ),
+                needs=[f"train/{run.label}/{run.task}"],
+            )
+        )
+    focal = next((r for r in bench.runs if r.contender == "focal_cvae" and r.train_scene == "normal"), None)
+    if focal is not None:
+        from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
+
+        p = bench.preset
+        for scene in p.attention_scenes:
+            env_config = AlohaRGBDEnvConfig(
+                task=TASK_IDS[focal.task],
+                scene=scene,
+                observation_height=p.height,
+                observation_width=p.width,
+                episode_length=p.episode_length,
+            )
+            stages.append(
+                Stage(
+                    f"measure/attention/{scene}",
+                    "measure",
+                    lambda scene=scene: any(e.get("scene") == scene for e in load().get("attention", [])),
+                    lambda log, cfg=env_config: add_attention(
+                        attention_episode(bench.checkpoint(focal), cfg)
+                    ),
+                    needs=[f"train/{focal.label}/{focal.task}"],
+                )
+            )
+    return stages
+
+
+def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> list[Stage]:
+    """`offline/<label>/<task>`: the held-out action L1 of every saved checkpoint of each run, and with
+    `preset.shifted_heldout_every` `offline-shift/<label>/<task>/<scene>`: the same on held-out demos of
+    each other evaluation scene of the run, at its checkpoints every that many steps.
+
+    `offline_file` holds {task: {label: curve}}, `shift_file` {task: {label: {scene: curve}}}; a stage is
+    done when its curve covers every checkpoint step on disk that it scores, so checkpoints added by a
+    resumed or extended training are scored on the next sitting (only those: the steps already in the
+    file keep their values).
+    """
+    every = bench.preset.shifted_heldout_every
+
+    def stage(run: Run, scene: str | None) -> Stage:
+        file, keys = (
+            (offline_file, [run.task, run.label])
+            if scene is None
+            else (shift_file, [run.task, run.label, scene])
+        )
+        step_every = None if scene is None else every
+        contender = get_contender(run.contender)
+        dataset = view_root(bench.heldout_recording(run.task, scene or run.train_scene), contender.view)
+
+        def load() -> dict:
+            return json.loads(file.read_text()) if file.exists() else {}
+
+        def scored() -> dict | None:
+            entry = load()
+            for key in keys:
+                entry = entry.get(key, {})
+            return entry or None
+
+        def done() -> bool:
+            steps = [step for step, _ in checkpoint_steps(bench.train_dir(run), step_every)]
+            entry = scored()
+            if not steps or entry is None or entry["steps"] != steps:
+                return False
+            # A curve scored before the RGB-blanked figure existed gets it on the next sitting.
+            return scene is not None or None not in entry.get("action_l1_rgb_blanked", [None])
+
+        def ready() -> bool:
+            has_checkpoints = bool(checkpoint_steps(bench.train_dir(run), step_every))
+            return has_checkpoints and (dataset / "meta" / "info.json").exists()
+
+        def score(log: Path) -> None:
+            reads_depth = contender.view == "depth_rgb" or (
+                contender.policy_type == "focal_cvae" and contender.use_depth
+            )
+            curve = offline_curve(
+                bench.train_dir(run),
+                dataset,
+                reads_depth=reads_depth,
+                # In the other scenes colour is what changes; blanking it there repeats the training
+                # scene's figure (same frames, same depth).
+                rgb_blanked=scene is None,
+                max_frames=bench.preset.offline_frames,
+                scored=scored(),  # checkpoints scored in an earlier sitting
+                every=step_every,
+            )
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with log.open("a") as out:
+                out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")
+            data = load()  # re-read: another stage may have written since
+            entry = data
+            for key in keys[:-1]:
+                entry = entry.setdefault(key, {})
+            entry[keys[-1]] = curve
+            write_json(file, data)
+
+        name = (
+            f"offline/{run.label}/{run.task}"
+            if scene is None
+            else f"offline-shift/{run.label}/{run.task}/{scene}"
+        )
+        return Stage(
+            name,
+            "measure",
+            done,
+            score,
+            needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run, scene)],
+            ready=ready,
+        )
+
+    stages = [stage(run, None) for run in bench.runs]
+    if every:
+        stages += [stage(run, scene) for run in bench.runs for scene in bench.shifted_scenes(run)]
+    return stages
