@@ -11,7 +11,8 @@ against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per ca
 `--preset` builds every contender with that benchmark preset's widths and focal_cvae settings (loss,
 saliency sites, depth path: `lerobot_focal.bench.contenders`), at its image size unless --sizes (or
 --height/--width) are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
-`--train-step` adds the median forward + backward + AdamW step at the training batch size.
+`--train-step` adds the median forward + backward + AdamW step at the training batch size; with
+`--dtype fp32 bf16` that step is timed in both precisions, interleaved, with the bf16/fp32 ratio.
 
 Trained checkpoints instead, side by side in one run (the bench's Table 7 measurement for checkpoints
 that several benchmark runs left behind), with ratios against the one named `--reference`:
@@ -38,7 +39,7 @@ from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.efficiency import inference_cost, train_step_time
+from lerobot_focal.bench.efficiency import AUTOCAST_DTYPES, inference_cost, train_step_times
 from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.presets import PRESETS, get_preset
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
@@ -91,10 +92,16 @@ def build_contenders(
     return contenders
 
 
-def measure(contender: Contender, repeats: int, train_batch: int | None) -> dict[str, float]:
+def measure(
+    contender: Contender, repeats: int, train_batch: int | None, dtypes: tuple[str, ...] = ("fp32",)
+) -> dict[str, float]:
+    """Inference cost (fp32), and with `train_batch` the train step per precision: `train_step_s` for
+    fp32 and `train_step_s_<dtype>` for the others, timed interleaved."""
     cost = inference_cost(contender.policy, repeats)
     if train_batch:
-        cost["train_step_s"] = train_step_time(contender.policy, train_batch, repeats=max(1, repeats // 2))
+        steps = train_step_times(contender.policy, train_batch, dtypes=dtypes, repeats=max(1, repeats // 2))
+        for dtype, seconds in steps.items():
+            cost["train_step_s" if dtype == "fp32" else f"train_step_s_{dtype}"] = seconds
     return cost
 
 
@@ -124,6 +131,13 @@ def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) 
         header + (f" train step (s) | train step vs {reference} |" if train else ""),
         "|---|---|---|---|---|---|" + ("---|---|" if train else ""),
     ]
+    low = sorted(
+        {k.removeprefix("train_step_s_") for r in rows.values() for k in r if k.startswith("train_step_s_")}
+    )
+    if train:
+        for dtype in low:
+            lines[2] += f" train step {dtype} (s) | {dtype} vs fp32 |"
+            lines[3] += "---|---|"
     for name, r in rows.items():
         line = (
             f"| {name} | {r['params_m']:.1f} | {r['gflops']:.2f} | {r['latency_ms']:.0f} | "
@@ -131,6 +145,9 @@ def format_table(title: str, rows: dict[str, dict[str, float]], reference: str) 
         )
         if train:
             line += f" {r['train_step_s']:.2f} | {r['train_step_s'] / ref['train_step_s']:.2f}x |"
+            for dtype in low:
+                seconds = r[f"train_step_s_{dtype}"]
+                line += f" {seconds:.2f} | {seconds / r['train_step_s']:.2f}x |"
         lines.append(line)
     return "\n".join(lines)
 
@@ -165,6 +182,13 @@ def main() -> None:
         "--cameras", type=int, nargs="+", default=[1, 3], choices=range(1, len(CAMERA_NAMES) + 1)
     )
     parser.add_argument("--repeats", type=int, default=5, help="timed calls per contender (median reported)")
+    parser.add_argument(
+        "--dtype",
+        nargs="+",
+        default=["fp32"],
+        choices=list(AUTOCAST_DTYPES),
+        help="precisions of the train step, timed interleaved (bf16: CPU autocast, as --policy.use_amp)",
+    )
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     parser.add_argument(
@@ -208,6 +232,7 @@ def main() -> None:
         focal_fields = {**get_contender("focal_cvae").policy_fields(preset), "device": "cpu"}
     focal_fields.update(overrides)
     train_batch = (preset.batch_size if preset else 8) if args.train_step else None
+    dtypes = tuple(dict.fromkeys(["fp32", *args.dtype]))  # fp32 always: the ratios' reference
     results = {}
     print(
         f"CPU threads: {torch.get_num_threads()}, torch {torch.__version__}, inference at batch 1, "
@@ -221,7 +246,7 @@ def main() -> None:
         reference = args.reference or names[0]
         if reference not in names:
             raise SystemExit(f"--reference must be one of the checkpoint names {names}. Got {reference!r}.")
-        rows = {c.name: measure(c, args.repeats, train_batch) for c in contenders}
+        rows = {c.name: measure(c, args.repeats, train_batch, dtypes) for c in contenders}
         for name, row in rows.items():
             print(f"  {name}: {row}", flush=True)
         results["checkpoints"] = rows
@@ -231,7 +256,7 @@ def main() -> None:
         for cameras in args.cameras:
             rows = {}
             for contender in build_contenders(cameras, height, width, act_fields, focal_fields):
-                rows[contender.name] = measure(contender, args.repeats, train_batch)
+                rows[contender.name] = measure(contender, args.repeats, train_batch, dtypes)
                 print(
                     f"  {height}x{width}, {cameras} camera(s), {contender.name}: {rows[contender.name]}",
                     flush=True,

@@ -44,7 +44,7 @@ def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
     script = Path(__file__).resolve().parents[2] / "benchmarks" / "efficiency.py"
     out = tmp_path / "cost.json"
     cmd = [sys.executable, str(script), "--preset", "smoke", "--sizes", "48x64", "64x96", "--cameras", "1"]
-    cmd += ["--repeats", "1", "--train-step", "--threads", "1", "--json", str(out)]
+    cmd += ["--repeats", "2", "--train-step", "--dtype", "bf16", "--threads", "1", "--json", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     results = json.loads(out.read_text())
@@ -52,11 +52,13 @@ def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
     for rows in results.values():
         assert list(rows) == ["ACT (RGB)", "ACT + depth", "focal_cvae"]
         assert all(r["gflops"] > 0 and r["latency_ms"] > 0 and r["train_step_s"] > 0 for r in rows.values())
+        assert all(r["train_step_s_bf16"] > 0 for r in rows.values())  # beside fp32, in the same run
         assert rows["ACT + depth"]["gflops"] > rows["ACT (RGB)"]["gflops"]  # a second ResNet pass
     # More pixels, more convolution FLOPs, for every contender.
     small, large = results.values()
     assert all(large[name]["gflops"] > small[name]["gflops"] for name in small)
     assert "train step vs ACT + depth" in proc.stdout and "64x96" in proc.stdout
+    assert "bf16 vs fp32" in proc.stdout
     bad = subprocess.run([sys.executable, str(script), "--sizes", "120by160"], capture_output=True, text=True)
     assert bad.returncode != 0 and "HEIGHTxWIDTH" in bad.stderr
 
@@ -98,3 +100,13 @@ def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path):
     assert (
         wrong.returncode != 0 and "--reference must be one of the checkpoint names ['rgbd']" in wrong.stderr
     )
+
+
+def test_train_step_times_interleaves_precisions_and_refuses_unknown_ones():
+    from lerobot_focal.bench.efficiency import train_step_times
+
+    policy = FocalCVAEPolicy(make_config())
+    times = train_step_times(policy, 2, dtypes=("fp32", "bf16"), repeats=1)
+    assert set(times) == {"fp32", "bf16"} and all(t > 0 for t in times.values())
+    with pytest.raises(ValueError, match="fp16"):
+        train_step_times(policy, 2, dtypes=("fp16",))

@@ -68,17 +68,38 @@ def inference_cost(policy: PreTrainedPolicy, repeats: int = 5) -> dict[str, floa
 
 def train_step_time(policy: PreTrainedPolicy, batch_size: int, repeats: int = 3) -> float:
     """Median seconds of forward + backward + optimiser step at `batch_size` (after one warm-up)."""
+    return train_step_times(policy, batch_size, repeats=repeats)["fp32"]
+
+
+AUTOCAST_DTYPES = {"fp32": None, "bf16": torch.bfloat16}
+
+
+def train_step_times(
+    policy: PreTrainedPolicy, batch_size: int, *, dtypes: tuple[str, ...] = ("fp32",), repeats: int = 3
+) -> dict[str, float]:
+    """Median seconds of a training step per precision, the precisions interleaved step by step.
+
+    "fp32" runs without autocast, "bf16" under `torch.autocast("cpu", dtype=torch.bfloat16)`, which is
+    what `lerobot-train --policy.use_amp=true` runs on the CPU (through Accelerate). Interleaving puts
+    both under the same machine load.
+    """
+    unknown = [d for d in dtypes if d not in AUTOCAST_DTYPES]
+    if unknown:
+        raise ValueError(f"dtypes must be among {list(AUTOCAST_DTYPES)}. Got {unknown}.")
     policy.train()
     batch = synthetic_batch(policy.config, batch_size, with_action=True)
     optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=1e-5)
-    times = []
+    times: dict[str, list[float]] = {d: [] for d in dtypes}
     for i in range(repeats + 1):
-        start = time.perf_counter()
-        loss, _ = policy.forward(batch)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        if i:
-            times.append(time.perf_counter() - start)
+        for dtype in dtypes:
+            low = AUTOCAST_DTYPES[dtype]
+            start = time.perf_counter()
+            with torch.autocast("cpu", dtype=low or torch.bfloat16, enabled=low is not None):
+                loss, _ = policy.forward(batch)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            if i:  # the first round warms up every precision
+                times[dtype].append(time.perf_counter() - start)
     policy.eval()
-    return statistics.median(times)
+    return {d: statistics.median(t) for d, t in times.items()}
