@@ -14,6 +14,30 @@ BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["lerobot-train", "--policy.type=focal_cvae", "--help"],
+        ["lerobot-eval", "--env.type=aloha_rgbd", "--policy.type=focal_cvae", "--help"],
+    ],
+    ids=["train", "eval"],
+)
+def test_help_lists_every_focal_cvae_field(command):
+    # LeRobot turns each config field's comment into argparse help, which %-formats it: a stray "%" in a
+    # comment crashes `--help`.
+    import dataclasses
+
+    from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+
+    proc = subprocess.run([str(BIN / command[0]), *command[1:]], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for field in dataclasses.fields(FocalCVAEConfig):
+        if field.init:
+            assert f"--policy.{field.name} " in proc.stdout, field.name
+    if "--env.type=aloha_rgbd" in command:
+        assert "--env.scene " in proc.stdout
+
+
 def test_lerobot_discovers_the_plugin_in_a_fresh_interpreter():
     code = (
         "from lerobot.utils.import_utils import register_third_party_plugins\n"
@@ -65,6 +89,7 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
     pre, post = make_pre_post_processors(config, pretrained_path=str(ckpt))
     sample = LeRobotDataset("local/tiny_rgbd", root=root)[3]
     obs = {k: v for k, v in sample.items() if k.startswith("observation.")}
+    policy.config.track_modality_attention = True  # off by default (the fast path)
     with torch.no_grad():
         chunk = policy.predict_action_chunk(pre(obs))
     assert chunk.shape == (1, 8, 14) and torch.isfinite(chunk).all()

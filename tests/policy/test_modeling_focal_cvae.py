@@ -44,6 +44,30 @@ def test_padded_actions_do_not_change_the_loss(tiny_config):
     assert torch.allclose(loss_a, loss_b)
 
 
+@pytest.mark.parametrize("loss", ["l1", "mse"])
+def test_per_sample_losses_for_lerobot_sample_weighting(loss):
+    # `lerobot-train --sample_weighting...` calls forward(batch, reduction="none") and weights the result.
+    config = make_config(reconstruction_loss=loss)
+    policy = FocalCVAEPolicy(config)
+    policy.eval()  # z = 0: no posterior noise, so the two reductions see the same network output
+    batch = make_batch(config, batch_size=3)
+    per_sample, terms = policy(batch, reduction="none")
+    assert per_sample.shape == (3,) and terms[f"{loss}_loss"] > 0
+    # By hand: each sample's error over its own unpadded actions (sample 0 has 3 padded steps).
+    actions = policy.model(batch).actions
+    err = (actions - batch["action"]).abs() if loss == "l1" else (actions - batch["action"]).square()
+    valid = ~batch["action_is_pad"]
+    expected = torch.stack([err[i][valid[i]].mean() for i in range(3)])
+    torch.testing.assert_close(per_sample, config.reconstruction_weight * expected)
+    # Without padding, equal valid counts: their mean is the "mean" loss.
+    batch["action_is_pad"][:] = False
+    per_sample, _ = policy(batch, reduction="none")
+    mean_loss, _ = policy(batch)
+    torch.testing.assert_close(per_sample.mean(), mean_loss)
+    with pytest.raises(ValueError, match="reduction"):
+        policy(batch, reduction="sum")
+
+
 def test_mse_reconstruction_option():
     config = make_config(reconstruction_loss="mse")
     batch = make_batch(config)
