@@ -376,8 +376,14 @@ def test_model_card_names_focal_cvae_and_cites_the_paper(tiny_config, monkeypatc
     monkeypatch.setattr(ModelCard, "validate", lambda self, repo_type=None: None)
     card = FocalCVAEPolicy(tiny_config).generate_model_card("local/demo", "focal_cvae", None, None)
     assert "focal_cvae" in card.content
-    assert "Focal-CVAE" in card.text and "@article{shen2025focalcvae" in card.text
+    assert "Focal-CVAE" in card.text and "@misc{shen2025focalcvae" in card.text
     assert "This is a **focal_cvae** policy trained with" not in card.text
+    # A Hub user learns what to install, sees an RGB-D camera in the robot command, and one citation.
+    assert "lerobot_policy_focal_cvae" in card.text and "Unknown policy name 'focal_cvae'" in card.text
+    assert "type: intelrealsense" in card.text and "use_depth: true" in card.text
+    assert "width: 128, height: 96" in card.text and "type: opencv" not in card.text
+    assert card.text.count("## Citation") == 1 and "cadene2024lerobot" in card.text
+    assert "linked in the description above" not in card.text
 
 
 @pytest.mark.parametrize("stages,uniform_depth", [(4, 4 / 16), (3, 12 / 24)])

@@ -37,11 +37,12 @@ from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFo
 from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
 from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer, LayerSpec
 
-PAPER_CITATION = """@article{shen2025focalcvae,
-  title   = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
-  author  = {Shen, Jian and Huang, Jiaxin and Song, Zhigong},
-  year    = {2025},
-  note    = {School of Mechanical Engineering, Jiangnan University}
+PAPER_CITATION = """@misc{shen2025focalcvae,
+  title       = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
+  author      = {Shen, Jian and Huang, Jiaxin and Song, Zhigong},
+  year        = {2025},
+  institution = {School of Mechanical Engineering, Jiangnan University, Wuxi 214122, China},
+  note        = {Corresponding author: Zhigong Song, song_jnu@jiangnan.edu.cn}
 }"""
 
 
@@ -202,19 +203,72 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         return batch
 
     def generate_model_card(self, *args, **kwargs) -> ModelCard:
+        """LeRobot's card, with what a Hub user of this checkpoint needs on top: the plugin to install,
+        an RGB-D camera in the robot command, and one citation section (the paper, then LeRobot)."""
         card = super().generate_model_card(*args, **kwargs)
-        intro = (
-            "**Focal-CVAE** (`focal_cvae`, from the `lerobot_policy_focal_cvae` plugin) is an RGB-D "
-            "imitation-learning policy for bimanual manipulation: separate ResNets for colour and depth, "
-            "mixed focal (deformable) attention that fuses the two modalities, and a CVAE whose encoder "
-            "and decoder use saliency (top-u query) attention, with ACT-style action chunking "
-            "(Shen, Huang and Song, *Efficient Bi-manipulation using RGBD Multi-model Fusion based on "
-            "Attention Mechanism*)."
-        )
-        generic = f"This is a **{self.config.type}** policy trained with"
-        lines = [intro if line.startswith(generic) else line for line in card.text.splitlines()]
-        card.text = "\n".join(lines) + f"\n\n## Citation\n\n```bibtex\n{PAPER_CITATION}\n```\n"
+        cameras = [key.removeprefix("observation.images.") for key in self.model.rgb_keys]
+        depth_cams = {
+            key.removeprefix("observation.images.").removesuffix(DEPTH_SUFFIX)
+            for key in self.model.depth_keys
+        }
+        _, height, width = self.camera_shapes[self.model.rgb_keys[0]]
+        lines = []
+        for line in card.text.splitlines():
+            if line.startswith(f"This is a **{self.config.type}** policy trained with"):
+                lines += [CARD_INTRO, "", CARD_INSTALL]
+            elif line.lstrip().startswith("--robot.cameras="):
+                specs = ", ".join(
+                    f"{cam}: {{type: intelrealsense, serial_number_or_name: <serial_{cam}>, width: {width}, "
+                    f"height: {height}, fps: 30{', use_depth: true' if cam in depth_cams else ''}}}"
+                    for cam in cameras
+                )
+                lines.append(f'  --robot.cameras="{{ {specs} }}" \\')
+            elif line.startswith("Replace the remaining `<...>` placeholders"):
+                lines += [line, "", CARD_CAMERAS]
+            elif line.startswith("## Citation"):
+                break  # LeRobot's citation section is rewritten below, the paper first
+            else:
+                lines.append(line)
+        card.text = "\n".join(lines).rstrip() + "\n\n" + CARD_CITATION
         return card
+
+
+CARD_INTRO = (
+    "**Focal-CVAE** (`focal_cvae`) is an RGB-D imitation-learning policy for bimanual manipulation: separate "
+    "ResNets for colour and depth, mixed focal (deformable) attention that fuses the two modalities, and a "
+    "CVAE whose encoder and decoder use saliency (top-u query) attention, with ACT-style action chunking "
+    "(Shen, Huang and Song, *Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention "
+    "Mechanism*, 2025; citation below)."
+)
+CARD_INSTALL = (
+    "**Install the plugin before loading this checkpoint.** `focal_cvae` is not built into LeRobot: it comes "
+    "from the `lerobot-focal` project, distribution `lerobot_policy_focal_cvae`, which LeRobot discovers "
+    "by its name. Install it into the environment that has LeRobot (`pip install <lerobot-focal checkout "
+    "or its git URL>`); without it, `--policy.path` fails with `Unknown policy name 'focal_cvae'`."
+)
+CARD_CAMERAS = (
+    "This policy reads depth: each camera named above with `use_depth: true` must give a depth stream "
+    "(`observation.images.<cam>_depth`, uint16 millimetres, 0 = no measurement), as LeRobot's RealSense "
+    "driver records it, at the colour frame's size. The policy does not resize, so the frames must have the "
+    "shapes in the Inputs table. Depth is assumed aligned with colour (in simulation both come from one "
+    "viewpoint); LeRobot's RealSense driver does not align them, so keep the two lenses' offset small "
+    "against the scene or align the depth frame before training."
+)
+CARD_CITATION = f"""## Citation
+
+If you use this policy, please cite the Focal-CVAE paper and LeRobot:
+
+```bibtex
+{PAPER_CITATION}
+
+@misc{{cadene2024lerobot,
+    author = {{Cadene, Remi and Alibert, Simon and Soare, Alexander and Gallouedec, Quentin and Zouitine, Adil and Palma, Steven and Kooijmans, Pepijn and Aractingi, Michel and Shukor, Mustafa and Aubakirova, Dana and Russi, Martino and Capuano, Francesco and Pascal, Caroline and Choghari, Jade and Moss, Jess and Wolf, Thomas}},
+    title = {{LeRobot: State-of-the-art Machine Learning for Real-World Robotics in Pytorch}},
+    howpublished = "\\url{{https://github.com/huggingface/lerobot}}",
+    year = {{2024}}
+}}
+```
+"""
 
 
 def _is_backbone(param_name: str) -> bool:
