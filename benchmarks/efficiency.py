@@ -1,4 +1,4 @@
-"""Cost of Focal-CVAE vs LeRobot's ACT (paper Table 7): parameters, inference FLOPs, CPU latency.
+r"""Cost of Focal-CVAE vs LeRobot's ACT (paper Table 7): parameters, inference FLOPs, CPU latency.
 
 One run builds every contender on the same inputs and prints one table per camera count, with ratios
 against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per camera, the paper's

@@ -20,6 +20,19 @@ INSERTION: Final = "AlohaInsertion-v0"
 TASKS: Final = (TRANSFER_CUBE, INSERTION)
 TASK_IDS: Final = MappingProxyType({"transfer_cube": TRANSFER_CUBE, "insertion": INSERTION})
 
+
+def task_name(text: str) -> str:
+    """The short task name of `text`, given as a short name ("transfer_cube") or a gym id
+    ("AlohaTransferCube-v0"): every CLI accepts both. ValueError naming both spellings otherwise."""
+    by_id = {gym_id: name for name, gym_id in TASK_IDS.items()}
+    if text in TASK_IDS:
+        return text
+    if text in by_id:
+        return by_id[text]
+    choices = [f"{name} ({gym_id})" for name, gym_id in TASK_IDS.items()]
+    raise ValueError(f"Unknown task {text!r}. Valid choices: {', '.join(choices)}.")
+
+
 # gym-aloha's highest reward: the task is solved (and the episode terminates) when a step scores it.
 SUCCESS_REWARD: Final = 4
 # MuJoCo qpos[:16] are the two arms (8 each: 6 joints and 2 finger slides); the objects' free joints follow.

@@ -42,20 +42,33 @@ from lerobot_focal.bench.results import (  # noqa: E402
 )
 from lerobot_focal.bench.runner import Benchmark  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
-from lerobot_focal.constants import TASK_IDS  # noqa: E402
+from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.errors import UserError  # noqa: E402
 
 logger = logging.getLogger("lerobot_focal.bench")
 
 
-def _subset(flag: str, values: list[str] | None, valid: tuple[str, ...]) -> tuple[str, ...] | None:
+def _subset(
+    parser: argparse.ArgumentParser, flag: str, values: list[str] | None, valid: tuple[str, ...]
+) -> tuple[str, ...] | None:
+    """The selected values, or `<prog>: error: ...` (exit 2) naming the unknown ones and the choices."""
     if values is None:
         return None
     unknown = [v for v in values if v not in valid]
     if unknown:
-        raise SystemExit(f"{flag} must be among {list(valid)}. Got unknown {unknown}.")
+        parser.error(f"{flag} must be among {list(valid)}. Got unknown {unknown}.")
     return tuple(values)
+
+
+def _tasks(parser: argparse.ArgumentParser, values: list[str] | None) -> tuple[str, ...] | None:
+    """`--tasks` as short names; each may be given as a short name or a gym id."""
+    if values is None:
+        return None
+    try:
+        return tuple(task_name(v) for v in values)
+    except ValueError as error:
+        parser.error(f"--tasks: {error}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lerobot-focal-bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--preset", required=True, choices=list(PRESETS))
-    parser.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_IDS)}")
+    parser.add_argument(
+        "--tasks", nargs="+", default=None, help=f"subset of {list(TASK_IDS)} (or their gym ids)"
+    )
     parser.add_argument(
         "--scenes", nargs="+", default=None, help=f"evaluation scenes, subset of {list(SCENES)}"
     )
@@ -118,20 +133,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return _run(args, argv)
+        return _run(parser, args, argv)
     except UserError as error:  # e.g. an eval folder whose labels contradict its eval_env.json
         parser.exit(2, f"{parser.prog}: error: {error}\n")
 
 
-def _run(args: argparse.Namespace, argv: list[str] | None) -> int:
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str] | None) -> int:
     pyplot()  # the plots need the bench extra: say so now, not after hours of stages
     preset = get_preset(args.preset)
-    tasks = _subset("--tasks", args.tasks, tuple(TASK_IDS))
-    scenes = _subset("--scenes", args.scenes, SCENES)
-    contenders = _subset("--contenders", args.contenders, tuple(CONTENDERS))
+    tasks = _tasks(parser, args.tasks)
+    scenes = _subset(parser, "--scenes", args.scenes, SCENES)
+    contenders = _subset(parser, "--contenders", args.contenders, tuple(CONTENDERS))
     runs = preset.runs(tasks=tasks, contenders=contenders, scenes=scenes)
     if not runs:
-        raise SystemExit("Nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
+        parser.error("nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
     work = args.work_dir or Path("outputs/bench") / preset.name
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)

@@ -1,4 +1,4 @@
-"""`lerobot-focal-record-sim`: scripted RGB-D ALOHA demonstrations written as a LeRobotDataset v3.
+r"""`lerobot-focal-record-sim`: scripted RGB-D ALOHA demonstrations written as a LeRobotDataset v3.
 
 Example (50 transfer-cube episodes, top camera, RGB + depth at 120x160, two processes):
 
@@ -26,10 +26,10 @@ from lerobot_focal.video_backend import quiet_dataset_writing, video_backend
 
 quiet_dataset_writing()  # before `datasets` and the encoder load, in this process and the workers
 
+from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
 from lerobot_focal.errors import UserError  # noqa: E402
 
-TASK_CHOICES = ("transfer_cube", "insertion")
 HUB_PATTERNS = ["meta/*", "data/*", "videos/*"]  # the dataset itself, not the recorder's staging area
 
 logger = logging.getLogger("lerobot_focal.record_sim")
@@ -58,6 +58,14 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _task(text: str) -> str:
+    """A short task name or its gym id -> the short name."""
+    try:
+        return task_name(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"`--task`: {error}") from None
+
+
 def _choice(name: str, choices: tuple[str, ...]):
     def parse(text: str) -> str:
         if text not in choices:
@@ -73,7 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Record scripted RGB-D ALOHA sim demonstrations as a LeRobotDataset v3 (resumable).",
     )
     parser.add_argument(
-        "--task", required=True, type=_choice("--task", TASK_CHOICES), help="|".join(TASK_CHOICES)
+        "--task",
+        required=True,
+        type=_task,
+        help="|".join(f"{name} ({gym_id})" for name, gym_id in TASK_IDS.items()),
     )
     parser.add_argument("--scene", default="normal", type=_choice("--scene", SCENES), help="|".join(SCENES))
     parser.add_argument("--num-episodes", type=_positive_int("--num-episodes"), default=50)

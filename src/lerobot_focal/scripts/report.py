@@ -1,4 +1,4 @@
-"""`lerobot-focal-report`: phase success rates of `lerobot-eval` runs in the paper's table layout.
+r"""`lerobot-focal-report`: phase success rates of `lerobot-eval` runs in the paper's table layout.
 
 Each `lerobot-eval` output folder holds `eval_info.json` with every episode's highest reward
 (`max_rewards`). This command maps those rewards to the paper's phases (`lerobot_focal.envs.phases`)
@@ -27,9 +27,17 @@ import sys
 from pathlib import Path
 
 from lerobot_focal.bench.report import build_report, to_markdown
+from lerobot_focal.constants import TASK_IDS, task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
-from lerobot_focal.envs.phases import TASKS
 from lerobot_focal.errors import UserError
+
+
+def _task_id(text: str) -> str:
+    """A short task name or a gym id -> the gym id (the report's labels)."""
+    try:
+        return TASK_IDS[task_name(text)]
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"`--task`: {error}") from None
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -43,7 +51,12 @@ def main(argv: list[str] | None = None) -> None:
         "labels of eval_info.json files outside the <policy>/<task>/<scene> layout",
         "Files in the layout keep their folders' labels.",
     )
-    labels.add_argument("--task", choices=list(TASKS), default=None, help="the gym id that was evaluated")
+    labels.add_argument(
+        "--task",
+        type=_task_id,
+        default=None,
+        help="the task that was evaluated: " + ", ".join(f"{n} or {i}" for n, i in TASK_IDS.items()),
+    )
     labels.add_argument("--scene", choices=list(SCENES), default=None, help="the scene that was evaluated")
     labels.add_argument("--policy-label", default=None, help="row label (default: the eval folder's name)")
     args = parser.parse_args(argv)

@@ -1,0 +1,60 @@
+"""The CLIs' shared conventions: wrong input prints `<prog>: error: ...` and exits 2, and every CLI takes a
+task as its short name or its gym id."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lerobot_focal.constants import TASK_IDS, task_name
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--contenders", "actt"], "--contenders must be among"),
+        (["--scenes", "foggy"], "--scenes must be among"),
+        (["--tasks", "cube"], "Valid choices: transfer_cube (AlohaTransferCube-v0)"),
+    ],
+)
+def test_bench_selection_errors_are_argparse_errors(flags, message, tmp_path, capsys):
+    from lerobot_focal.scripts.bench import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--preset", "smoke", "--work-dir", str(tmp_path), *flags])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1].startswith("lerobot-focal-bench: error: ")
+    assert message in err
+    assert not any(tmp_path.iterdir())  # refused before any stage
+
+
+def test_a_task_is_its_short_name_or_its_gym_id():
+    for name, gym_id in TASK_IDS.items():
+        assert task_name(name) == name and task_name(gym_id) == name
+    with pytest.raises(ValueError, match="insertion \\(AlohaInsertion-v0\\)"):
+        task_name("AlohaTransferCube-v1")
+
+
+def test_recorder_and_report_accept_both_task_spellings(tmp_path):
+    from lerobot_focal.scripts.record_sim import build_parser
+
+    args = build_parser().parse_args(["--task", "AlohaInsertion-v0", "--root", str(tmp_path)])
+    assert args.task == "insertion"
+    # The report labels a plain folder with the gym id, whichever spelling it was given.
+    empty = tmp_path / "eval"
+    empty.mkdir()
+    for task in ("transfer_cube", "AlohaTransferCube-v0"):
+        cmd = [str(BIN / "lerobot-focal-report"), str(empty), "--task", task, "--scene", "normal"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and "--task" not in proc.stderr  # refused for the empty folder only
+        assert proc.stderr.startswith("lerobot-focal-report: error: ")
+
+
+def test_report_help_keeps_its_example_commands_on_their_lines():
+    proc = subprocess.run([str(BIN / "lerobot-focal-report"), "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0
+    assert "12-00-00_aloha_rgbd_focal_cvae \\\n" in proc.stdout
