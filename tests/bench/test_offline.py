@@ -201,7 +201,7 @@ def test_offline_curve_every_scores_only_the_multiples(setup):
         offline_curve(train_dir, root, reads_depth=False, every=3)
 
 
-def test_offline_curve_keeps_the_steps_an_earlier_sitting_scored(setup):
+def test_offline_curve_keeps_the_steps_an_earlier_invocation_scored(setup):
     root, train_dir, _, trained = setup
     earlier = {"steps": [2], "action_l1": [123.0], "action_l1_depth_blanked": [456.0]}
     curve = offline_curve(train_dir, root, reads_depth=True, max_frames=4, scored=earlier)
@@ -237,8 +237,7 @@ def test_load_checkpoint_applies_config_overrides_before_the_policy_is_built(set
     policy, _, _ = load_checkpoint(trained, n_action_steps=1)
     assert policy.config.n_action_steps == 1 and policy.config.chunk_size == 10
     calls = []
-    predict = policy.predict_action_chunk
-    policy.predict_action_chunk = lambda batch: calls.append(1) or predict(batch)
+    policy.model.register_forward_hook(lambda *args: calls.append(1))
     batch = make_batch(policy.config, batch_size=1, with_action=False)
     for _ in range(3):
         policy.select_action(batch)

@@ -32,7 +32,7 @@ def test_done_stages_are_skipped_failures_recorded_and_dependants_skipped(tmp_pa
         _stage(tmp_path, "eval/x", needs=["train/x"], calls=calls),
         _stage(tmp_path, "train/y", needs=["record/a"], calls=calls),
     ]
-    (tmp_path / "record_a.done").write_text("from an earlier sitting")
+    (tmp_path / "record_a.done").write_text("from an earlier invocation")
     bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work")
     bench.execute(stages)
     assert calls == ["train/x", "train/y"]  # record/a was done, eval/x depends on the failure

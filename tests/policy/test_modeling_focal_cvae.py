@@ -407,3 +407,28 @@ def test_three_depth_stages_and_dilation_are_refused_together():
         make_config(
             depth_backbone_stages=3, replace_final_stride_with_dilation=True, vision_backbone="resnet50"
         )
+
+
+def test_a_rig_may_mix_rgbd_and_rgb_only_cameras_of_different_sizes():
+    # An RGB-D front camera at 96x128 and an RGB-only wrist camera at 64x96 (maps 3x4 and 2x3).
+    from lerobot.configs import FeatureType, PolicyFeature
+
+    config = make_config()
+    config.input_features = {
+        **make_features(cameras=("top",)),
+        "observation.images.wrist": PolicyFeature(FeatureType.VISUAL, (3, 64, 96)),
+    }
+    policy = FocalCVAEPolicy(config)
+    assert policy.model.depth_of == {
+        "observation.images.top": "observation.images.top_depth",
+        "observation.images.wrist": None,
+    }
+    cross_calls = []
+    policy.model.vision.mfa.rgb_cross.register_forward_hook(lambda *args: cross_calls.append(1))
+    loss, _ = policy(make_batch(config))
+    loss.backward()
+    assert cross_calls == [1]  # only the RGB-D camera goes through the cross-modal attention
+    assert policy.model.vision.depth_backbone.body.conv1.weight.grad.abs().sum() > 0
+    policy.predict_action_chunk(make_batch(config, with_action=False))
+    # Tokens: top RGB 3x4 + top depth (48x64 -> 2x2) + wrist RGB 2x3 = 12 + 4 + 6.
+    assert policy.last_modality_attention.uniform_depth == pytest.approx(4 / 22)

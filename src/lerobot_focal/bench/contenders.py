@@ -166,7 +166,8 @@ CONTENDERS = {
             "focal_cvae_dense", "Focal-CVAE, dense attention", "focal_cvae", "rgbd", use_saliency=False
         ),
         # Saliency where the policy acts (SCS encoder, decoder self-attention) but not in the training-only
-        # CVAE encoder: 500-step diagnostic of the sixth sitting, held-out L1 0.153 against 0.172 (README).
+        # CVAE encoder: 500-step diagnostic of 2026-12-15 (docs/benchmarks/log.md), held-out L1 0.153
+        # against 0.172.
         Contender(
             "focal_cvae_dense_vae",
             "Focal-CVAE, dense CVAE encoder",
@@ -198,7 +199,7 @@ CONTENDERS = {
             overrides={"depth_downsample": 1, "depth_backbone_stages": 4},
         ),
         # The trunks' normalisation without pretrained weights (`backbone_norm`, default batch norm):
-        # group norm (the default until the fifth sitting), and the frozen batch norm that LeRobot's ACT
+        # group norm (the default until 2026-12-15, e2f489e), and the frozen batch norm that LeRobot's ACT
         # keeps, which with random statistics is the identity (no normalisation at all).
         Contender(
             "focal_cvae_group_norm",

@@ -252,7 +252,7 @@ def offline_curve(
     frame black. That one flags a policy that stopped reading its camera, which the plain L1 cannot see:
     proprioception alone continues a demonstration well, it just cannot find the object. The frames are
     read once and scored by every checkpoint. `scored`, a curve this function returned earlier for the
-    same run, keeps its steps' values: lerobot-train writes a checkpoint step once, so a resumed sitting
+    same run, keeps its steps' values: lerobot-train writes a checkpoint step once, so a resumed run
     scores only the checkpoints, or the figures (a curve from before `rgb_blanked`), added since. With
     `every`, only the checkpoints at multiples of it are scored.
     """

@@ -124,7 +124,8 @@ class BenchPreset:
     # Contenders whose normal-trained run is also rolled out at the curve steps up to `steps` (they do
     # not train beyond the budget): a curve each beside the curve contender's, so that policies are
     # compared over several checkpoints and not only at one, whose success can swing by tens of points
-    # between neighbouring checkpoints (README, ninth sitting: ACT 70 / 40 / 65% at 6000 / 8000 / 10k).
+    # between neighbouring checkpoints (docs/benchmarks/log.md, 2026-12-15, ca0e545: ACT 70 / 40 / 65% at
+    # 6000 / 8000 / 10k).
     rollout_curve_compared: tuple[str, ...] = ()
     # The share of normal-scene episodes the curve's contender must transfer (the last phase) at the
     # budget: the report names the smallest curve step that reaches it, or the best one.
@@ -226,7 +227,7 @@ CPU = BenchPreset(
     name="cpu",
     description="transfer cube at 120x160 on 2 CPU cores (about ten hours, resumable)",
     tasks=("transfer_cube",),
-    # focal_cvae first: a sitting that ends early still holds the policy under test and its main rival.
+    # focal_cvae first: a run that stops early still holds the policy under test and its main rival.
     contenders=("focal_cvae", "act", "act_depth"),
     eval_scenes=PERCEPTION_SCENES,
     extra_train_scenes={"focal_cvae": ("background_color",), "act": ("background_color",)},
@@ -234,8 +235,9 @@ CPU = BenchPreset(
     height=120,
     width=160,
     # The budget: 8000 steps, the smallest rollout-curve step at which LeRobot ACT transfers in at least
-    # half of 20 normal episodes (README, fourth sitting: 40% at 6000, 90% at 8000; ACT trains on to 12k
-    # for the curve). The ninth sitting's rebuilt run gave 70 / 40 / 65 / 100% at 6000 / 8000 / 10k / 12k:
+    # half of 20 normal episodes (docs/benchmarks/log.md, 2026-12-15, ab436d4: 40% at 6000, 90% at 8000;
+    # ACT trains on to 12k for the curve). The rebuilt run (ca0e545) gave 70 / 40 / 65 / 100% at 6000 /
+    # 8000 / 10k / 12k:
     # single checkpoints are that noisy, hence focal_cvae's curve beside ACT's (rollout_curve_compared).
     # A step takes about 0.8 s (ACT) and 1.0 s (focal_cvae) on one core beside another run: about two
     # hours per contender, 3.2 epochs of the 20k demo frames.

@@ -592,7 +592,7 @@ def write_results(
         "",
         f"- command: `{command}`",
         f"- machine: {machine_description()}",
-        f"- stage time (sum of all stages, across sittings): {wall_s / 60:.1f} min",
+        f"- stage time (sum of all stages, across invocations): {wall_s / 60:.1f} min",
         *(
             f"- {n} finished stage(s) taken from `{path}` (an earlier run of this preset in another work dir)"
             for path, n in from_reports.items()

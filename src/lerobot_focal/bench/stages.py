@@ -83,7 +83,7 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
 
     `offline_file` holds {task: {label: curve}}, `shift_file` {task: {label: {scene: curve}}}; a stage is
     done when its curve covers every checkpoint step on disk that it scores, so checkpoints added by a
-    resumed or extended training are scored on the next sitting (only those: the steps already in the
+    resumed or extended training are scored on the next invocation (only those: the steps already in the
     file keep their values).
     """
     every = bench.preset.shifted_heldout_every
@@ -112,7 +112,7 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
             entry = scored()
             if not steps or entry is None or entry["steps"] != steps:
                 return False
-            # A curve scored before the RGB-blanked figure existed gets it on the next sitting.
+            # A curve scored before the RGB-blanked figure existed gets it on the next invocation.
             return scene is not None or None not in entry.get("action_l1_rgb_blanked", [None])
 
         def ready() -> bool:
@@ -131,7 +131,7 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
                 # scene's figure (same frames, same depth).
                 rgb_blanked=scene is None,
                 max_frames=bench.preset.offline_frames,
-                scored=scored(),  # checkpoints scored in an earlier sitting
+                scored=scored(),  # checkpoints scored in an earlier invocation
                 every=step_every,
             )
             log.parent.mkdir(parents=True, exist_ok=True)

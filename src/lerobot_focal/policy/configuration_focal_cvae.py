@@ -36,7 +36,10 @@ class FocalCVAEConfig(PreTrainedConfig):
 
     Inputs follow LeRobot's conventions: every camera ``observation.images.<cam>`` (RGB) may have a sibling
     ``observation.images.<cam>_depth`` (1 x H x W, in the unit the dataset records, 0 or non-finite = no
-    measurement); ``observation.state`` holds joint positions and the optional ``observation.velocity``
+    measurement). A rig may mix RGB-D and RGB-only cameras (e.g. an RGB-D front camera and RGB wrist
+    cameras), and cameras may differ in size: an RGB-D camera's tokens come from mixed focal attention
+    (focal self-attention per modality, then RGB <-> depth focal cross-attention), an RGB-only camera's
+    from focal self-attention alone, and all of them join the encoder's memory; ``observation.state`` holds joint positions and the optional ``observation.velocity``
     joint velocities. ``action`` is the only output. Defaults reproduce the paper's simulated ALOHA setting
     (ACT-sized transformer, chunk 100) with the cost-saving choices documented on each field.
 
@@ -329,16 +332,17 @@ class FocalCVAEConfig(PreTrainedConfig):
             )
         if self.action_feature is None:
             raise ValueError(f"focal_cvae needs an `action` output. Got {sorted(self.output_features)}.")
-        shapes = {ft.shape for ft in self.rgb_features.values()}
-        if len(shapes) > 1:
-            raise ValueError(f"All RGB cameras must share one shape. Got {self.rgb_features}.")
         for key, ft in self.rgb_features.items():
-            if ft.shape[0] != 3:
+            if len(ft.shape) != 3 or ft.shape[0] != 3:
                 raise ValueError(f"`{key}` must have 3 channels (C, H, W). Got shape {tuple(ft.shape)}.")
         if self.rpe_table_size is None:
-            _, height, width = next(iter(shapes))
+            # Cameras may differ in size: the table resolves the largest map at pixel level, and the
+            # others sample it at their own (normalised) displacements.
             stride = self.backbone_stride
-            self.rpe_table_size = (math.ceil(height / stride), math.ceil(width / stride))
+            self.rpe_table_size = (
+                max(math.ceil(ft.shape[1] / stride) for ft in self.rgb_features.values()),
+                max(math.ceil(ft.shape[2] / stride) for ft in self.rgb_features.values()),
+            )
         if self.use_depth and not self.depth_features:
             raise ValueError(
                 "`use_depth=True` needs a depth stream `observation.images.<cam>_depth` for a camera; the "
@@ -363,12 +367,6 @@ class FocalCVAEConfig(PreTrainedConfig):
                         f"`{key}` must have shape (1, H, W) matching `{rgb_key}` {rgb_shape}. "
                         f"Got {tuple(ft.shape)}."
                     )
-            missing = [k for k in self.rgb_features if f"{k}{DEPTH_SUFFIX}" not in self.depth_features]
-            if missing:
-                raise ValueError(
-                    f"With depth on, every RGB camera needs a depth stream; missing for {missing}. "
-                    "Set `--policy.use_depth=false` to ignore depth."
-                )
         for key in (OBS_STATE, OBS_VELOCITY):
             ft = self.input_features.get(key)
             if ft is not None and ft.type is not FeatureType.STATE:

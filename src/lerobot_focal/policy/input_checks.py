@@ -58,9 +58,15 @@ def check_camera_frames(batch: dict[str, Tensor], expected_shapes: dict[str, tup
             )
 
 
-def check_depth_matches_rgb(batch: dict[str, Tensor], rgb_keys: list[str], depth_keys: list[str]) -> None:
-    """Each depth map (B, 1, H, W) must have the H, W of its RGB frame (pairs in order); ValueError if not."""
-    for rgb_key, depth_key in zip(rgb_keys, depth_keys, strict=False):
+def check_depth_matches_rgb(batch: dict[str, Tensor], depth_of: dict[str, str | None]) -> None:
+    """Each depth map (B, 1, H, W) must have the H, W of its RGB frame; ValueError if not.
+
+    Args:
+        depth_of: RGB key -> its depth key, or None for an RGB-only camera.
+    """
+    for rgb_key, depth_key in depth_of.items():
+        if depth_key is None:
+            continue
         rgb, depth = batch[rgb_key], batch[depth_key]
         if depth.shape[-2:] != rgb.shape[-2:] or depth.shape[-3] != 1:
             raise ValueError(

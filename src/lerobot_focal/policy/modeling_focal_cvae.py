@@ -206,12 +206,11 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         """LeRobot's card, with what a Hub user of this checkpoint needs on top: the plugin to install,
         an RGB-D camera in the robot command, and one citation section (the paper, then LeRobot)."""
         card = super().generate_model_card(*args, **kwargs)
-        cameras = [key.removeprefix("observation.images.") for key in self.model.rgb_keys]
-        depth_cams = {
-            key.removeprefix("observation.images.").removesuffix(DEPTH_SUFFIX)
-            for key in self.model.depth_keys
-        }
-        _, height, width = self.camera_shapes[self.model.rgb_keys[0]]
+        # (name, height, width, has depth) per camera, as the policy was trained on them.
+        cameras = [
+            (key.removeprefix("observation.images."), *self.camera_shapes[key][1:], depth is not None)
+            for key, depth in self.model.depth_of.items()
+        ]
         lines = []
         for line in card.text.splitlines():
             if line.startswith(f"This is a **{self.config.type}** policy trained with"):
@@ -219,8 +218,8 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             elif line.lstrip().startswith("--robot.cameras="):
                 specs = ", ".join(
                     f"{cam}: {{type: intelrealsense, serial_number_or_name: <serial_{cam}>, width: {width}, "
-                    f"height: {height}, fps: 30{', use_depth: true' if cam in depth_cams else ''}}}"
-                    for cam in cameras
+                    f"height: {height}, fps: 30{', use_depth: true' if depth else ''}}}"
+                    for cam, height, width, depth in cameras
                 )
                 lines.append(f'  --robot.cameras="{{ {specs} }}" \\')
             elif line.startswith("Replace the remaining `<...>` placeholders"):
@@ -334,27 +333,28 @@ class RGBDTokenizer(nn.Module):
                 use_depth=self.use_depth,
             )
 
-    def forward(self, rgb_images: list[Tensor], depth_images: list[Tensor] | None) -> VisualTokens:
-        """rgb_images: per camera (B, 3, H, W); depth_images: per camera (B, 1, H, W) normalised."""
+    def forward(self, rgb_images: list[Tensor], depth_images: list[Tensor | None]) -> VisualTokens:
+        """rgb_images: per camera (B, 3, H_c, W_c); depth_images: per camera its (B, 1, H_c, W_c) normalised
+        depth map, or None for an RGB-only camera (whose tokens skip the cross-modal attention)."""
         tokens, positions, is_depth = [], [], []
-        for cam, rgb in enumerate(rgb_images):
+        for rgb, depth in zip(rgb_images, depth_images, strict=True):
             rgb_map = self.rgb_proj(self.rgb_backbone(rgb))  # (B, D, h, w)
             rgb_pos = self.pos_2d(rgb_map).to(rgb_map.dtype)  # (1, D, h, w)
             depth_map = depth_pos = None
-            if self.use_depth:
-                depth = depth_images[cam]
+            has_depth = self.use_depth and depth is not None
+            if has_depth:
                 if self.depth_downsample > 1:
                     depth = F.avg_pool2d(depth, self.depth_downsample, ceil_mode=True)
                 depth_map = self.depth_proj(self.depth_backbone(depth))  # (B, D, h', w')
                 depth_pos = self.pos_2d(depth_map).to(depth_map.dtype)
-            maps = [(rgb_map, rgb_pos, False)] + ([(depth_map, depth_pos, True)] if self.use_depth else [])
+            maps = [(rgb_map, rgb_pos, False)] + ([(depth_map, depth_pos, True)] if has_depth else [])
             flat_pos = [einops.rearrange(p, "1 d h w -> 1 (h w) d") for _, p, _ in maps]
             if self.use_mfa:
                 cam_tokens = self.mfa(
                     rgb_map,
                     depth_map,
                     rgb_pos=flat_pos[0].expand(rgb.shape[0], -1, -1),
-                    depth_pos=flat_pos[1].expand(rgb.shape[0], -1, -1) if self.use_depth else None,
+                    depth_pos=flat_pos[1].expand(rgb.shape[0], -1, -1) if has_depth else None,
                 )  # (B, hw + h'w', D)
             else:
                 cam_tokens = torch.cat([einops.rearrange(m, "b d h w -> b (h w) d") for m, _, _ in maps], 1)
@@ -406,7 +406,14 @@ class FocalCVAE(nn.Module):
         self.config = config
         dim = config.dim_model
         self.rgb_keys = list(config.rgb_features)
-        self.depth_keys = [f"{k}{DEPTH_SUFFIX}" for k in self.rgb_keys] if config.depth_enabled else []
+        # Per RGB camera its depth stream, or None for an RGB-only camera (or with depth off).
+        self.depth_of = {
+            k: f"{k}{DEPTH_SUFFIX}"
+            if config.depth_enabled and f"{k}{DEPTH_SUFFIX}" in config.depth_features
+            else None
+            for k in self.rgb_keys
+        }
+        self.depth_keys = [d for d in self.depth_of.values() if d is not None]
         self.use_velocity = config.velocity_feature is not None
         state_dim = config.robot_state_feature.shape[0]
         action_dim = config.action_feature.shape[0]
@@ -496,7 +503,7 @@ class FocalCVAE(nn.Module):
         """Batch keys: `observation.images.<cam>` (B,3,H,W), `observation.images.<cam>_depth` (B,1,H,W)
         when depth is on, `observation.state` (B,S), `observation.velocity` (B,S) if configured, and in
         training `action` (B,k,A) with `action_is_pad` (B,k)."""
-        check_depth_matches_rgb(batch, self.rgb_keys, self.depth_keys)
+        check_depth_matches_rgb(batch, self.depth_of)
         state = batch[OBS_STATE]
         batch_size = state.shape[0]
         if self.config.use_vae and self.training:
@@ -509,7 +516,7 @@ class FocalCVAE(nn.Module):
         proprio = torch.cat([state, batch[OBS_VELOCITY]], -1) if self.use_velocity else state
         visual = self.vision(
             [batch[k] for k in self.rgb_keys],
-            [batch[k] for k in self.depth_keys] if self.depth_keys else None,
+            [batch[d] if d is not None else None for d in self.depth_of.values()],
         )
         memory = torch.cat(
             [self.latent_proj(latent).unsqueeze(1), self.proprio_mlp(proprio).unsqueeze(1), visual.tokens], 1
