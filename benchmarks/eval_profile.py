@@ -47,7 +47,7 @@ def profile_once(checkpoint: Path, src: Path, episodes: int, height: int, width:
         ]
         # ACT + depth reads depth as a 3-channel image, as the bench evaluates it.
         depth_keys = [k for k in config["input_features"] if k.endswith("_depth")]
-        if config["type"] == "act" and depth_keys:
+        if config["type"].startswith("act") and depth_keys:
             env_flags.append("--env.depth_as_rgb=true")
         cmd = [
             sys.executable,
@@ -81,7 +81,9 @@ def profile_once(checkpoint: Path, src: Path, episodes: int, height: int, width:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder")
     parser.add_argument("--before-src", type=Path, default=None, help="src/ of an earlier tree to compare")
     parser.add_argument("--episodes", type=int, default=1)
@@ -92,16 +94,22 @@ def main() -> int:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if not (args.checkpoint / "config.json").is_file():
-        raise SystemExit(f"--checkpoint must be a pretrained_model folder with a config.json. Got {args.checkpoint}.")
+        raise SystemExit(
+            f"--checkpoint must be a pretrained_model folder with a config.json. Got {args.checkpoint}."
+        )
     trees = {"after": REPO / "src"}
     if args.before_src is not None:
         if not (args.before_src / "lerobot_focal").is_dir():
-            raise SystemExit(f"--before-src must be a src/ folder holding lerobot_focal. Got {args.before_src}.")
+            raise SystemExit(
+                f"--before-src must be a src/ folder holding lerobot_focal. Got {args.before_src}."
+            )
         trees = {"before": args.before_src, "after": REPO / "src"}
     runs: dict[str, list[dict]] = {name: [] for name in trees}
     for _ in range(args.rounds):
         for name, src in trees.items():
-            runs[name].append(profile_once(args.checkpoint, src, args.episodes, args.height, args.width, args.scene))
+            runs[name].append(
+                profile_once(args.checkpoint, src, args.episodes, args.height, args.width, args.scene)
+            )
             print(f"{name}: {runs[name][-1]}", flush=True)
     medians = {
         name: {label: statistics.median(r[label] for r in rs) for label in rs[0]} for name, rs in runs.items()

@@ -1,10 +1,12 @@
 """lerobot-focal: the Focal-CVAE policy and the `aloha_rgbd` RGB-D sim env as a LeRobot plugin.
 
-Importing the package registers `FocalCVAEConfig` (policy type `focal_cvae`) and `AlohaRGBDEnvConfig`
+Importing the package registers `FocalCVAEConfig` (policy type `focal_cvae`), `ACTTrainableNormConfig`
+(policy type `act_trainable_norm`: LeRobot's ACT with a trainable trunk norm) and `AlohaRGBDEnvConfig`
 (env type `aloha_rgbd`). Both config modules are light: MuJoCo and the model are imported only when an
 env or a policy is built.
 """
 
+from lerobot_focal.policy.act_trainable_norm import ACTTrainableNormConfig
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 
 # Registers the policy's own processor step, so a saved preprocessor loads wherever the plugin is imported.
@@ -17,4 +19,9 @@ except ModuleNotFoundError as err:  # pragma: no cover - only while the env modu
         raise
     AlohaRGBDEnvConfig = None
 
-__all__ = ["AlohaRGBDEnvConfig", "FocalCVAEConfig", "ImputeInvalidDepthProcessorStep"]
+__all__ = [
+    "ACTTrainableNormConfig",
+    "AlohaRGBDEnvConfig",
+    "FocalCVAEConfig",
+    "ImputeInvalidDepthProcessorStep",
+]

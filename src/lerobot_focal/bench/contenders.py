@@ -4,6 +4,8 @@
 | ---------------- | ------------------ | -------------------------------------------- | ------------------------- |
 | `act`            | ACT                | LeRobot `act`                                | RGB only                  |
 | `act_depth`      | baseline + depth   | LeRobot `act`, depth as a 2nd 3-channel cam  | RGB + depth-as-RGB        |
+| `act_trainable_norm` | ACT, equal trunk | `act_trainable_norm` (ACT, batch-norm trunk) | RGB only                  |
+| `act_depth_trainable_norm` | baseline + depth, equal trunk | `act_trainable_norm`, depth as above | RGB + depth-as-RGB |
 | `baseline`       | baseline           | `focal_cvae`, no depth, no MFA, no saliency  | RGB-D (depth unused)      |
 | `baseline_mfa`   | baseline + MFA     | `focal_cvae`, no depth, MFA                  | RGB-D (depth unused)      |
 | `baseline_sat`   | baseline + SAT     | `focal_cvae`, no depth, saliency attention   | RGB-D (depth unused)      |
@@ -55,7 +57,7 @@ PHOTOMETRIC_TRANSFORMS = "--dataset.image_transforms.tfs=" + json.dumps(
 class Contender:
     name: str
     paper_row: str
-    policy_type: Literal["act", "focal_cvae"]
+    policy_type: Literal["act", "act_trainable_norm", "focal_cvae"]
     view: DatasetView
     # focal_cvae switches (ignored for ACT).
     use_depth: bool = True
@@ -91,6 +93,8 @@ class Contender:
         }
         if self.policy_type == "act":
             return {**fields, "n_encoder_layers": size.n_encoder_layers}
+        if self.policy_type == "act_trainable_norm":  # its trunk norm follows focal_cvae's rule ("auto")
+            return {**fields, "n_encoder_layers": size.n_encoder_layers, "backbone_norm": "auto"}
         return {
             **fields,
             "depth_backbone": size.backbone,
@@ -137,6 +141,15 @@ CONTENDERS = {
     for c in (
         Contender("act", "ACT", "act", "rgb"),
         Contender("act_depth", "ACT + depth (baseline + depth)", "act", "depth_rgb"),
+        # LeRobot's ACT with the trunk normalised as focal_cvae's is (`act_trainable_norm`): trained from
+        # random weights, stock ACT's frozen batch norm is no normalisation at all.
+        Contender("act_trainable_norm", "ACT, trainable trunk norm", "act_trainable_norm", "rgb"),
+        Contender(
+            "act_depth_trainable_norm",
+            "ACT + depth, trainable trunk norm (baseline + depth)",
+            "act_trainable_norm",
+            "depth_rgb",
+        ),
         Contender(
             "baseline", "baseline", "focal_cvae", "rgbd", use_depth=False, use_mfa=False, use_saliency=False
         ),

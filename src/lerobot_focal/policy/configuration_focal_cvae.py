@@ -29,6 +29,18 @@ BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
 logger = logging.getLogger(__name__)
 
 
+def resolve_trunk_norm(backbone_norm: str, pretrained_backbone_weights: str | None) -> str:
+    """The trunk norm `backbone_norm` means: "auto" is frozen batch norm with pretrained weights (it keeps
+    their statistics, as LeRobot's ACT does) and trainable batch norm without them (a frozen batch norm
+    with random statistics is the identity: no normalisation at all). Every policy of this plugin that
+    builds a ResNet trunk resolves its norm here, so that their trunks are normalised alike."""
+    if backbone_norm not in BACKBONE_NORMS:
+        raise ValueError(f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {backbone_norm!r}.")
+    if backbone_norm != "auto":
+        return backbone_norm
+    return "frozen_batch_norm" if pretrained_backbone_weights else "batch_norm"
+
+
 @PreTrainedConfig.register_subclass("focal_cvae")
 @dataclass
 class FocalCVAEConfig(PreTrainedConfig):
@@ -299,9 +311,7 @@ class FocalCVAEConfig(PreTrainedConfig):
     @property
     def trunk_norm(self) -> str:
         """`backbone_norm` with "auto" resolved against `pretrained_backbone_weights`."""
-        if self.backbone_norm != "auto":
-            return self.backbone_norm
-        return "frozen_batch_norm" if self.pretrained_backbone_weights else "batch_norm"
+        return resolve_trunk_norm(self.backbone_norm, self.pretrained_backbone_weights)
 
     @property
     def num_encoder_layers(self) -> int:

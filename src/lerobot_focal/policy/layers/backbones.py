@@ -37,7 +37,8 @@ TRUNK_NORMS: Final = ("frozen_batch_norm", "batch_norm", "group_norm")
 GROUP_NORM_GROUPS: Final = 32
 
 
-def _norm_layer(norm: TrunkNorm) -> type[nn.Module] | partial:
+def trunk_norm_layer(norm: TrunkNorm) -> type[nn.Module] | partial:
+    """The module factory of `norm`: called with a channel count, it builds one norm layer."""
     if norm == "frozen_batch_norm":
         return FrozenBatchNorm2d
     if norm == "batch_norm":
@@ -90,7 +91,7 @@ class ResNetTrunk(nn.Module):
             model = getattr(torchvision.models, name)(
                 weights=weights,
                 replace_stride_with_dilation=[False, False, replace_final_stride_with_dilation],
-                norm_layer=_norm_layer(norm),
+                norm_layer=trunk_norm_layer(norm),
             )
         except OSError as err:  # URLError, HTTPError, DNS failures and timeouts are all OSErrors
             raise RuntimeError(
