@@ -99,6 +99,68 @@ def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path)
 
 
 @pytest.mark.slow
+def test_lerobot_train_on_a_real_rig_recording_then_act(tmp_path):
+    # A dataset shaped as `lerobot-record` writes one from a RealSense with use_depth=true beside an RGB
+    # webcam: uint16 mm depth marked is_depth_map, the robot's joint names, no velocity, two frame sizes.
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from tests.policy.tiny_dataset import REAL_RIG_CAMERAS, REAL_RIG_JOINTS
+
+    root = tmp_path / "rig"
+    write_tiny_rgbd_dataset(
+        root, repo_id="local/rig", cameras=REAL_RIG_CAMERAS, velocity=False, names=REAL_RIG_JOINTS
+    )
+    out_dir = tmp_path / "train"
+    cmd = [
+        str(BIN / "lerobot-train"),
+        "--dataset.repo_id=local/rig",
+        f"--dataset.root={root}",
+        f"--output_dir={out_dir}",
+        "--steps=2",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--save_freq=2",
+        "--wandb.enable=false",
+        *TINY_POLICY_FLAGS,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    ckpt = out_dir / "checkpoints" / "last" / "pretrained_model"
+    policy = get_policy_class("focal_cvae").from_pretrained(ckpt)
+    assert policy.model.depth_of == {
+        "observation.images.front": "observation.images.front_depth",
+        "observation.images.wrist": None,
+    }
+    assert policy.config.velocity_feature is None
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(ckpt))
+    # What the robot returns: unbatched frames, uint8 colour (H, W, 3) and uint16 mm depth (H, W, 1).
+    sample = LeRobotDataset("local/rig", root=root)[5]
+    obs = {
+        "observation.state": sample["observation.state"].numpy(),
+        "observation.images.front": (sample["observation.images.front"].permute(1, 2, 0) * 255)
+        .byte()
+        .numpy(),
+        "observation.images.front_depth": sample["observation.images.front_depth"][0, :, :, None]
+        .round()
+        .numpy()
+        .astype("uint16"),
+        "observation.images.wrist": (sample["observation.images.wrist"].permute(1, 2, 0) * 255)
+        .byte()
+        .numpy(),
+    }
+    obs["observation.images.front_depth"][:4, :4] = 0  # holes: no measurement
+    # LeRobot's own robot-side conversion (what lerobot-record / lerobot-rollout call before the policy).
+    from lerobot.policies.utils import prepare_observation_for_inference
+
+    obs = prepare_observation_for_inference(obs, torch.device("cpu"), task="transfer the cube")
+    policy.reset()
+    with torch.no_grad():
+        action = post(policy.select_action(pre(obs)))
+    assert action.shape == (1, 14) and torch.isfinite(action).all()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("flags", "expected"),
     [

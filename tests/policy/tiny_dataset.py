@@ -17,6 +17,13 @@ JOINTS = [
 ]
 
 
+# A real bimanual rig as LeRobot records it: joint names of a robot's `observation.state` (no velocity),
+# an RGB-D front camera (RealSense with use_depth) and an RGB-only wrist webcam of another size.
+REAL_RIG_JOINTS = [f"{side}_{j}.pos" for side in ("left", "right") for j in ("shoulder_pan", "shoulder_lift",
+    "elbow_flex", "wrist_flex", "wrist_roll", "wrist_yaw", "gripper")]  # fmt: skip
+REAL_RIG_CAMERAS = {"front": ((96, 128), True), "wrist": ((64, 96), False)}
+
+
 def write_tiny_rgbd_dataset(
     root: Path,
     *,
@@ -25,46 +32,54 @@ def write_tiny_rgbd_dataset(
     frames: int = 20,
     hw=(96, 128),
     depth: bool = True,
+    cameras: dict[str, tuple[tuple[int, int], bool]] | None = None,
+    velocity: bool = True,
+    names: list[str] = JOINTS,
 ) -> LeRobotDataset:
-    h, w = hw
+    """Write the dataset; `cameras` maps a camera name to ((H, W), has depth), default {"top": (hw, depth)}."""
+    cameras = cameras or {"top": (hw, depth)}
     features = {
-        "observation.state": {"dtype": "float32", "shape": (14,), "names": JOINTS},
-        "observation.velocity": {"dtype": "float32", "shape": (14,), "names": JOINTS},
-        "action": {"dtype": "float32", "shape": (14,), "names": JOINTS},
-        "observation.images.top": {
+        "observation.state": {"dtype": "float32", "shape": (14,), "names": names},
+        "action": {"dtype": "float32", "shape": (14,), "names": names},
+    }
+    if velocity:
+        features["observation.velocity"] = {"dtype": "float32", "shape": (14,), "names": names}
+    for cam, ((h, w), has_depth) in cameras.items():
+        features[f"observation.images.{cam}"] = {
             "dtype": "video",
             "shape": (h, w, 3),
             "names": ["height", "width", "channels"],
-        },
-    }
-    if depth:
-        features["observation.images.top_depth"] = {
-            "dtype": "video",
-            "shape": (h, w, 1),
-            "names": ["height", "width", "channels"],
-            "info": {"is_depth_map": True, "depth_unit": "mm"},
         }
+        if has_depth:
+            features[f"observation.images.{cam}_depth"] = {
+                "dtype": "video",
+                "shape": (h, w, 1),
+                "names": ["height", "width", "channels"],
+                "info": {"is_depth_map": True, "depth_unit": "mm"},
+            }
     dataset = LeRobotDataset.create(repo_id, fps=50, features=features, root=root, use_videos=True)
     rng = np.random.default_rng(0)
-    yy, xx = np.mgrid[0:h, 0:w]
     for ep in range(episodes):
         for t in range(frames):
-            cx = int(w * (0.3 + 0.4 * t / frames))
-            box = (np.abs(xx - cx) < w // 8) & (np.abs(yy - h // 2) < h // 8)
-            rgb = np.stack([xx * 255 // w, yy * 255 // h, np.full_like(xx, 40 * ep)], -1).astype(np.uint8)
-            rgb[box] = (200, 30, 30)
             frame = {
                 "observation.state": rng.normal(size=14).astype(np.float32),
-                "observation.velocity": rng.normal(size=14).astype(np.float32),
                 "action": rng.normal(size=14).astype(np.float32),
-                "observation.images.top": rgb,
                 "task": "transfer the cube",
             }
-            if depth:
-                d = np.full((h, w, 1), 1000, np.uint16)
-                d[box] = 950
-                d[:2, :2] = 0  # no measurement
-                frame["observation.images.top_depth"] = d
+            if velocity:
+                frame["observation.velocity"] = rng.normal(size=14).astype(np.float32)
+            for cam, ((h, w), has_depth) in cameras.items():
+                yy, xx = np.mgrid[0:h, 0:w]
+                cx = int(w * (0.3 + 0.4 * t / frames))
+                box = (np.abs(xx - cx) < w // 8) & (np.abs(yy - h // 2) < h // 8)
+                rgb = np.stack([xx * 255 // w, yy * 255 // h, np.full_like(xx, 40 * ep)], -1).astype(np.uint8)
+                rgb[box] = (200, 30, 30)
+                frame[f"observation.images.{cam}"] = rgb
+                if has_depth:
+                    d = np.full((h, w, 1), 1000, np.uint16)
+                    d[box] = 950
+                    d[:2, :2] = 0  # no measurement
+                    frame[f"observation.images.{cam}_depth"] = d
             dataset.add_frame(frame)
         dataset.save_episode()
     dataset.finalize()
