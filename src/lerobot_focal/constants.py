@@ -49,3 +49,13 @@ DEPTH_MAX_M: Final = 3.0
 RESNET_NAMES: Final = ("resnet18", "resnet34", "resnet50")
 # Residual stages a ResNet trunk may keep: up to layer3 or layer4.
 RESNET_STAGES: Final = (3, 4)
+
+
+# The paper, as the model card and the dataset cards cite it.
+PAPER_CITATION: Final = """@misc{shen2025focalcvae,
+  title       = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
+  author      = {Shen, Jian and Huang, Jiaxin and Song, Zhigong},
+  year        = {2025},
+  institution = {School of Mechanical Engineering, Jiangnan University, Wuxi 214122, China},
+  note        = {Corresponding author: Zhigong Song, song_jnu@jiangnan.edu.cn}
+}"""

@@ -170,3 +170,22 @@ def test_swap_interrupted_after_one_part_is_rolled_forward(tiny_recording, tmp_p
     dataset = LeRobotDataset(REPO_ID, root=root)
     assert dataset.num_episodes == 2 and len(dataset) == 2 * EPISODE_LENGTH
     assert dataset[len(dataset) - 1]["observation.images.top_depth"].shape == (1, 48, 64)
+
+
+def test_the_dataset_card_names_the_scene_the_depth_unit_and_the_paper():
+    # Rendered by LeRobot's own card builder, as `LeRobotDataset.push_to_hub(**fields)` renders it.
+    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    from lerobot_focal.demos.card import dataset_card_fields
+    from lerobot_focal.demos.recorder import RecordingSpec
+
+    spec = RecordingSpec(
+        task="transfer_cube", scene="background_color", cameras=("top",), height=120, width=160
+    )
+    fields = dataset_card_fields(spec, episodes=50)
+    card = create_lerobot_dataset_card(license="apache-2.0", **fields)
+    text = str(card)
+    assert "**`background_color`** scene" in text and "`depth_noise`" in text  # this scene, and the others
+    assert "Depth unit: **millimetres**" in text and "observation.images.top_depth" in text
+    assert "120 x 160" in text and "@misc{shen2025focalcvae" in text
+    assert {"rgbd", "background_color", "LeRobot"} <= set(card.data.tags)

@@ -253,7 +253,10 @@ def test_a_policy_trained_at_48x64_refuses_50x66_frames():
     policy, pre = _setup()
     obs = {RGB: np.zeros((3, 50, 66), np.uint8), DEPTH: np.full((1, 50, 66), 1000, np.uint16)}
     batch = pre({**obs, STATE: np.zeros(STATE_DIM), VELOCITY: np.zeros(STATE_DIM)})
-    pattern = r"`observation\.images\.top`.*\(3, 48, 64\).*\(1, 3, 50, 66\)\. The policy does not resize"
+    pattern = (
+        r"`observation\.images\.top`.*\(3, 48, 64\).*\(1, 3, 50, 66\)\. The policy does not resize.*"
+        r"--env\.observation_height=48 --env\.observation_width=64"  # the sim's size flags, for lerobot-eval
+    )
     _assert_inference_refuses(policy, batch, pattern)
 
 

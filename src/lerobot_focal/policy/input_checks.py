@@ -48,7 +48,9 @@ def check_camera_frames(batch: dict[str, Tensor], expected_shapes: dict[str, tup
                 f"`{key}`: the policy was configured for frames of shape (C, H, W) = {expected}, expected "
                 f"a batch (B, {', '.join(map(str, expected))}); received shape {got}. The policy does not "
                 f"resize: resize or crop the camera frames to {expected[1]}x{expected[2]}, or train at "
-                f"the camera's resolution.{hint}"
+                f"the camera's resolution; in simulation, render at the recording's size "
+                f"(lerobot-eval --env.observation_height={expected[1]} --env.observation_width={expected[2]})."
+                f"{hint}"
             )
         if not value.is_floating_point():
             raise TypeError(

@@ -22,7 +22,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
-from lerobot_focal.constants import DEPTH_SUFFIX, OBS_VELOCITY
+from lerobot_focal.constants import DEPTH_SUFFIX, OBS_VELOCITY, PAPER_CITATION
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.input_checks import (
     check_action_chunk,
@@ -36,14 +36,6 @@ from lerobot_focal.policy.layers.backbones import ResNetTrunk
 from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
 from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer, LayerSpec
-
-PAPER_CITATION = """@misc{shen2025focalcvae,
-  title       = {Efficient Bi-manipulation using RGBD Multi-model Fusion based on Attention Mechanism},
-  author      = {Shen, Jian and Huang, Jiaxin and Song, Zhigong},
-  year        = {2025},
-  institution = {School of Mechanical Engineering, Jiangnan University, Wuxi 214122, China},
-  note        = {Corresponding author: Zhigong Song, song_jnu@jiangnan.edu.cn}
-}"""
 
 
 class ModalityAttentionShare(NamedTuple):

@@ -186,8 +186,11 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         try:
+            from lerobot_focal.demos.card import dataset_card_fields
+
             dataset = LeRobotDataset(repo_id, root=args.root, video_backend=video_backend())
-            dataset.push_to_hub(allow_patterns=HUB_PATTERNS)
+            card = dataset_card_fields(spec, dataset.meta.total_episodes)
+            dataset.push_to_hub(allow_patterns=HUB_PATTERNS, **card)
         except OSError as error:  # network and Hub errors (requests' and huggingface_hub's are OSErrors)
             parser.exit(
                 1,
