@@ -44,7 +44,7 @@ from lerobot_focal.bench.runner import Benchmark  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
-from lerobot_focal.errors import UserError  # noqa: E402
+from lerobot_focal.errors import UserError, missing_sim_extra  # noqa: E402
 
 logger = logging.getLogger("lerobot_focal.bench")
 
@@ -132,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     parser = build_parser()
     args = parser.parse_args(argv)
+    if (missing := missing_sim_extra(parser.prog)) is not None:
+        parser.error(missing)
     try:
         return _run(parser, args, argv)
     except UserError as error:  # e.g. an eval folder whose labels contradict its eval_env.json

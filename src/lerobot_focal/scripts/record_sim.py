@@ -28,7 +28,7 @@ quiet_dataset_writing()  # before `datasets` and the encoder load, in this proce
 
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import CAMERAS, SCENES  # noqa: E402
-from lerobot_focal.errors import UserError  # noqa: E402
+from lerobot_focal.errors import UserError, missing_sim_extra  # noqa: E402
 
 HUB_PATTERNS = ["meta/*", "data/*", "videos/*"]  # the dataset itself, not the recorder's staging area
 
@@ -108,6 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if (missing := missing_sim_extra(parser.prog)) is not None:
+        parser.error(missing)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", force=True)
     repo_id = args.repo_id or f"local/aloha_{args.task}_{args.scene}"
     if repo_id.count("/") != 1 or not all(repo_id.split("/")):
