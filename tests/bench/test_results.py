@@ -255,3 +255,34 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
         bench(new, "--include-report", str(smoke))
     assert refused.value.code == 2
     assert "is a report of preset 'smoke'; expected one of 'cpu'" in capsys.readouterr().err
+
+
+def test_two_processes_updating_one_results_file_keep_every_entry(tmp_path):
+    # The offline, measurement and status files are each written by every bench process that scores;
+    # without the lock, a read-modify-write of one process overwrites what the other added in between
+    # (unlocked, this loop kept about half of the 1000 entries).
+    import subprocess
+    import sys
+    import time
+
+    target = tmp_path / "offline.json"
+    code = (
+        "import sys, time\n"
+        "from pathlib import Path\n"
+        "from lerobot_focal.bench.measure import update_json\n"
+        "who, path = sys.argv[1], Path(sys.argv[2])\n"
+        "(path.parent / f'ready-{who}').touch()\n"
+        "while not (path.parent / 'go').exists():\n"
+        "    time.sleep(0.001)\n"
+        "for i in range(500):\n"
+        "    update_json(path, lambda d: d.setdefault('runs', {}).__setitem__(f'{who}-{i}', i))\n"
+    )
+    procs = [subprocess.Popen([sys.executable, "-c", code, who, str(target)]) for who in ("a", "b")]
+    deadline = time.time() + 300
+    while not all((tmp_path / f"ready-{who}").exists() for who in ("a", "b")) and time.time() < deadline:
+        time.sleep(0.05)
+    (tmp_path / "go").touch()  # both write at once
+    assert all(p.wait(timeout=300) == 0 for p in procs)
+    runs = json.loads(target.read_text())["runs"]
+    assert len(runs) == 1000 and runs["a-499"] == 499 and runs["b-0"] == 0
+    assert not list(tmp_path.glob("*.tmp"))  # every temporary file was renamed into place

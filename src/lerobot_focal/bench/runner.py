@@ -13,7 +13,6 @@ stage that was cut. A stage that fails is recorded with its log and the benchmar
 that do not depend on it.
 """
 
-import fcntl
 import fnmatch
 import json
 import logging
@@ -29,6 +28,7 @@ from tqdm import tqdm
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
+from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
@@ -393,14 +393,6 @@ class Benchmark:
         """Record one stage's status; re-reads the file first, so benchmark processes running disjoint
         stage selections (`--only`) at the same time keep each other's entries."""
         self.status[name] = fields
-        self.status_file.parent.mkdir(parents=True, exist_ok=True)
-        # The lock makes read-modify-write one step: two processes finishing stages at the same moment
-        # would otherwise each write the file they read, and one entry would be lost.
-        with self.status_file.with_suffix(".lock").open("a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-            on_disk = json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
-            on_disk[name] = fields
-            self.status = on_disk
-            tmp = self.status_file.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(on_disk, indent=2))
-            tmp.replace(self.status_file)
+        # One locked read-modify-write: two processes finishing stages at the same moment would otherwise
+        # each write the file they read, and one entry would be lost.
+        self.status = update_json(self.status_file, lambda on_disk: on_disk.__setitem__(name, fields))

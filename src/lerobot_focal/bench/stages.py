@@ -10,7 +10,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import view_root
-from lerobot_focal.bench.measure import attention_episode, measure_cost, write_json
+from lerobot_focal.bench.measure import attention_episode, measure_cost, update_json
 from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
 from lerobot_focal.bench.presets import Run
 from lerobot_focal.bench.runner import Benchmark, Stage
@@ -24,16 +24,14 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
         return json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
 
     def set_cost(contender: str, cost: dict) -> None:
-        data = load()
-        data.setdefault("cost", {})[contender] = cost
-        write_json(measurements_file, data)
+        update_json(measurements_file, lambda data: data.setdefault("cost", {}).__setitem__(contender, cost))
 
     def add_attention(episode: dict) -> None:
-        data = load()
-        data["attention"] = [e for e in data.get("attention", []) if e["scene"] != episode["scene"]] + [
-            episode
-        ]
-        write_json(measurements_file, data)
+        def add(data: dict) -> None:
+            kept = [e for e in data.get("attention", []) if e["scene"] != episode["scene"]]
+            data["attention"] = [*kept, episode]
+
+        update_json(measurements_file, add)
 
     stages = []
     first_task = bench.runs[0].task if bench.runs else None
@@ -137,12 +135,14 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
             log.parent.mkdir(parents=True, exist_ok=True)
             with log.open("a") as out:
                 out.write(f"held-out action L1 on {dataset}: {json.dumps(curve)}\n")
-            data = load()  # re-read: another stage may have written since
-            entry = data
-            for key in keys[:-1]:
-                entry = entry.setdefault(key, {})
-            entry[keys[-1]] = curve
-            write_json(file, data)
+
+            def store(data: dict) -> None:  # under the file's lock: another process may score too
+                entry = data
+                for key in keys[:-1]:
+                    entry = entry.setdefault(key, {})
+                entry[keys[-1]] = curve
+
+            update_json(file, store)
 
         name = (
             f"offline/{run.label}/{run.task}"
