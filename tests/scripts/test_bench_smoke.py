@@ -53,6 +53,14 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     for row in results["phase_success"]:
         touched = row["tasks"]["AlohaTransferCube-v0"]["touched"]
         assert touched["episodes"] == 1 and 0 <= touched["ci_low"] <= touched["percent"] <= touched["ci_high"]
+    # Every trained run records where it comes from; all trained on one recording under one preset.
+    provenance = results["provenance"]
+    assert set(provenance) == {f"{c}/transfer_cube" for c in ("act", "act_depth", "focal_cvae")}
+    assert len({p["demo_fingerprint"] for p in provenance.values()}) == 1  # RGB and depth views alike
+    assert (
+        len({p["preset_hash"] for p in provenance.values()}) == 1 and results["provenance_differences"] == []
+    )
+    assert all(p["versions"]["lerobot"] and p["commit"] for p in provenance.values())
     cost = results["measurements"]["cost"]
     assert set(cost) == {"act", "act_depth", "focal_cvae"}
     assert cost["act_depth"]["gflops"] > cost["act"]["gflops"]  # a second ResNet stream
@@ -165,7 +173,7 @@ def _tables(results: dict) -> dict:
     return {
         k: v
         for k, v in results.items()
-        if k not in ("measurements", "status", "machine", "command", "stage_seconds")
+        if k not in ("measurements", "status", "machine", "command", "stage_seconds", "provenance")
     }
 
 

@@ -8,12 +8,12 @@ the same report restricted to the ablation rows; efficiency and the attention ep
 
 import functools
 import json
-import platform
 from pathlib import Path
 
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, get_preset, same_demos_label
+from lerobot_focal.bench.provenance import check_comparable, machine_description, read_provenance
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
 from lerobot_focal.bench.verdict import (
     SIGNIFICANCE,
@@ -49,15 +49,6 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def machine_description() -> str:
-    import torch
-
-    return (
-        f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch CPU threads, "
-        f"{platform.system()} {platform.release()}, Python {platform.python_version()}, torch {torch.__version__}"
-    )
 
 
 def efficiency_table(costs: dict[str, dict]) -> str:
@@ -509,6 +500,23 @@ def _merge_included(
     rows.sort(key=lambda r: (r["policy"], SCENES.index(r["scene"])))
 
 
+def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> list[str]:
+    """The report's provenance lines: the demos and preset the work dir's runs share, or what differs."""
+    known = [r for r in provenance.values() if r is not None]
+    if not known:
+        return []
+    if notes:
+        return [f"- **mixed provenance**, marked as asked: {note}" for note in notes]
+    commits = sorted({r["commit"] or "unknown" for r in known})
+    first = known[0]
+    return [
+        f"- provenance of the {len(known)} trained run(s): demo fingerprint `{first['demo_fingerprint']}`, "
+        f"preset hash `{first['preset_hash']}`, commit(s) {', '.join(f'`{c}`' for c in commits)}, "
+        f"lerobot {first['versions'].get('lerobot')}, torch {first['versions'].get('torch')}, "
+        f"mujoco {first['versions'].get('mujoco')}"
+    ]
+
+
 def check_report_target(out: Path, status: dict, *, overwrite: bool = False) -> None:
     """Refuse to replace a report in `out` that holds finished stages the work dir's `status` lacks.
 
@@ -549,6 +557,7 @@ def write_results(
     offline_shift: dict | None = None,
     pending: list[str] | None = None,
     included: list[dict] | None = None,
+    allow_mixed_provenance: bool = False,
 ) -> Path:
     """Write results.md, results.json and the plots to `out`; returns the Markdown path.
 
@@ -581,6 +590,14 @@ def write_results(
     }
     own_runs |= {r["policy"] for r in rows} | set(rollout_curves) | set(measurements["cost"])
     own_runs |= {label for by_label in (*offline.values(), *offline_shift.values()) for label in by_label}
+    # Every run trained in this work dir: its provenance, and whether one table may hold them all.
+    provenance = {
+        f"{label}/{task}": read_provenance(train_dir)
+        for task, gym_id in TASK_IDS.items()
+        for label in sorted(own_runs)
+        if (train_dir := work / "train" / label / gym_id).is_dir()
+    }
+    provenance_notes = check_comparable(provenance, allow_mixed=allow_mixed_provenance)
     _merge_included(preset, included, rows, rollout_curves, measurements, offline, offline_shift, own_runs)
     from_reports = {r["path"]: sum(s.get("from") == r["path"] for s in status.values()) for r in included}
     wall_s = sum(s.get("seconds", 0) for s in status.values())
@@ -592,6 +609,7 @@ def write_results(
         "",
         f"- command: `{command}`",
         f"- machine: {machine_description()}",
+        *_provenance_lines(provenance, provenance_notes),
         f"- stage time (sum of all stages, across invocations): {wall_s / 60:.1f} min",
         *(
             f"- {n} finished stage(s) taken from `{path}` (an earlier run of this preset in another work dir)"
@@ -742,6 +760,8 @@ def write_results(
                 "status": status,
                 "pending": list(pending),
                 "included_reports": [r["path"] for r in included],
+                "provenance": provenance,
+                "provenance_differences": provenance_notes,
             },
             indent=2,
         )

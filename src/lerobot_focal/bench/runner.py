@@ -30,6 +30,7 @@ from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
+from lerobot_focal.bench.provenance import run_provenance, write_provenance
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.video_backend import video_backend_flag
@@ -262,6 +263,8 @@ class Benchmark:
             run_logged(cmd, log)
             if trained_steps() < steps:
                 raise StageError(f"lerobot-train stopped at step {trained_steps()} of {steps}; log {log}")
+            # What this run learned from and how: the report compares only runs with equal records.
+            write_provenance(out, run_provenance(p, dataset))
 
         return Stage(
             f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= steps, run_train, needs

@@ -120,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
         "this work dir's own results win)",
     )
     parser.add_argument(
+        "--allow-mixed-provenance",
+        action="store_true",
+        help="write the report even if its runs trained on different demos or preset settings (marked)",
+    )
+    parser.add_argument(
         "--overwrite-report",
         action="store_true",
         help="replace a report in --output even if it holds finished stages this work dir lacks (refused "
@@ -181,6 +186,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         offline_shift=offline_shift,
         pending=pending,
         included=included,
+        allow_mixed_provenance=args.allow_mixed_provenance,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]
     logger.info("results in %s (this invocation: %.1f min)", path, (time.time() - start) / 60)

@@ -1,0 +1,146 @@
+"""Where a trained run comes from: project commit, training demos, preset, library versions, machine.
+
+Each training stage writes `provenance.json` beside its checkpoints. A table compares runs only when they
+trained on the same demonstrations (equal demo fingerprints) under the same preset (equal preset hashes);
+`check_comparable` refuses anything else unless asked, and then names what differs.
+
+The demo fingerprint hashes what a policy learns from and what decides the scene: every frame's episode
+index, action and joint state, in file order. Two recordings of the same seeds give the same fingerprint
+(the scripted demos are deterministic in their states and actions); a re-recording that drifted does not.
+"""
+
+import dataclasses
+import hashlib
+import json
+import platform
+import subprocess
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.errors import UserError
+
+PROVENANCE_FILE = "provenance.json"
+FINGERPRINT_COLUMNS = ("episode_index", "action", "observation.state")
+VERSIONED = ("lerobot", "torch", "mujoco", "lerobot_policy_focal_cvae")
+
+
+def demo_fingerprint(dataset_root: Path) -> str:
+    """sha256 (first 16 hex digits) of the recording's episode indices, actions and states, in order."""
+    import pyarrow.parquet as pq
+
+    files = sorted((dataset_root / "data").glob("**/*.parquet"))
+    if not files:
+        raise UserError(f"No data/**/*.parquet under {dataset_root}: not a LeRobotDataset recording.")
+    digest = hashlib.sha256()
+    for file in files:
+        table = pq.read_table(file, columns=list(FINGERPRINT_COLUMNS))
+        for column in FINGERPRINT_COLUMNS:
+            values = table.column(column).to_pylist()
+            digest.update(np.asarray(values, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def preset_hash(preset: BenchPreset) -> str:
+    """sha256 (16 hex digits) of every field of the preset: equal hashes, equal training settings."""
+    fields = json.dumps(dataclasses.asdict(preset), sort_keys=True, default=str)
+    return hashlib.sha256(fields.encode()).hexdigest()[:16]
+
+
+def project_commit() -> str | None:
+    """The git commit of this project's checkout (with "-dirty" for uncommitted changes), None outside git."""
+    repo = Path(__file__).resolve().parents[3]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return f"{commit}-dirty" if dirty else commit
+
+
+def _version(package: str) -> str | None:
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return None
+
+
+def machine_description() -> str:
+    import torch
+
+    return (
+        f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch CPU threads, "
+        f"{platform.system()} {platform.release()}, Python {platform.python_version()}, torch {torch.__version__}"
+    )
+
+
+def run_provenance(preset: BenchPreset, dataset_root: Path) -> dict:
+    """The provenance record of a run trained on `dataset_root` under `preset`."""
+    return {
+        "commit": project_commit(),
+        "demo_fingerprint": demo_fingerprint(dataset_root),
+        "demos": str(dataset_root),
+        "preset": preset.name,
+        "preset_hash": preset_hash(preset),
+        "versions": {package: _version(package) for package in VERSIONED},
+        "machine": machine_description(),
+        "python": platform.python_version(),
+    }
+
+
+def write_provenance(train_dir: Path, record: dict) -> None:
+    train_dir.mkdir(parents=True, exist_ok=True)
+    (train_dir / PROVENANCE_FILE).write_text(json.dumps(record, indent=2) + "\n")
+
+
+def read_provenance(train_dir: Path) -> dict | None:
+    path = train_dir / PROVENANCE_FILE
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def check_comparable(records: dict[str, dict | None], *, allow_mixed: bool = False) -> list[str]:
+    """Raise UserError unless every run of a table shares one demo fingerprint and one preset hash.
+
+    Runs trained on different views of one recording (RGB, depth as RGB) are compared by the fingerprint
+    of the recording itself, which the views share (their actions and states are the recording's).
+
+    Args:
+        records: run label -> its provenance (None: a run without one, e.g. trained before it existed).
+        allow_mixed: report the differences instead of refusing them.
+
+    Returns:
+        One line per difference (empty when the runs are comparable or have no provenance at all).
+    """
+    known = {label: r for label, r in records.items() if r is not None}
+    notes = []
+    for key, what in (("demo_fingerprint", "demonstrations"), ("preset_hash", "preset settings")):
+        groups: dict[str, list[str]] = {}
+        for label, record in sorted(known.items()):
+            groups.setdefault(record[key], []).append(label)
+        if len(groups) > 1:
+            notes.append(
+                f"different {what} ({key}): "
+                + "; ".join(f"{value}: {', '.join(labels)}" for value, labels in groups.items())
+            )
+    missing = sorted(label for label, r in records.items() if r is None)
+    if known and missing:
+        notes.append(f"no provenance recorded for {', '.join(missing)}")
+    if notes and not allow_mixed:
+        raise UserError(
+            "These runs did not train on the same demonstrations under the same preset, so one table "
+            "would compare more than the policies: " + " | ".join(notes) + ". Train them in one work dir, "
+            "or pass --allow-mixed-provenance to write the table with these differences marked."
+        )
+    return notes

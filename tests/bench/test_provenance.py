@@ -1,0 +1,46 @@
+"""Provenance: demo fingerprints, preset hashes, and the refusal to put runs of different ones in a table."""
+
+import dataclasses
+
+import pytest
+
+from lerobot_focal.bench.presets import SMOKE
+from lerobot_focal.bench.provenance import check_comparable, demo_fingerprint, preset_hash
+from lerobot_focal.errors import UserError
+from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
+
+
+def test_a_fingerprint_depends_on_the_demos_not_on_the_recording_or_its_view(tmp_path):
+    a = write_tiny_rgbd_dataset(tmp_path / "a", repo_id="local/a")
+    b = write_tiny_rgbd_dataset(tmp_path / "b", repo_id="local/b", depth=False)  # same demos, RGB only
+    c = write_tiny_rgbd_dataset(tmp_path / "c", repo_id="local/c", frames=21)  # other demos
+    fingerprints = [demo_fingerprint(d.root) for d in (a, b, c)]
+    assert fingerprints[0] == fingerprints[1] != fingerprints[2]
+    assert len(fingerprints[0]) == 16
+    with pytest.raises(UserError, match="not a LeRobotDataset"):
+        demo_fingerprint(tmp_path / "nothing")
+
+
+def test_the_preset_hash_changes_with_any_setting():
+    assert preset_hash(SMOKE) == preset_hash(dataclasses.replace(SMOKE))
+    assert preset_hash(SMOKE) != preset_hash(dataclasses.replace(SMOKE, lr=2e-4))
+
+
+def _record(fingerprint, preset="p1"):
+    return {"demo_fingerprint": fingerprint, "preset_hash": preset}
+
+
+def test_runs_of_other_demos_or_presets_are_refused_or_marked():
+    assert check_comparable({"act": _record("f1"), "focal_cvae": _record("f1")}) == []
+    mixed = {"act": _record("f1"), "act_depth": _record("f2"), "focal_cvae": _record("f1", "p2")}
+    with pytest.raises(UserError, match="act_depth") as refused:
+        check_comparable(mixed)
+    assert "--allow-mixed-provenance" in str(refused.value)
+    notes = check_comparable(mixed, allow_mixed=True)
+    assert notes == [
+        "different demonstrations (demo_fingerprint): f1: act, focal_cvae; f2: act_depth",
+        "different preset settings (preset_hash): p1: act, act_depth; p2: focal_cvae",
+    ]
+    assert check_comparable({"act": _record("f1"), "old": None}, allow_mixed=True) == [
+        "no provenance recorded for old"
+    ]
