@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from dm_control import mujoco
@@ -37,8 +36,6 @@ from lerobot_focal.constants import ARM_QPOS_DIM, SUCCESS_REWARD, TASK_IDS
 from lerobot_focal.demos.scripted_policy import insertion_waypoints, transfer_cube_waypoints
 from lerobot_focal.demos.waypoints import Waypoint, interpolate, validate_trajectory
 from lerobot_focal.envs import aloha_rgbd_env
-
-TaskName = Literal["transfer_cube", "insertion"]
 
 EPISODE_LENGTH = 400  # control steps (8 s at 50 Hz), gym-aloha's and ACT's episode length
 # Stiff weld: impedance 0.95-0.99 (stock: 0.25) with the stock 0.01 s time constant.

@@ -51,12 +51,26 @@ class FocalCVAEConfig(PreTrainedConfig):
     measurement). A rig may mix RGB-D and RGB-only cameras (e.g. an RGB-D front camera and RGB wrist
     cameras), and cameras may differ in size: an RGB-D camera's tokens come from mixed focal attention
     (focal self-attention per modality, then RGB <-> depth focal cross-attention), an RGB-only camera's
-    from focal self-attention alone, and all of them join the encoder's memory; ``observation.state`` holds joint positions and the optional ``observation.velocity``
-    joint velocities. ``action`` is the only output. Defaults reproduce the paper's simulated ALOHA setting
-    (ACT-sized transformer, chunk 100) with the cost-saving choices documented on each field.
+    from focal self-attention alone, and all of them join the encoder's memory. ``observation.state``
+    holds joint positions and the optional ``observation.velocity`` joint velocities; ``action`` is the
+    only output.
 
-    The three ablation switches of the paper's Tables 5-6 are `use_depth`, `use_mfa` and `use_saliency`:
-    with all three off the network is ACT (ResNet tokens through a dense transformer encoder).
+    Defaults follow the paper's simulated ALOHA setting (ACT-sized transformer: width 512, 8 heads, chunk
+    100; ResNet18 trunks) except, in one place, these fields, each explained at its definition:
+    `reconstruction_loss="l1"` (the paper: MSE, eq. 5); `saliency_sites` without the decoder
+    cross-attention (the paper: "in the encoder and the decoder"); `depth_downsample=2` (the paper: depth
+    at full resolution); `n_encoder_layers=1` and `encoder_dim_feedforward=1024` for the SCS encoder after
+    MFA (the paper gives neither); `pretrained_backbone_weights=None` with `backbone_norm="auto"`, i.e.
+    trainable batch norm (the paper fine-tunes ImageNet weights, as ACT does). The paper preset
+    `configs/policy/focal_cvae_paper.yaml` sets the paper's loss, sites and weights.
+
+    The three ablation switches of the paper's Tables 5-6 are `use_depth`, `use_mfa` and `use_saliency`.
+    With all three off the network is ACT's architecture (ResNet tokens and [z, proprioception] through a
+    dense post-norm transformer) but not LeRobot's ACT: its decoder has no final LayerNorm under post-norm
+    (LeRobot's `ACTDecoder` always applies one), proprioception goes through an MLP over [state, velocity]
+    (ACT: one linear layer on the state), the trunk's norm follows `backbone_norm`, and the CVAE encoder's
+    learned embeddings are initialised N(0, 1). LeRobot's ACT itself is policy type `act`, and
+    `act_trainable_norm` is it with this policy's trunk norm.
     """
 
     # Input / output structure.

@@ -1,7 +1,8 @@
 """Transformer encoder and decoder layers whose attention is injected (dense or saliency).
 
 The layers follow ACT's (DETR's) layout - positions added to queries and keys, never to values; post-norm by
-default - so that with dense attention the Focal-CVAE's "baseline" ablation is ACT. Which inner attention
+default - so that with dense attention the Focal-CVAE's "baseline" ablation has ACT's transformer (where the
+whole network still differs from LeRobot's ACT: `FocalCVAEConfig`'s docstring lists how). Which inner attention
 runs (`DenseAttention` or `SaliencyAttention`) is decided by the caller, so one layer class serves both
 ablation arms.
 
