@@ -32,6 +32,6 @@ policy:
   optimizer_lr: 1.0e-4
   optimizer_lr_backbone: 1.0e-4
 batch_size: 8
-steps: 5000
-save_freq: 5000
+steps: 8000
+save_freq: 500
 num_workers: 1

@@ -83,13 +83,17 @@ def test_cpu_policy_yaml_equals_the_cpu_preset():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    from_yaml = draccus.parse(
+    train = draccus.parse(
         TrainPipelineConfig,
         args=["--dataset.repo_id=local/x", f"--config_path={root / 'configs/policy/focal_cvae_cpu.yaml'}"],
-    ).policy
+    )
+    from_yaml = train.policy
+    # The training run too: budget, batch and checkpoint spacing.
+    assert (train.steps, train.batch_size) == (CPU.steps, CPU.batch_size)
+    assert train.save_freq == CPU.steps // CPU.curve_points
     from_bench = _parse(CONTENDERS["focal_cvae"].train_flags(CPU)).policy
     # use_depth: the bench states it for its ablation rows; the YAML leaves it automatic (RGB-only works).
-    ignored = {"pretrained_path", "repo_id", "tags", "license", "private", "use_amp", "use_depth"}
+    ignored = {"pretrained_path", "repo_id", "tags", "license", "private", "use_depth"}
     differ = {
         name: (getattr(from_yaml, name), getattr(from_bench, name))
         for name in vars(from_bench)

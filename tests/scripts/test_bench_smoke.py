@@ -112,7 +112,8 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     # ACT's rollout curve at both checkpoints, the budget read from it, and focal_cvae's Fisher cells.
     curve = results["rollout_curve"]["AlohaTransferCube-v0"]
     assert [p["step"] for p in curve] == [2, 4] and all(p["rates"]["touched"]["episodes"] == 1 for p in curve)
-    assert results["budget"]["AlohaTransferCube-v0"]["step"] in (2, 4)
+    assert results["budget"] == 4  # declared by the preset
+    assert results["curve_target_step"]["AlohaTransferCube-v0"]["step"] in (2, 4)  # a diagnostic
     # focal_cvae's curve at the same steps (both up to the smoke budget of 4), the same episodes.
     focal_curve = results["rollout_curve_compared"]["focal_cvae"]["AlohaTransferCube-v0"]
     assert [p["step"] for p in focal_curve] == [2, 4]

@@ -114,7 +114,7 @@ class BenchPreset:
     # light; depth is the same), at its checkpoints every `shifted_heldout_every` steps (`offline-shift/*`
     # stages). Seconds per checkpoint where a rollout cell costs many minutes. None: not scored.
     shifted_heldout_every: int | None = None
-    # The rollout curve that chooses the budget (issue 9): `rollout_curve_contender`'s normal-trained
+    # The rollout curve, a diagnostic of learning speed: `rollout_curve_contender`'s normal-trained
     # checkpoints at these steps, each rolled out in `rollout_curve_episodes` normal-scene episodes
     # (`curve/*` stages; the steps must be checkpoint steps, multiples of steps // curve_points). That
     # run trains to the last curve step if it lies beyond `steps`; it is evaluated at `steps`.
@@ -234,13 +234,10 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    # The budget: 8000 steps, the smallest rollout-curve step at which LeRobot ACT transfers in at least
-    # half of 20 normal episodes (docs/benchmarks/log.md, 2026-12-15, ab436d4: 40% at 6000, 90% at 8000;
-    # ACT trains on to 12k for the curve). The rebuilt run (ca0e545) gave 70 / 40 / 65 / 100% at 6000 /
-    # 8000 / 10k / 12k:
-    # single checkpoints are that noisy, hence focal_cvae's curve beside ACT's (rollout_curve_compared).
-    # A step takes about 0.8 s (ACT) and 1.0 s (focal_cvae) on one core beside another run: about two
-    # hours per contender, 3.2 epochs of the 20k demo frames.
+    # The budget, declared here and trained by every contender; the rollout curve is a diagnostic
+    # (docs/benchmarks/log.md has the runs it was first chosen from). A step takes about 0.8 s (ACT) and
+    # 1.0 s (focal_cvae) on one core beside another run: about two hours per contender, 3.2 epochs of the
+    # 20k demo frames.
     steps=8000,
     shifted_heldout_every=2000,
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
@@ -261,8 +258,7 @@ CPU = BenchPreset(
         encoder_dim_feedforward=512,
         # At 120x160 the RGB ResNet map is 4x5. Depth at half resolution through layer4 would give 2x3
         # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at under
-        # a fifth of the RGB trunk's FLOPs (0.26 vs 1.43 G). Pilot at 1000 steps (README): held-out L1
-        # 0.1175 against 0.1179 with full-resolution depth through layer4, at about 0.65x its step time.
+        # a fifth of the RGB trunk's FLOPs; the pilot behind the choice is in docs/benchmarks/log.md.
         depth_downsample=2,
         depth_backbone_stages=3,
         reconstruction_loss="l1",
@@ -367,7 +363,7 @@ GPU_WINDOW = replace(
     eval_async_envs=True,
     num_workers=6,
     device="cuda",
-    # 642 s of CPU time for 50 demos at 120x160 (README) over 14 recorders: about a minute.
+    # 642 s of CPU time for 50 demos at 120x160 (docs/env.md) over 14 recorders: about a minute.
     record_workers=14,
     curve_points=6,
     rollout_curve_steps=(),

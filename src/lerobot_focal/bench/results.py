@@ -344,13 +344,14 @@ def rollout_curve_section(
     compared = dict(curves)
     curve = compared.pop(preset.rollout_curve_contender, {})
     md = [
-        "## Budget: the rollout curve",
+        "## The rollout curve (a diagnostic)",
         "",
+        f"The budget is the preset's, declared before its runs: every contender trains for {preset.steps} "
+        f"steps and is evaluated there. The curve is a diagnostic of learning speed, not a budget rule: "
         f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
-        f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000). "
-        f"The budget is the smallest step at which it transfers in at least "
-        f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does; every "
-        f"contender is trained for {preset.steps} steps.",
+        f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000); the "
+        f"table names the smallest step at which it transfers in at least "
+        f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does.",
         "",
         rollout_curve_table(curve, preset),
     ]
@@ -745,7 +746,8 @@ def write_results(
                     p: c for p, c in rollout_curves.items() if p != preset.rollout_curve_contender
                 },
                 "rollout_curve_pooled": pool_replicates(rollout_curves),
-                "budget": {
+                "budget": preset.steps,  # declared by the preset; the curve below only describes
+                "curve_target_step": {
                     task: choose_budget(points, task, preset.rollout_curve_target)
                     for task, points in rollout_curves.get(preset.rollout_curve_contender, {}).items()
                 },
