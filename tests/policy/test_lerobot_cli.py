@@ -14,6 +14,26 @@ BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
 
 
+def _train_tiny(root: Path, repo_id: str, out_dir: Path, steps: int, *flags: str) -> Path:
+    """`lerobot-train` of the tiny focal_cvae on a dataset, at batch 2; returns its last checkpoint."""
+    cmd = [
+        str(BIN / "lerobot-train"),
+        *flags,
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={root}",
+        f"--output_dir={out_dir}",
+        f"--steps={steps}",
+        "--batch_size=2",
+        "--num_workers=0",
+        f"--save_freq={steps}",
+        "--wandb.enable=false",
+        *TINY_POLICY_FLAGS,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return out_dir / "checkpoints" / "last" / "pretrained_model"
+
+
 @pytest.mark.parametrize(
     "command",
     [
@@ -57,24 +77,9 @@ def test_lerobot_discovers_the_plugin_in_a_fresh_interpreter():
 def test_lerobot_train_on_a_tiny_rgbd_dataset_then_load_the_checkpoint(tmp_path):
     root = tmp_path / "tiny_rgbd"
     write_tiny_rgbd_dataset(root, episodes=2, frames=16)
-    out_dir = tmp_path / "train"
-    cmd = [
-        str(BIN / "lerobot-train"),
-        f"--config_path={REPO / 'configs' / 'policy' / 'focal_cvae_cpu.yaml'}",  # the CPU preset, shrunk below
-        "--dataset.repo_id=local/tiny_rgbd",
-        f"--dataset.root={root}",
-        f"--output_dir={out_dir}",
-        "--steps=3",
-        "--batch_size=2",
-        "--num_workers=0",
-        "--save_freq=3",
-        "--log_freq=1",
-        "--wandb.enable=false",
-        *TINY_POLICY_FLAGS,
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    ckpt = out_dir / "checkpoints" / "last" / "pretrained_model"
+    # The CPU preset, shrunk by TINY_POLICY_FLAGS.
+    preset = f"--config_path={REPO / 'configs' / 'policy' / 'focal_cvae_cpu.yaml'}"
+    ckpt = _train_tiny(root, "local/tiny_rgbd", tmp_path / "train", 3, preset, "--log_freq=1")
     assert (ckpt / "model.safetensors").exists()
 
     # Load the checkpoint the way `--policy.path` does and predict a chunk on a dataset sample.
@@ -111,22 +116,7 @@ def test_lerobot_train_on_a_real_rig_recording_then_act(tmp_path):
     write_tiny_rgbd_dataset(
         root, repo_id="local/rig", cameras=REAL_RIG_CAMERAS, velocity=False, names=REAL_RIG_JOINTS
     )
-    out_dir = tmp_path / "train"
-    cmd = [
-        str(BIN / "lerobot-train"),
-        "--dataset.repo_id=local/rig",
-        f"--dataset.root={root}",
-        f"--output_dir={out_dir}",
-        "--steps=2",
-        "--batch_size=2",
-        "--num_workers=0",
-        "--save_freq=2",
-        "--wandb.enable=false",
-        *TINY_POLICY_FLAGS,
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    ckpt = out_dir / "checkpoints" / "last" / "pretrained_model"
+    ckpt = _train_tiny(root, "local/rig", tmp_path / "train", 2)
     policy = get_policy_class("focal_cvae").from_pretrained(ckpt)
     assert policy.model.depth_of == {
         "observation.images.front": "observation.images.front_depth",
