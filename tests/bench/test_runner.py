@@ -205,3 +205,44 @@ def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):
     assert bench.checkpoint(act) == checkpoints / "last" / "pretrained_model"  # no budget checkpoint yet
     (checkpoints / f"{SMOKE.steps:06d}" / "pretrained_model").mkdir(parents=True)
     assert bench.checkpoint(act) == checkpoints / "000004" / "pretrained_model"
+
+
+def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoints(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from lerobot_focal.bench import runner as runner_module
+    from lerobot_focal.bench.presets import SMOKE, contender_of, same_demos_label, seed_of
+
+    preset = replace(SMOKE, seeds=(1000, 2000), eval_checkpoints=2, curve_points=2)
+    runs = preset.runs(contenders=("act", "focal_cvae"))
+    assert [r.label for r in runs] == ["act", "act~seed2000", "focal_cvae", "focal_cvae~seed2000"]
+    assert contender_of("focal_cvae@background_color~seed2000") == "focal_cvae"
+    assert seed_of("focal_cvae~seed2000") == 2000 and seed_of("act") == 1000
+    assert same_demos_label("act", "focal_cvae@dim~seed2000") == "act@dim~seed2000"
+    assert preset.eval_steps() == (2, 4)
+    bench = Benchmark(preset, runs, tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    # The budget's checkpoint and the one before it, in every scene, for each seed.
+    for label in ("act", "act~seed2000"):
+        for scene in preset.eval_scenes:
+            assert {f"eval/{label}/transfer_cube/{scene}", f"eval/{label}/transfer_cube/{scene}/2"} <= set(
+                stages
+            )
+    # The curve is drawn from the first seed only.
+    assert not any(n.startswith("curve/act~seed2000") for n in stages)
+    commands = {}
+    monkeypatch.setattr(runner_module, "run_logged", lambda cmd, log: commands.setdefault(log.stem, cmd))
+    for name in (
+        "train/act/transfer_cube",
+        "train/act~seed2000/transfer_cube",
+        "eval/act/transfer_cube/normal/2",
+    ):
+        with pytest.raises(runner_module.StageError):  # nothing ran: the stage says so
+            stages[name].run(bench.log(name))
+    assert "--seed=1000" in commands["train_act_transfer_cube"]
+    assert "--seed=2000" in commands["train_act~seed2000_transfer_cube"]
+    evaluated = commands["eval_act_transfer_cube_normal_2"]
+    assert any(a.endswith("checkpoints/000002/pretrained_model") for a in evaluated)
+    assert "--seed=100000" in evaluated  # the same environment seeds for every checkpoint and contender
+    with pytest.raises(ValueError, match="eval_checkpoints"):
+        replace(SMOKE, eval_checkpoints=3, curve_points=2)

@@ -14,31 +14,46 @@ ABLATIONS = ("baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "foca
 PERCEPTION_SCENES = ("normal", "dim", "shadow", "background_color")
 
 
+# The training seed of a run whose label names none (`lerobot-train --seed`: initial weights, batch order).
+DEFAULT_SEED = 1000
+SEED_TAG = "~seed"
+
+
 @dataclass(frozen=True)
 class Run:
-    """One trained checkpoint: `contender` trained on demos of `task` recorded in `train_scene`."""
+    """One training: `contender` trained with `seed` on demos of `task` recorded in `train_scene`."""
 
     task: str
     train_scene: str
     contender: str
     eval_scenes: tuple[str, ...]
+    seed: int = DEFAULT_SEED
 
     @property
     def label(self) -> str:
-        """Row name in the tables: the contender, tagged with its training scene when not normal."""
-        return self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
+        """Row name in the tables: the contender, tagged with its training scene when not normal and with
+        its seed when not DEFAULT_SEED ("focal_cvae@background_color~seed2000")."""
+        label = self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
+        return label if self.seed == DEFAULT_SEED else f"{label}{SEED_TAG}{self.seed}"
 
 
 def contender_of(label: str) -> str:
-    """The contender of a run label ("focal_cvae@background_color" -> "focal_cvae")."""
-    return label.partition("@")[0]
+    """The contender of a run label ("focal_cvae@background_color~seed2000" -> "focal_cvae")."""
+    return label.partition(SEED_TAG)[0].partition("@")[0]
+
+
+def seed_of(label: str) -> int:
+    """The training seed of a run label (DEFAULT_SEED when it names none)."""
+    _, tag, seed = label.partition(SEED_TAG)
+    return int(seed) if tag else DEFAULT_SEED
 
 
 def same_demos_label(contender: str, label: str) -> str:
-    """The label of `contender` trained on the same demonstrations as run `label` ("x@scene" ->
-    "contender@scene", "x" -> "contender")."""
-    _, at, scene = label.partition("@")
-    return f"{contender}{at}{scene}"
+    """The label of `contender` trained on the same demonstrations, with the same seed, as run `label`
+    ("x@scene~seed2" -> "contender@scene~seed2", "x" -> "contender")."""
+    rest, tag, seed = label.partition(SEED_TAG)
+    _, at, scene = rest.partition("@")
+    return f"{contender}{at}{scene}{tag}{seed}"
 
 
 @dataclass(frozen=True)
@@ -130,12 +145,26 @@ class BenchPreset:
     # The share of normal-scene episodes the curve's contender must transfer (the last phase) at the
     # budget: the report names the smallest curve step that reaches it, or the best one.
     rollout_curve_target: float = 0.5
+    # Training seeds: every run is trained once per seed, and the seeds are a policy's replicates.
+    seeds: tuple[int, ...] = (DEFAULT_SEED,)
+    # Checkpoints evaluated per run (K): the one at `steps` and the K - 1 saved before it, each in
+    # `eval_episodes` episodes on the same environment seeds.
+    eval_checkpoints: int = 1
     # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
     # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
     publish: bool = True
 
     def __post_init__(self):
         save_freq = max(1, self.steps // self.curve_points)
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(
+                f"Preset {self.name!r}: `seeds` must be distinct and not empty. Got {self.seeds}."
+            )
+        if not 1 <= self.eval_checkpoints <= self.steps // save_freq:
+            raise ValueError(
+                f"Preset {self.name!r}: `eval_checkpoints` must be between 1 and the {self.steps // save_freq} "
+                f"checkpoints saved up to `steps`. Got {self.eval_checkpoints}."
+            )
         off_grid = [s for s in self.rollout_curve_steps if s % save_freq or s <= 0]
         if off_grid:
             raise ValueError(
@@ -144,8 +173,13 @@ class BenchPreset:
             )
 
     def is_curve_run(self, run: Run) -> bool:
-        """Whether `run` is the one the rollout curve is drawn from (its contender on normal demos)."""
-        return run.contender == self.rollout_curve_contender and run.train_scene == "normal"
+        """Whether `run` is the one the rollout curve is drawn from (its contender on normal demos, the
+        first seed)."""
+        return (
+            run.contender == self.rollout_curve_contender
+            and run.train_scene == "normal"
+            and run.seed == self.seeds[0]
+        )
 
     def curve_steps(self, run: Run, replicates: str | None = None) -> tuple[int, ...]:
         """The rollout-curve steps at which `run`'s checkpoints are rolled out (none for most runs).
@@ -158,9 +192,14 @@ class BenchPreset:
             return self.rollout_curve_steps
         curve_policies = (self.rollout_curve_contender, *self.rollout_curve_compared)
         compared = run.contender in self.rollout_curve_compared or replicates in curve_policies
-        if compared and run.train_scene == "normal":
+        if compared and run.train_scene == "normal" and run.seed == self.seeds[0]:
             return tuple(step for step in self.rollout_curve_steps if step <= self.steps)
         return ()
+
+    def eval_steps(self) -> tuple[int, ...]:
+        """The checkpoint steps every run is evaluated at: the last `eval_checkpoints` up to `steps`."""
+        save_freq = max(1, self.steps // self.curve_points)
+        return tuple(self.steps - k * save_freq for k in reversed(range(self.eval_checkpoints)))
 
     def train_steps(self, run: Run) -> int:
         """Steps `run` trains for: `steps`, or the last rollout-curve step for the curve's run."""
@@ -181,10 +220,11 @@ class BenchPreset:
         runs = []
         for task in tasks:
             for contender in contenders:
-                runs.append(Run(task, "normal", contender, eval_scenes))
-                for train_scene in self.extra_train_scenes.get(contender, ()):
-                    extra = tuple(s for s in (train_scene,) if scenes is None or s in scenes)
-                    runs.append(Run(task, train_scene, contender, extra))
+                for seed in self.seeds:
+                    runs.append(Run(task, "normal", contender, eval_scenes, seed))
+                    for train_scene in self.extra_train_scenes.get(contender, ()):
+                        extra = tuple(s for s in (train_scene,) if scenes is None or s in scenes)
+                        runs.append(Run(task, train_scene, contender, extra, seed))
         return [run for run in runs if run.eval_scenes]
 
 

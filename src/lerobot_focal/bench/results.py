@@ -577,8 +577,12 @@ def write_results(
     measurements = {**measurements, "cost": dict(measurements.get("cost", {}))}
     measurements["attention"] = list(measurements.get("attention", []))
     # Finished evaluations only: <label>/<task>/<scene>/eval_info.json (not .partial or .failed-* folders).
+    # Every evaluated checkpoint of a run pools into its row (eval-checkpoints/<step>/<label>/<task>/<scene>).
     finished = [
-        p.parent for p in sorted((work / "eval").glob("*/*/*/eval_info.json")) if p.parent.name in SCENES
+        p.parent
+        for p in sorted((work / "eval").glob("*/*/*/eval_info.json"))
+        + sorted((work / "eval-checkpoints").glob("*/*/*/*/eval_info.json"))
+        if p.parent.name in SCENES
     ]
     rows = build_report(finished) if finished else []
     rollout_curves = read_rollout_curves(work, preset)

@@ -138,6 +138,8 @@ class Benchmark:
                 add(self._curve_stage(run, step))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))
+                for step in self.preset.eval_steps()[:-1]:  # the checkpoints before the budget's
+                    add(self._checkpoint_eval_stage(run, scene, step))
         return stages
 
     @staticmethod
@@ -256,7 +258,7 @@ class Benchmark:
                     # Checkpoints at curve_points steps: the points of the held-out learning curve.
                     f"--save_freq={max(1, p.steps // p.curve_points)}",
                     f"--log_freq={max(1, min(200, p.steps // 20))}",
-                    "--seed=1000",
+                    f"--seed={run.seed}",
                     "--wandb.enable=false",
                     *contender.train_flags(p),
                 ]
@@ -283,6 +285,23 @@ class Benchmark:
             lambda log: self._lerobot_eval(
                 self.checkpoint(run), run, scene, out, self.preset.eval_episodes, log
             ),
+            needs=[f"train/{run.label}/{run.task}"],
+        )
+
+    def checkpoint_eval_dir(self, run: Run, scene: str, step: int) -> Path:
+        # <step>/<policy>/<task>/<scene>: the report pools these with eval/<policy>/<task>/<scene>.
+        return self.work / "eval-checkpoints" / f"{step:06d}" / run.label / TASK_IDS[run.task] / scene
+
+    def _checkpoint_eval_stage(self, run: Run, scene: str, step: int) -> Stage:
+        """Rollouts of `run`'s checkpoint at `step` (one of the preset's `eval_steps` before the budget)
+        in `scene`, on the same environment seeds as the budget checkpoint's."""
+        out = self.checkpoint_eval_dir(run, scene, step)
+        checkpoint = self.train_dir(run) / "checkpoints" / f"{step:06d}" / "pretrained_model"
+        return Stage(
+            f"eval/{run.label}/{run.task}/{scene}/{step}",
+            "eval",
+            lambda: (out / "eval_info.json").exists(),
+            lambda log: self._lerobot_eval(checkpoint, run, scene, out, self.preset.eval_episodes, log),
             needs=[f"train/{run.label}/{run.task}"],
         )
 
