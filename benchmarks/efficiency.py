@@ -12,7 +12,8 @@ against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per ca
 saliency sites, depth path: `lerobot_focal.bench.contenders`), at its image size unless --sizes (or
 --height/--width) are given; without it, LeRobot's ACT defaults and FocalCVAEConfig's defaults.
 `--train-step` adds the median forward + backward + AdamW step at the training batch size; with
-`--dtype fp32 bf16` that step is timed in both precisions, interleaved, with the bf16/fp32 ratio.
+`--dtype bf16 bf16+fused` that step is also timed under bf16 autocast and with torch's fused AdamW,
+interleaved with fp32, each with its ratio to fp32.
 
 Trained checkpoints instead, side by side in one run (the bench's Table 7 measurement for checkpoints
 that several benchmark runs left behind), with ratios against the one named `--reference`:
@@ -39,9 +40,11 @@ from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.efficiency import AUTOCAST_DTYPES, inference_cost, train_step_times
+from lerobot_focal.bench.efficiency import AUTOCAST_DTYPES, FUSED, inference_cost, train_step_times
 from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.presets import PRESETS, get_preset
+from lerobot_focal.policy.act_trainable_norm.configuration_act_trainable_norm import ACTTrainableNormConfig
+from lerobot_focal.policy.act_trainable_norm.modeling_act_trainable_norm import ACTTrainableNormPolicy
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 
@@ -66,9 +69,13 @@ def _features(cameras: int, height: int, width: int, depth: Callable[[str], dict
 
 
 def build_contenders(
-    cameras: int, height: int, width: int, act_fields: dict, focal_fields: dict
+    cameras: int, height: int, width: int, act_fields: dict, focal_fields: dict, act_policy: str = "act"
 ) -> list[Contender]:
-    """ACT (RGB), ACT + depth (depth as a 3-channel stream) and focal_cvae on the same frames."""
+    """ACT (RGB), ACT + depth (depth as a 3-channel stream) and focal_cvae on the same frames; `act_policy`
+    "act_trainable_norm" builds both ACTs with focal_cvae's trunk norm (the benchmark's equal trunks)."""
+    config_class, policy_class = (
+        (ACTConfig, ACTPolicy) if act_policy == "act" else (ACTTrainableNormConfig, ACTTrainableNormPolicy)
+    )
     output = {"action": PolicyFeature(FeatureType.ACTION, (STATE_DIM,))}
 
     def depth_3ch(cam):
@@ -79,10 +86,10 @@ def build_contenders(
 
     contenders = []
     for name, depth in (("ACT (RGB)", lambda cam: {}), ("ACT + depth", depth_3ch)):
-        config = ACTConfig(**{"pretrained_backbone_weights": None, "device": "cpu", **act_fields})
+        config = config_class(**{"pretrained_backbone_weights": None, "device": "cpu", **act_fields})
         config.input_features = _features(cameras, height, width, depth)
         config.output_features = output
-        contenders.append(Contender(name, ACTPolicy(config).eval()))
+        contenders.append(Contender(name, policy_class(config).eval()))
 
     focal = FocalCVAEConfig(**{"device": "cpu", **focal_fields})
     focal.input_features = _features(cameras, height, width, depth_1ch)
@@ -186,10 +193,17 @@ def main() -> None:
         "--dtype",
         nargs="+",
         default=["fp32"],
-        choices=list(AUTOCAST_DTYPES),
-        help="precisions of the train step, timed interleaved (bf16: CPU autocast, as --policy.use_amp)",
+        choices=[*AUTOCAST_DTYPES, *(d + FUSED for d in AUTOCAST_DTYPES)],
+        help="variants of the train step beside fp32, timed interleaved (bf16: CPU autocast, as "
+        "--policy.use_amp; +fused: torch's fused AdamW, the preset of focal_cvae and act_trainable_norm)",
     )
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    parser.add_argument(
+        "--act-policy",
+        choices=["act", "act_trainable_norm"],
+        default="act",
+        help="LeRobot's ACT as shipped, or with focal_cvae's trunk norm (the benchmark's equal trunks)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     parser.add_argument(
         "--focal-override",
@@ -228,7 +242,7 @@ def main() -> None:
         ]
     act_fields, focal_fields = {}, {}
     if preset:  # the preset's device is where it trains; these timings are CPU ones
-        act_fields = {**get_contender("act").policy_fields(preset), "device": "cpu"}
+        act_fields = {**get_contender(args.act_policy).policy_fields(preset), "device": "cpu"}
         focal_fields = {**get_contender("focal_cvae").policy_fields(preset), "device": "cpu"}
     focal_fields.update(overrides)
     train_batch = (preset.batch_size if preset else 8) if args.train_step else None
@@ -255,7 +269,9 @@ def main() -> None:
     for height, width in sizes:
         for cameras in args.cameras:
             rows = {}
-            for contender in build_contenders(cameras, height, width, act_fields, focal_fields):
+            for contender in build_contenders(
+                cameras, height, width, act_fields, focal_fields, args.act_policy
+            ):
                 rows[contender.name] = measure(contender, args.repeats, train_batch, dtypes)
                 print(
                     f"  {height}x{width}, {cameras} camera(s), {contender.name}: {rows[contender.name]}",

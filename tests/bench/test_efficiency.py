@@ -106,7 +106,7 @@ def test_train_step_times_interleaves_precisions_and_refuses_unknown_ones():
     from lerobot_focal.bench.efficiency import train_step_times
 
     policy = FocalCVAEPolicy(make_config())
-    times = train_step_times(policy, 2, dtypes=("fp32", "bf16"), repeats=1)
-    assert set(times) == {"fp32", "bf16"} and all(t > 0 for t in times.values())
+    times = train_step_times(policy, 2, dtypes=("fp32", "bf16", "bf16+fused"), repeats=1)
+    assert set(times) == {"fp32", "bf16", "bf16+fused"} and all(t > 0 for t in times.values())
     with pytest.raises(ValueError, match="fp16"):
         train_step_times(policy, 2, dtypes=("fp16",))

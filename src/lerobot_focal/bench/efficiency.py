@@ -72,34 +72,42 @@ def train_step_time(policy: PreTrainedPolicy, batch_size: int, repeats: int = 3)
 
 
 AUTOCAST_DTYPES = {"fp32": None, "bf16": torch.bfloat16}
+# A variant of the training step: a precision, optionally with "+fused" (torch's fused AdamW kernel, the
+# optimiser preset of focal_cvae and act_trainable_norm: `lerobot_focal.policy.optim`).
+FUSED = "+fused"
 
 
 def train_step_times(
     policy: PreTrainedPolicy, batch_size: int, *, dtypes: tuple[str, ...] = ("fp32",), repeats: int = 3
 ) -> dict[str, float]:
-    """Median seconds of a training step per precision, the precisions interleaved step by step.
+    """Median seconds of a training step per variant, the variants interleaved step by step.
 
-    "fp32" runs without autocast, "bf16" under `torch.autocast("cpu", dtype=torch.bfloat16)`, which is
-    what `lerobot-train --policy.use_amp=true` runs on the CPU (through Accelerate). Interleaving puts
-    both under the same machine load.
+    A variant is "fp32" (no autocast) or "bf16" (`torch.autocast("cpu", dtype=torch.bfloat16)`, what
+    `lerobot-train --policy.use_amp=true` runs on the CPU through Accelerate), each optionally with
+    "+fused" for torch's fused AdamW instead of the per-parameter loop. Interleaving puts every variant
+    under the same machine load.
     """
-    unknown = [d for d in dtypes if d not in AUTOCAST_DTYPES]
+    unknown = [d for d in dtypes if d.removesuffix(FUSED) not in AUTOCAST_DTYPES]
     if unknown:
-        raise ValueError(f"dtypes must be among {list(AUTOCAST_DTYPES)}. Got {unknown}.")
+        valid = [*AUTOCAST_DTYPES, *(d + FUSED for d in AUTOCAST_DTYPES)]
+        raise ValueError(f"dtypes must be among {valid}. Got {unknown}.")
     policy.train()
     batch = synthetic_batch(policy.config, batch_size, with_action=True)
-    optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=1e-5)
+    optimizers = {
+        d: torch.optim.AdamW(policy.get_optim_params(), lr=1e-5, fused=d.endswith(FUSED)) for d in dtypes
+    }
     times: dict[str, list[float]] = {d: [] for d in dtypes}
     for i in range(repeats + 1):
         for dtype in dtypes:
-            low = AUTOCAST_DTYPES[dtype]
+            low = AUTOCAST_DTYPES[dtype.removesuffix(FUSED)]
+            optimizer = optimizers[dtype]
             start = time.perf_counter()
             with torch.autocast("cpu", dtype=low or torch.bfloat16, enabled=low is not None):
                 loss, _ = policy.forward(batch)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            if i:  # the first round warms up every precision
+            if i:  # the first round warms up every variant
                 times[dtype].append(time.perf_counter() - start)
     policy.eval()
     return {d: statistics.median(t) for d, t in times.items()}

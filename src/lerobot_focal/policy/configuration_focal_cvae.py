@@ -292,7 +292,10 @@ class FocalCVAEConfig(PreTrainedConfig):
             )
 
     def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+        """LeRobot's AdamW with this config's learning rate and weight decay, on torch's fused kernel."""
+        from lerobot_focal.policy.optim import FusedAdamWConfig
+
+        return FusedAdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
 
     def get_scheduler_preset(self) -> None:
         return None

@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
+from lerobot.optim import AdamWConfig
 from lerobot.policies.act.configuration_act import ACTConfig
 
 from lerobot_focal.policy.configuration_focal_cvae import BACKBONE_NORMS, resolve_trunk_norm
@@ -11,7 +12,8 @@ from lerobot_focal.policy.configuration_focal_cvae import BACKBONE_NORMS, resolv
 @PreTrainedConfig.register_subclass("act_trainable_norm")
 @dataclass
 class ACTTrainableNormConfig(ACTConfig):
-    """LeRobot's ACT configuration, every field and default unchanged, plus `backbone_norm`.
+    """LeRobot's ACT configuration, every field and default unchanged, plus `backbone_norm`; its training
+    preset is ACT's AdamW on torch's fused kernel (`FusedAdamWConfig`), as focal_cvae's.
 
     `backbone_norm`, one of BACKBONE_NORMS: "auto" (default) is frozen batch norm with pretrained weights,
     which is LeRobot's ACT exactly, and trainable batch norm without them, as focal_cvae's trunks;
@@ -27,6 +29,12 @@ class ACTTrainableNormConfig(ACTConfig):
             raise ValueError(
                 f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {self.backbone_norm!r}."
             )
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        """ACT's AdamW preset (same learning rate and weight decay) on torch's fused kernel, as focal_cvae's."""
+        from lerobot_focal.policy.optim import FusedAdamWConfig
+
+        return FusedAdamWConfig(**vars(super().get_optimizer_preset()))
 
     @property
     def trunk_norm(self) -> str:
