@@ -18,13 +18,13 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 # (label, file suffix, function name): cumulative time of that function.
 PARTS = (
-    ("rollout", "lerobot_eval.py", "rollout"),
     ("env step", "aloha_rgbd_env.py", "step"),
     ("rendering", "aloha_rgbd_env.py", "render_images"),
     ("policy", "modeling_focal_cvae.py", "select_action"),
@@ -33,7 +33,9 @@ PARTS = (
 )
 
 
-def profile_once(checkpoint: Path, src: Path, episodes: int, height: int, width: int, scene: str) -> dict:
+def profile_once(
+    checkpoint: Path, src: Path, episodes: int, height: int, width: int, scene: str, extra: list[str]
+) -> dict:
     """One `lerobot-eval` run under cProfile with `src` first on the path; seconds per part per episode."""
     with tempfile.TemporaryDirectory() as tmp:
         prof = Path(tmp) / "eval.prof"
@@ -64,9 +66,12 @@ def profile_once(checkpoint: Path, src: Path, episodes: int, height: int, width:
             "--eval.batch_size=1",
             "--eval.use_async_envs=false",
             f"--output_dir={Path(tmp) / 'out'}",
+            *extra,
         ]
         env = dict(os.environ, PYTHONPATH=str(src), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+        start = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - start
         if proc.returncode:
             raise SystemExit(f"lerobot-eval failed ({src}):\n{proc.stderr[-3000:]}")
         stats = pstats.Stats(str(prof)).stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
@@ -77,7 +82,9 @@ def profile_once(checkpoint: Path, src: Path, episodes: int, height: int, width:
                 seconds[label] = seconds.get(label, 0.0) + cumtime
     if "rendering" in seconds and "env step" in seconds:
         seconds["physics and the rest of env step"] = seconds["env step"] - seconds["rendering"]
-    return {label: value / episodes for label, value in seconds.items()}
+    per_episode = {label: value / episodes for label, value in seconds.items()}
+    # The whole lerobot-eval process (imports, env and policy start-up, the episodes), under cProfile.
+    return {**per_episode, "lerobot-eval process (all episodes, with start-up)": wall}
 
 
 def main() -> int:
@@ -92,6 +99,13 @@ def main() -> int:
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--scene", default="normal")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument(
+        "--before-flags",
+        nargs="*",
+        default=[],
+        help="lerobot-eval flags for the earlier tree only, e.g. its defaults that a checkpoint saved by the "
+        "later tree overrides (--policy.track_modality_attention=true)",
+    )
     args = parser.parse_args()
     if not (args.checkpoint / "config.json").is_file():
         raise SystemExit(
@@ -107,8 +121,9 @@ def main() -> int:
     runs: dict[str, list[dict]] = {name: [] for name in trees}
     for _ in range(args.rounds):
         for name, src in trees.items():
+            extra = args.before_flags if name == "before" else []
             runs[name].append(
-                profile_once(args.checkpoint, src, args.episodes, args.height, args.width, args.scene)
+                profile_once(args.checkpoint, src, args.episodes, args.height, args.width, args.scene, extra)
             )
             print(f"{name}: {runs[name][-1]}", flush=True)
     medians = {
@@ -125,7 +140,11 @@ def main() -> int:
         print(f"| {label} | " + " | ".join(row) + ratio + " |")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"checkpoint": str(args.checkpoint), "trees": {k: str(v) for k, v in trees.items()}}
+        payload = {
+            "checkpoint": str(args.checkpoint),
+            "trees": {k: str(v) for k, v in trees.items()},
+            "before_flags": args.before_flags,
+        }
         args.json.write_text(json.dumps({**payload, "runs": runs, "median": medians}, indent=2) + "\n")
     return 0
 

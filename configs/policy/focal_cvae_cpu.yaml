@@ -31,6 +31,7 @@ policy:
   reconstruction_loss: l1
   optimizer_lr: 1.0e-4
   optimizer_lr_backbone: 1.0e-4
+  use_amp: true  # bf16 autocast on the CPU (LeRobot's switch), as the cpu benchmark preset trains
 batch_size: 8
 steps: 8000
 save_freq: 500

@@ -279,6 +279,10 @@ CPU = BenchPreset(
     # 1.0 s (focal_cvae) on one core beside another run: about two hours per contender, 3.2 epochs of the
     # 20k demo frames.
     steps=8000,
+    # bf16 autocast in training for every contender: at 2000 steps its held-out action error is within 5%
+    # of fp32 for ACT and focal_cvae (docs/benchmarks/amp_parity/), at 0.55-0.58x the step time with the
+    # contenders' fused AdamW (docs/benchmarks/efficiency/).
+    use_amp=True,
     shifted_heldout_every=2000,
     # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
     curve_points=16,
