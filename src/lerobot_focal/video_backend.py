@@ -10,6 +10,7 @@ import contextlib
 import functools
 import logging
 import os
+import sys
 import warnings
 from collections.abc import Iterator
 
@@ -27,6 +28,8 @@ QUIET_WRITING_ENV = {
     # `datasets` draws a "Map" bar per episode written, which would break our tqdm bars.
     "HF_DATASETS_DISABLE_PROGRESS_BARS": "1",
 }
+# The values `datasets` reads as "on" (its config's ENV_VARS_TRUE_VALUES).
+TRUE_VALUES = {"1", "ON", "YES", "TRUE"}
 
 
 def quiet_dataset_writing() -> None:
@@ -36,6 +39,15 @@ def quiet_dataset_writing() -> None:
     """
     for name, value in QUIET_WRITING_ENV.items():
         os.environ.setdefault(name, value)
+    # `datasets` reads its variable once, at import, into `datasets.config` and `datasets.utils.tqdm`;
+    # the plugin's LeRobot imports (ACT's config imports LeRobot's policy factory) load it before any CLI
+    # runs, so give the loaded modules the value the variable would have given them.
+    if os.environ.get("HF_DATASETS_DISABLE_PROGRESS_BARS", "").upper() in TRUE_VALUES:
+        for name in ("datasets.config", "datasets.utils.tqdm"):
+            if (module := sys.modules.get(name)) is not None:
+                module.HF_DATASETS_DISABLE_PROGRESS_BARS = True
+        if (tqdm_module := sys.modules.get("datasets.utils.tqdm")) is not None:
+            tqdm_module.disable_progress_bars()
     # LeRobot's `SuppressProgressBars` re-enables the bars on exit, which `datasets` refuses with a warning
     # while the variable is set: the refusal is what we asked for.
     warnings.filterwarnings("ignore", message="Cannot enable progress bars", category=UserWarning)

@@ -37,7 +37,10 @@ TINY_ARGS = [
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--task", "fold_laundry"], "`--task` must be one of ['transfer_cube', 'insertion']"),
+        (
+            ["--task", "fold_laundry"],
+            "Unknown task 'fold_laundry'. Valid choices: transfer_cube (AlohaTransferCube-v0), insertion",
+        ),
         (["--task", "insertion", "--scene", "foggy"], "`--scene` must be one of"),
         (["--task", "insertion", "--cameras", "moon"], "`--cameras` must be one of"),
         (["--task", "insertion", "--height", "0"], "`--height` must be a positive integer. Got '0'"),

@@ -124,7 +124,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         (r, s) for r in ("act", "act_depth") for s in ("normal", "background_color")
     }
     assert all(0 < v["p"] <= 1 for c in results["comparisons"] for v in c["phases"].values())
-    assert "Budget: the rollout curve" in markdown and "focal_cvae against its rivals" in markdown
+    assert "The rollout curve (a diagnostic)" in markdown and "focal_cvae against its rivals" in markdown
     assert (out / "rollout_curve.png").stat().st_size > 0
     assert all(s["status"] == "done" for s in results["status"].values())
 
