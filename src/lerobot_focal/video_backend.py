@@ -28,8 +28,6 @@ QUIET_WRITING_ENV = {
     # `datasets` draws a "Map" bar per episode written, which would break our tqdm bars.
     "HF_DATASETS_DISABLE_PROGRESS_BARS": "1",
 }
-# The values `datasets` reads as "on" (its config's ENV_VARS_TRUE_VALUES).
-TRUE_VALUES = {"1", "ON", "YES", "TRUE"}
 
 
 def quiet_dataset_writing() -> None:
@@ -42,7 +40,9 @@ def quiet_dataset_writing() -> None:
     # `datasets` reads its variable once, at import, into `datasets.config` and `datasets.utils.tqdm`;
     # the plugin's LeRobot imports (ACT's config imports LeRobot's policy factory) load it before any CLI
     # runs, so give the loaded modules the value the variable would have given them.
-    if os.environ.get("HF_DATASETS_DISABLE_PROGRESS_BARS", "").upper() in TRUE_VALUES:
+    config = sys.modules.get("datasets.config")
+    value = os.environ.get("HF_DATASETS_DISABLE_PROGRESS_BARS", "").upper()
+    if config is not None and value in config.ENV_VARS_TRUE_VALUES:
         for name in ("datasets.config", "datasets.utils.tqdm"):
             if (module := sys.modules.get(name)) is not None:
                 module.HF_DATASETS_DISABLE_PROGRESS_BARS = True

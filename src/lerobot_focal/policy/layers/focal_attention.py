@@ -171,10 +171,8 @@ class FocalAttention(nn.Module):
         table_h, table_w = rpe_table_size
         self.rpe_table = nn.Parameter(torch.empty(heads, 2 * table_h - 1, 2 * table_w - 1))
         nn.init.trunc_normal_(self.rpe_table, std=0.02)
-        # (height, width, device, dtype) -> reference grid (height, width, 2) and offset bound (2,):
-        # constants, not state.
-        self._grids: dict[tuple, Tensor] = {}
-        self._bounds: dict[tuple, Tensor] = {}
+        # ("grid" or "bound", height, width, device, dtype) -> the constant: built once, not state.
+        self._constants: dict[tuple, Tensor] = {}
 
     def grid_size(self, height: int, width: int) -> tuple[int, int]:
         """(Hg, Wg) = (ceil(height / r), ceil(width / r)) for a key/value map of that size, r the largest
@@ -285,15 +283,15 @@ class FocalAttention(nn.Module):
 
     def _reference(self, height: int, width: int, device: torch.device, dtype: torch.dtype) -> Tensor:
         """The (height, width, 2) reference grid of a map of that size, built once per device and dtype."""
-        key = (height, width, device, dtype)
-        if key not in self._grids:
-            self._grids[key] = reference_points(height, width, device=device, dtype=dtype)
-        return self._grids[key]
+        key = ("grid", height, width, device, dtype)
+        if key not in self._constants:
+            self._constants[key] = reference_points(height, width, device=device, dtype=dtype)
+        return self._constants[key]
 
     def _bound(self, grid_height: int, grid_width: int, device: torch.device, dtype: torch.dtype) -> Tensor:
         """The (2,) offset bound, offset_range_factor * offset_scale, of a reference grid."""
-        key = (grid_height, grid_width, device, dtype)
-        if key not in self._bounds:
+        key = ("bound", grid_height, grid_width, device, dtype)
+        if key not in self._constants:
             scale = offset_scale(grid_height, grid_width, device=device, dtype=dtype)
-            self._bounds[key] = self.offset_range_factor * scale
-        return self._bounds[key]
+            self._constants[key] = self.offset_range_factor * scale
+        return self._constants[key]
