@@ -33,6 +33,6 @@ policy:
   optimizer_lr_backbone: 1.0e-4
   use_amp: true  # bf16 autocast on the CPU (LeRobot's switch), as the cpu benchmark preset trains
 batch_size: 8
-steps: 8000
+steps: 4000
 save_freq: 500
 num_workers: 1

@@ -47,21 +47,28 @@ def test_photometric_augmentation_is_lerobots_default_less_the_warp():
         assert {k: tuple(v) for k, v in tf.kwargs.items()} == {k: tuple(v) for k, v in default.kwargs.items()}
 
 
-def test_runs_of_the_cpu_preset_match_the_issue():
+def test_runs_of_the_cpu_preset_are_campaign_one():
     runs = CPU.runs()
-    normal = {(r.contender, r.train_scene) for r in runs if r.train_scene == "normal"}
-    assert normal == {("act", "normal"), ("act_depth", "normal"), ("focal_cvae", "normal")}
-    assert all(
-        set(r.eval_scenes) == {"normal", "dim", "shadow", "background_color"}
-        for r in runs
-        if r.train_scene == "normal"
-    )
-    extra = {(r.contender, r.train_scene, r.eval_scenes) for r in runs if r.train_scene != "normal"}
-    assert extra == {
-        ("act", "background_color", ("background_color",)),
-        ("focal_cvae", "background_color", ("background_color",)),
-    }
-    assert CPU.eval_episodes >= 20
+    rivals = ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm")
+    # 3 seeds x 2 training scenes for each rival with equal trunks, one seed x 2 for stock ACT: 20 runs.
+    assert len(runs) == 20
+    trained = {(r.contender, r.train_scene, r.seed) for r in runs}
+    assert trained == {
+        (c, scene, seed)
+        for c in rivals
+        for scene in ("normal", "background_color")
+        for seed in (1000, 2000, 3000)
+    } | {("act", "normal", 1000), ("act", "background_color", 1000)}
+    deficient = {"normal", "dim", "shadow", "overexposed", "background_color"}
+    assert all(set(r.eval_scenes) == deficient for r in runs if r.train_scene == "normal")
+    assert all(r.eval_scenes == ("background_color",) for r in runs if r.train_scene != "normal")
+    # Primary cells pool the last 3 checkpoints x 10 episodes; secondary cells the budget's alone.
+    normal = next(r for r in runs if r.train_scene == "normal")
+    assert CPU.eval_steps_in(normal, "normal") == (3000, 3500, 4000) and CPU.eval_episodes == 10
+    assert CPU.eval_steps_in(normal, "dim") == (4000,)
+    # The first seeds of the two equal-trunk curves; every run trains to the declared budget.
+    assert CPU.curve_steps(normal) == (2000, 3000, 4000) and normal.contender == "focal_cvae"
+    assert {CPU.train_steps(r) for r in runs} == {4000}
 
 
 def test_gpu_preset_is_the_papers_grid():

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench.presets import CPU
 from lerobot_focal.bench.report import phase_rate
 from lerobot_focal.bench.results import (
     offline_table,
@@ -19,6 +18,7 @@ from lerobot_focal.bench.results import (
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
 from lerobot_focal.errors import UserError
+from tests.bench.curve_preset import CPU  # the curve's settings these tests were written against
 
 
 def _curve(l1: list[float], blanked: list[float | None]) -> dict:

@@ -215,19 +215,20 @@ def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoint
 
     preset = replace(SMOKE, seeds=(1000, 2000), eval_checkpoints=2, curve_points=2)
     runs = preset.runs(contenders=("act", "focal_cvae"))
-    assert [r.label for r in runs] == ["act", "act~seed2000", "focal_cvae", "focal_cvae~seed2000"]
+    # Seed-major: a campaign cut short holds whole replicates.
+    assert [r.label for r in runs] == ["act", "focal_cvae", "act~seed2000", "focal_cvae~seed2000"]
     assert contender_of("focal_cvae@background_color~seed2000") == "focal_cvae"
     assert seed_of("focal_cvae~seed2000") == 2000 and seed_of("act") == 1000
     assert same_demos_label("act", "focal_cvae@dim~seed2000") == "act@dim~seed2000"
     assert preset.eval_steps() == (2, 4)
     bench = Benchmark(preset, runs, tmp_path)
     stages = {s.name: s for s in bench.plan()}
-    # The budget's checkpoint and the one before it, in every scene, for each seed.
+    # The budget's checkpoint and the one before it in the training scene (the primary cell), the budget's
+    # alone in the others, for each seed.
     for label in ("act", "act~seed2000"):
-        for scene in preset.eval_scenes:
-            assert {f"eval/{label}/transfer_cube/{scene}", f"eval/{label}/transfer_cube/{scene}/2"} <= set(
-                stages
-            )
+        assert {f"eval/{label}/transfer_cube/normal", f"eval/{label}/transfer_cube/normal/2"} <= set(stages)
+        assert f"eval/{label}/transfer_cube/background_color" in stages
+        assert f"eval/{label}/transfer_cube/background_color/2" not in stages
     # The curve is drawn from the first seed only.
     assert not any(n.startswith("curve/act~seed2000") for n in stages)
     commands = {}
@@ -246,3 +247,80 @@ def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoint
     assert "--seed=100000" in evaluated  # the same environment seeds for every checkpoint and contender
     with pytest.raises(ValueError, match="eval_checkpoints"):
         replace(SMOKE, eval_checkpoints=3, curve_points=2)
+
+
+def _shared_stages(tmp_path):
+    """Stages that take a moment and log which process ran them: two trainings, each with two evaluations."""
+    import os
+    import time as time_module
+
+    def stage(name, needs=()):
+        marker = tmp_path / f"{name.replace('/', '_')}.done"
+
+        def run(log):
+            with (tmp_path / "ran.txt").open("a") as file:
+                file.write(f"{name} {os.getpid()}\n")
+            time_module.sleep(0.4)
+            marker.write_text("ok")
+
+        return Stage(name, "train", marker.exists, run, list(needs))
+
+    return [
+        stage("train/a"),
+        stage("eval/a/1", ["train/a"]),
+        stage("eval/a/2", ["train/a"]),
+        stage("train/b"),
+        stage("eval/b/1", ["train/b"]),
+        stage("eval/b/2", ["train/b"]),
+    ]
+
+
+def _execute_in_child(tmp_path):
+    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(_shared_stages(tmp_path), poll_s=0.1)
+
+
+def test_two_processes_on_one_work_dir_run_every_stage_once(tmp_path):
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    workers = [context.Process(target=_execute_in_child, args=(tmp_path,)) for _ in range(2)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join(timeout=60)
+        assert worker.exitcode == 0
+    ran = [line.split() for line in (tmp_path / "ran.txt").read_text().splitlines()]
+    names = [name for name, _ in ran]
+    assert sorted(names) == sorted(s.name for s in _shared_stages(tmp_path))  # each once
+    assert len({pid for _, pid in ran}) == 2  # and both processes took a share
+    # An evaluation ran after its training had finished, whichever process ran either.
+    assert names.index("train/a") < names.index("eval/a/1") and names.index("train/b") < names.index(
+        "eval/b/2"
+    )
+    status = json.loads((tmp_path / "work" / "status.json").read_text())
+    assert {s["status"] for s in status.values()} == {"done"} and len(status) == 6
+    assert not list((tmp_path / "work" / "claims").iterdir())  # every claim released
+
+
+def test_a_claim_left_by_a_dead_process_is_taken_over(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work")
+    claim = bench.claim_file("train/a")
+    claim.parent.mkdir(parents=True)
+    claim.write_text(dead.stdout.strip() + " 0")  # a killed benchmark's claim
+    stages = _shared_stages(tmp_path)[:1]
+    bench.execute(stages, poll_s=0.1)
+    assert stages[0].done()
+    assert not claim.exists()
+    # A live process's claim is respected; one whose pid now belongs to another process (other start
+    # time) is not.
+    claim.write_text(runner._process_id(os.getppid()))
+    assert not bench._claim("train/a")
+    claim.write_text(f"{os.getppid()} 0")
+    assert bench._claim("train/a")

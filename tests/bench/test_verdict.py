@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from lerobot_focal.bench.presets import CPU, SMOKE
+from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.report import phase_rate
 from lerobot_focal.bench.verdict import (
     choose_budget,
@@ -20,6 +20,7 @@ from lerobot_focal.bench.verdict import (
 )
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
+from tests.bench.curve_preset import CPU  # the curve's settings these tests were written against
 
 CUBE = TRANSFER_CUBE
 

@@ -11,7 +11,6 @@ from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 
 PAPER_CONTENDERS = ("act", "act_depth", "focal_cvae")
 ABLATIONS = ("baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "focal_cvae")
-PERCEPTION_SCENES = ("normal", "dim", "shadow", "background_color")
 
 
 # The training seed of a run whose label names none (`lerobot-train --seed`: initial weights, batch order).
@@ -147,9 +146,13 @@ class BenchPreset:
     rollout_curve_target: float = 0.5
     # Training seeds: every run is trained once per seed, and the seeds are a policy's replicates.
     seeds: tuple[int, ...] = (DEFAULT_SEED,)
-    # Checkpoints evaluated per run (K): the one at `steps` and the K - 1 saved before it, each in
-    # `eval_episodes` episodes on the same environment seeds.
+    # Checkpoints evaluated per run (K) in its training scene (the primary cell): the one at `steps` and
+    # the K - 1 saved before it, each in `eval_episodes` episodes on the same environment seeds. In its
+    # other evaluation scenes (secondary cells) a run is rolled out at `steps` only.
     eval_checkpoints: int = 1
+    # Reference contenders, trained with the first seed only: rows that show what a user gets from a
+    # configuration (e.g. stock LeRobot ACT), not rivals in a pre-registered comparison.
+    reference_contenders: tuple[str, ...] = ()
     # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
     # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
     publish: bool = True
@@ -213,19 +216,30 @@ class BenchPreset:
         contenders: tuple[str, ...] | None = None,
         scenes: tuple[str, ...] | None = None,
     ) -> list[Run]:
-        """The preset's runs, optionally restricted to some tasks, contenders or evaluation scenes."""
+        """The preset's runs, optionally restricted to some tasks, contenders or evaluation scenes.
+
+        Seed-major: every contender's first seed comes before any second seed, so a campaign cut short
+        holds whole replicates; the reference contenders (one seed) come last."""
         tasks = tasks or self.tasks
         contenders = contenders or self.contenders
         eval_scenes = tuple(s for s in self.eval_scenes if scenes is None or s in scenes)
         runs = []
         for task in tasks:
-            for contender in contenders:
-                for seed in self.seeds:
+            for index, seed in enumerate(self.seeds):
+                for contender in contenders:
+                    if contender in self.reference_contenders and index > 0:
+                        continue
                     runs.append(Run(task, "normal", contender, eval_scenes, seed))
                     for train_scene in self.extra_train_scenes.get(contender, ()):
                         extra = tuple(s for s in (train_scene,) if scenes is None or s in scenes)
                         runs.append(Run(task, train_scene, contender, extra, seed))
+        runs.sort(key=lambda run: run.contender in self.reference_contenders)
         return [run for run in runs if run.eval_scenes]
+
+    def eval_steps_in(self, run: Run, scene: str) -> tuple[int, ...]:
+        """The checkpoint steps `run` is rolled out at in `scene`: the last `eval_checkpoints` in its
+        training scene (the primary cell), the budget's alone elsewhere."""
+        return self.eval_steps() if scene == run.train_scene else (self.steps,)
 
 
 SMOKE = BenchPreset(
@@ -265,32 +279,40 @@ SMOKE = BenchPreset(
 
 CPU = BenchPreset(
     name="cpu",
-    description="transfer cube at 120x160 on 2 CPU cores (about ten hours, resumable)",
+    description="campaign 1: transfer cube at 120x160, 3 training seeds per policy (about 16 core-hours, resumable)",
     tasks=("transfer_cube",),
-    # focal_cvae first: a run that stops early still holds the policy under test and its main rival.
-    contenders=("focal_cvae", "act", "act_depth"),
-    eval_scenes=PERCEPTION_SCENES,
-    extra_train_scenes={"focal_cvae": ("background_color",), "act": ("background_color",)},
+    # The paper's "ACT" and "baseline + depth" with a trunk normalised as focal_cvae's (every trunk from
+    # random weights, trainable batch norm), focal_cvae first: a campaign cut short still holds the
+    # policy under test and its rivals; stock LeRobot ACT (frozen norm, random weights) is a reference.
+    contenders=("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm", "act"),
+    reference_contenders=("act",),
+    seeds=(1000, 2000, 3000),
+    # Primary cells: normal-trained runs in normal, background_color-trained runs in background_color;
+    # secondary cells: normal-trained runs under the other perception deficiencies.
+    eval_scenes=("normal", "dim", "shadow", "overexposed", "background_color"),
+    extra_train_scenes=dict.fromkeys(
+        ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm", "act"), ("background_color",)
+    ),
     num_demos=50,
     height=120,
     width=160,
-    # The budget, declared here and trained by every contender; the rollout curve is a diagnostic
-    # (docs/benchmarks/log.md has the runs it was first chosen from). A step takes about 0.8 s (ACT) and
-    # 1.0 s (focal_cvae) on one core beside another run: about two hours per contender, 3.2 epochs of the
-    # 20k demo frames.
-    steps=8000,
-    # bf16 autocast in training for every contender: at 2000 steps its held-out action error is within 5%
-    # of fp32 for ACT and focal_cvae (docs/benchmarks/amp_parity/), at 0.55-0.58x the step time with the
-    # contenders' fused AdamW (docs/benchmarks/efficiency/).
+    # The budget, declared by the rule of docs/benchmarks/budget_pilot (benchmarks/budget_pilot.py) before
+    # the campaign, and trained by every contender.
+    steps=4000,
+    # bf16 autocast in training for every contender (docs/benchmarks/amp_parity/ for its parity with fp32).
     use_amp=True,
+    # Checkpoints every 500 steps; the primary cells pool the last three (3000, 3500, 4000).
+    curve_points=8,
+    eval_checkpoints=3,
+    eval_episodes=10,
     shifted_heldout_every=2000,
-    # Checkpoints every 500 steps (as at the earlier 4000-step budget, so those runs extend by --resume).
-    curve_points=16,
-    rollout_curve_steps=(2000, 4000, 6000, 8000, 10_000, 12_000),
+    # Both curves with equal trunks: learning speed per step, a diagnostic beside the budget.
+    rollout_curve_contender="act_trainable_norm",
+    rollout_curve_steps=(2000, 3000, 4000),
     rollout_curve_compared=("focal_cvae",),
+    rollout_curve_episodes=20,
     batch_size=8,
     lr=1e-4,
-    eval_episodes=30,
     size=ModelSize(
         dim_model=256,
         n_heads=8,
@@ -302,7 +324,7 @@ CPU = BenchPreset(
         encoder_dim_feedforward=512,
         # At 120x160 the RGB ResNet map is 4x5. Depth at half resolution through layer4 would give 2x3
         # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at under
-        # a fifth of the RGB trunk's FLOPs; the pilot behind the choice is in docs/benchmarks/log.md.
+        # a fifth of the RGB trunk's FLOPs.
         depth_downsample=2,
         depth_backbone_stages=3,
         reconstruction_loss="l1",
@@ -339,11 +361,15 @@ GPU = BenchPreset(
     record_workers=8,
 )
 
+# The cpu preset's size with one training seed, every run rolled out at its budget checkpoint alone and no
+# reference row: the base of the studies below, which are not replicated campaigns.
+CPU_ONE_SEED = replace(CPU, seeds=(DEFAULT_SEED,), eval_checkpoints=1, reference_contenders=())
+
 # The ablation rows of Tables 5-6 on CPU: the cpu preset's budget, RGB ablations included.
 CPU_ABLATION = replace(
-    CPU,
+    CPU_ONE_SEED,
     name="cpu_ablation",
-    description="the ablation rows of Tables 5-6 at the cpu preset's budget (about seven hours)",
+    description="the ablation rows of Tables 5-6 at the cpu preset's budget, one seed",
     contenders=ABLATIONS,
     eval_scenes=("normal", "background_color"),
     extra_train_scenes=dict.fromkeys(ABLATIONS, ("background_color",)),
@@ -355,7 +381,7 @@ CPU_ABLATION = replace(
 # preset's work dir: the runs share its demonstrations, and `act` / `focal_cvae` trained here are
 # extended to the cpu budget by the cpu preset (`lerobot-train --resume`, same save_freq).
 CPU_PILOT = replace(
-    CPU,
+    CPU_ONE_SEED,
     name="cpu_pilot",
     description="focal_cvae variants vs ACT at 1000 steps on the cpu preset's data, for the held-out signal",
     contenders=(
@@ -384,7 +410,7 @@ CPU_PILOT = replace(
 # 50 evaluation episodes per scene in async envs. The cpu preset's demos, image size and widths (ModelSize),
 # so its rows compare with the cpu preset's; only the batch, the steps and the evaluation grow.
 GPU_WINDOW = replace(
-    CPU,
+    CPU_ONE_SEED,
     name="gpu_window",
     description="ACT vs focal_cvae at the cpu preset's sizes in one 15-minute window of one GPU and 16 cores",
     contenders=("act", "focal_cvae"),

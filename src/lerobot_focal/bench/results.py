@@ -12,7 +12,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, get_preset, same_demos_label
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.provenance import check_comparable, machine_description, read_provenance
 from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
 from lerobot_focal.bench.verdict import (
@@ -390,6 +390,12 @@ def rollout_curve_section(
     return md
 
 
+def curve_contender_of(results: dict) -> str:
+    """The contender whose curve a results.json holds under "rollout_curve" (reports written before the
+    field existed drew it from LeRobot's `act`)."""
+    return results.get("rollout_curve_contender", "act")
+
+
 def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
     """{policy: {task: points}} of the rollout curves in several results.json files (`rollout_curve` and
     `rollout_curve_compared`), e.g. a second-seed pair trained in another work dir beside the first. A
@@ -399,7 +405,7 @@ def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
     for report in reports:
         results = json.loads(report.read_text())
         found = {
-            get_preset(results["preset"]).rollout_curve_contender: results.get("rollout_curve") or {},
+            curve_contender_of(results): results.get("rollout_curve") or {},
             **results.get("rollout_curve_compared", {}),
         }
         for policy, curve in found.items():
@@ -474,7 +480,7 @@ def _merge_included(
     taken = set(own_runs)
     for report in included:
         theirs = {r["policy"] for r in report.get("phase_success", [])}
-        curves = {preset.rollout_curve_contender: report.get("rollout_curve") or {}}
+        curves = {curve_contender_of(report): report.get("rollout_curve") or {}}
         curves.update(report.get("rollout_curve_compared", {}))
         held = report.get("measurements", {})
         held_offline, held_shift = (
@@ -745,6 +751,7 @@ def write_results(
                 "stage_seconds": wall_s,
                 "phase_success": rows,
                 "comparisons": cells,
+                "rollout_curve_contender": preset.rollout_curve_contender,
                 "rollout_curve": rollout_curves.get(preset.rollout_curve_contender, {}),
                 "rollout_curve_compared": {
                     p: c for p, c in rollout_curves.items() if p != preset.rollout_curve_contender

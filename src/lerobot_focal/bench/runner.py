@@ -112,8 +112,8 @@ class Benchmark:
 
     # Stages ------------------------------------------------------------------------------------------
     def plan(self) -> list[Stage]:
-        """Stages in run order; a recording and its views come just before the first run that needs them,
-        and runs on normal-scene demos come first, so the headline rows finish earliest."""
+        """Stages in run order (`BenchPreset.runs`: seed-major, so whole replicates finish first); a
+        recording and its views come just before the first run that needs them."""
         stages: list[Stage] = []
         planned: set[str] = set()
 
@@ -122,7 +122,7 @@ class Benchmark:
                 planned.add(stage.name)
                 stages.append(stage)
 
-        for run in sorted(self.runs, key=lambda r: r.train_scene != "normal"):
+        for run in self.runs:
             view = get_contender(run.contender).view
             for heldout in (False, True):
                 add(self._record_stage(run.task, run.train_scene, heldout=heldout))
@@ -138,7 +138,7 @@ class Benchmark:
                 add(self._curve_stage(run, step))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))
-                for step in self.preset.eval_steps()[:-1]:  # the checkpoints before the budget's
+                for step in self.preset.eval_steps_in(run, scene)[:-1]:  # those before the budget's
                     add(self._checkpoint_eval_stage(run, scene, step))
         return stages
 
@@ -358,40 +358,108 @@ class Benchmark:
         partial.rename(out)
 
     # Execution ---------------------------------------------------------------------------------------
-    def execute(self, stages: list[Stage], only: str | None = None) -> None:
+    def claim_file(self, name: str) -> Path:
+        return self.work / "claims" / f"{name.replace('/', '_')}.pid"
+
+    def _claim(self, name: str) -> bool:
+        """Take stage `name` for this process; False when a live process holds it. A claim whose process
+        died (a killed benchmark) is taken over."""
+        path = self.claim_file(name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                with path.open("x") as file:  # O_EXCL: one process wins
+                    file.write(_process_id(os.getpid()))
+                return True
+            except FileExistsError:
+                if _alive(path):
+                    return False
+                path.unlink(missing_ok=True)
+        return False
+
+    def _tell(self, name: str, line: str) -> None:
+        if name not in self._told:
+            self._told.add(name)
+            tqdm.write(line, file=sys.stderr)
+
+    def _release(self, name: str) -> None:
+        self.claim_file(name).unlink(missing_ok=True)
+
+    def _held_elsewhere(self, names: list[str]) -> bool:
+        return any(self.claim_file(n).exists() and _alive(self.claim_file(n)) for n in names)
+
+    def execute(self, stages: list[Stage], only: str | None = None, poll_s: float = 30.0) -> None:
         """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
 
         `only` (a glob) selects the stages to run; the others in `stages` are still consulted, so a
-        selected stage whose inputs are neither done nor selected stays pending instead of failing."""
+        selected stage whose inputs are neither done nor selected stays pending instead of failing.
+
+        Several processes may execute one work dir at once (e.g. one pinned to each core): each stage is
+        claimed before it runs, so each runs once, and a process whose remaining stages wait on stages
+        another process is running waits `poll_s` and looks again, until nothing is left that it could
+        run."""
         by_name = {s.name: s for s in stages}
         if only is not None:
             stages = [s for s in stages if fnmatch.fnmatch(s.name, only)]
-        failed: set[str] = {n for n, s in self.status.items() if s.get("status") == "failed"}
-        pending = [s for s in stages if not s.done()]
         for s in stages:
             if s.done() and self.status.get(s.name, {}).get("status") != "done":
                 self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
         # The stage lines (`tqdm.write`) go to stderr, the bar's stream, so tqdm can clear and redraw it.
-        bar = tqdm(pending, desc=f"bench {self.preset.name}", unit="stage", dynamic_ncols=True)
-        for stage in bar:
+        bar = tqdm(
+            total=sum(not s.done() for s in stages),
+            desc=f"bench {self.preset.name}",
+            unit="stage",
+            dynamic_ncols=True,
+        )
+        attempted: set[str] = set()  # run (or skipped) by this process in this invocation
+        self._told: set[str] = set()  # stages whose wait was reported
+        while True:
+            waiting_on_others = False
+            progressed = False
+            for stage in stages:
+                if stage.name in attempted or stage.done():
+                    continue
+                outcome = self._try(stage, by_name, bar)
+                if outcome == "elsewhere":
+                    waiting_on_others = True
+                elif outcome is not None:
+                    attempted.add(stage.name)
+                    progressed = True
+                    bar.update(1)
+            if progressed:
+                continue
+            if not waiting_on_others:
+                break
+            time.sleep(poll_s)
+        bar.close()
+
+    def _try(self, stage: Stage, by_name: dict[str, Stage], bar: tqdm) -> str | None:
+        """Run `stage` if it can run now: "done", "failed" or "skipped"; "elsewhere" when it or what it
+        waits on is another live process's; None when it waits on stages nobody is running."""
+        failed = {n for n, s in self.status.items() if s.get("status") in ("failed", "skipped")}
+        blocked = [n for n in stage.needs if n in failed]
+        if blocked:
+            self._set(stage.name, status="skipped", reason=f"needs failed stage(s) {blocked}")
+            return "skipped"
+        unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
+        if stage.ready is not None and not stage.ready():
+            if self._held_elsewhere(unmet):
+                return "elsewhere"
+            self._tell(stage.name, f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
+            return None
+        # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
+        if stage.ready is None and unmet:
+            if self._held_elsewhere(unmet):
+                return "elsewhere"
+            self._tell(stage.name, f"waiting: {stage.name} needs {unmet}, not done (it stays pending)")
+            return None
+        if not self._claim(stage.name):
+            return "elsewhere"
+        try:
+            # Another process may have finished it between our look and our claim.
+            if stage.done():
+                return "done"
             bar.set_postfix_str(stage.name)
-            blocked = [n for n in stage.needs if n in failed]
-            if blocked:
-                self._set(stage.name, status="skipped", reason=f"needs failed stage(s) {blocked}")
-                failed.add(stage.name)
-                continue
-            if stage.ready is not None and not stage.ready():
-                tqdm.write(
-                    f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)", file=sys.stderr
-                )
-                continue
-            # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
-            unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
-            if stage.ready is None and unmet:
-                tqdm.write(
-                    f"waiting: {stage.name} needs {unmet}, not done (it stays pending)", file=sys.stderr
-                )
-                continue
             log = self.log(stage.name)
             start = time.time()
             try:
@@ -405,11 +473,12 @@ class Benchmark:
                     error=str(err)[-2000:],
                     seconds=round(time.time() - start, 1),
                 )
-                failed.add(stage.name)
-                continue
-            failed.discard(stage.name)
+                return "failed"
             self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1))
             tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
+            return "done"
+        finally:
+            self._release(stage.name)
 
     def _set(self, name: str, **fields) -> None:
         """Record one stage's status; re-reads the file first, so benchmark processes running disjoint
@@ -418,3 +487,28 @@ class Benchmark:
         # One locked read-modify-write: two processes finishing stages at the same moment would otherwise
         # each write the file they read, and one entry would be lost.
         self.status = update_json(self.status_file, lambda on_disk: on_disk.__setitem__(name, fields))
+
+
+def _process_id(pid: int) -> str:
+    """`pid` with its start time (Linux's /proc/<pid>/stat), so a claim outlives no reuse of its pid."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return f"{pid} {stat.rpartition(')')[2].split()[19]}"
+    except OSError:
+        return str(pid)
+
+
+def _alive(claim: Path) -> bool:
+    """Whether the process that wrote `claim` (pid and start time) is still running on this machine."""
+    try:
+        held = claim.read_text().strip()
+        pid = int(held.split()[0])
+    except (OSError, ValueError, IndexError):
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return _process_id(pid) == held or " " not in held
