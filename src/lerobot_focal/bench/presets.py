@@ -56,6 +56,21 @@ def same_demos_label(contender: str, label: str) -> str:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """A pre-registered comparison: `policy` against `rival`, both trained on `train_scene` demos and
+    rolled out in `scene`, on the share of episodes that reach `phase` (the task's last phase by default).
+    A preset's comparisons are declared before its campaign and Holm-adjusted together; every other
+    comparison in a report is exploratory."""
+
+    row: str  # the paper's row it settles, e.g. "Table 2, cube"
+    policy: str
+    rival: str
+    train_scene: str = "normal"
+    scene: str = "normal"
+    phase: str | None = None
+
+
+@dataclass(frozen=True)
 class ModelSize:
     """Transformer widths shared by ACT and focal_cvae (LeRobot ACT's field names)."""
 
@@ -153,6 +168,7 @@ class BenchPreset:
     # Reference contenders, trained with the first seed only: rows that show what a user gets from a
     # configuration (e.g. stock LeRobot ACT), not rivals in a pre-registered comparison.
     reference_contenders: tuple[str, ...] = ()
+    comparisons: tuple[Comparison, ...] = ()
     # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
     # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
     publish: bool = True
@@ -167,6 +183,12 @@ class BenchPreset:
             raise ValueError(
                 f"Preset {self.name!r}: `eval_checkpoints` must be between 1 and the {self.steps // save_freq} "
                 f"checkpoints saved up to `steps`. Got {self.eval_checkpoints}."
+            )
+        unknown = {name for c in self.comparisons for name in (c.policy, c.rival)} - set(self.contenders)
+        if unknown:
+            raise ValueError(
+                f"Preset {self.name!r}: `comparisons` name contenders {sorted(unknown)} that are not among "
+                f"its contenders {list(self.contenders)}."
             )
         off_grid = [s for s in self.rollout_curve_steps if s % save_freq or s <= 0]
         if off_grid:
@@ -293,6 +315,16 @@ CPU = BenchPreset(
     extra_train_scenes=dict.fromkeys(
         ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm", "act"), ("background_color",)
     ),
+    # The paper's rows, each settled on the final phase: Tables 2-3 against ACT, Tables 5-6 against
+    # "baseline + depth", in the normal cell and in the background_color cell.
+    comparisons=tuple(
+        Comparison(f"Table {table}, cube{row}", "focal_cvae", rival, scene, scene)
+        for rival, row, tables in (
+            ("act_trainable_norm", "", (2, 3)),
+            ("act_depth_trainable_norm", ", + depth", (5, 6)),
+        )
+        for table, scene in zip(tables, ("normal", "background_color"), strict=True)
+    ),
     num_demos=50,
     height=120,
     width=160,
@@ -362,8 +394,10 @@ GPU = BenchPreset(
 )
 
 # The cpu preset's size with one training seed, every run rolled out at its budget checkpoint alone and no
-# reference row: the base of the studies below, which are not replicated campaigns.
-CPU_ONE_SEED = replace(CPU, seeds=(DEFAULT_SEED,), eval_checkpoints=1, reference_contenders=())
+# reference row and no pre-registered comparison: the base of the studies below, which are not campaigns.
+CPU_ONE_SEED = replace(
+    CPU, seeds=(DEFAULT_SEED,), eval_checkpoints=1, reference_contenders=(), comparisons=()
+)
 
 # The ablation rows of Tables 5-6 on CPU: the cpu preset's budget, RGB ablations included.
 CPU_ABLATION = replace(

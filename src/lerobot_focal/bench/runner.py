@@ -49,6 +49,10 @@ class Stage:
     # Whether its inputs exist (e.g. checkpoints to score). A stage that is not ready stays pending
     # instead of failing, so `--only` selections can run before the stages they depend on.
     ready: Callable[[], bool] | None = None
+    # What its time scales with, for `--plan`: a rate key ("train:focal_cvae", "eval:act", ...) and the
+    # units of work (steps, episodes, checkpoints) it holds.
+    rate_key: str = ""
+    units: float = 1.0
 
 
 class StageError(RuntimeError):
@@ -184,7 +188,9 @@ class Benchmark:
                 log,
             )
 
-        return Stage(self._record_name(task, scene, heldout), "record", done, run)
+        return Stage(
+            self._record_name(task, scene, heldout), "record", done, run, rate_key="record", units=episodes
+        )
 
     @staticmethod
     def _view_name(task: str, scene: str, view: str, heldout: bool) -> str:
@@ -198,6 +204,8 @@ class Benchmark:
             lambda: (view_root(root, view) / "meta" / "info.json").exists(),
             lambda log: ensure_view(root, view),
             needs=[self._record_name(task, scene, heldout)],
+            rate_key=f"view:{view}",
+            units=self.preset.heldout_demos if heldout else self.preset.num_demos,
         )
 
     def heldout_needs(self, run: Run, scene: str | None = None) -> list[str]:
@@ -269,7 +277,13 @@ class Benchmark:
             write_provenance(out, run_provenance(p, dataset))
 
         return Stage(
-            f"train/{run.label}/{run.task}", "train", lambda: trained_steps() >= steps, run_train, needs
+            f"train/{run.label}/{run.task}",
+            "train",
+            lambda: trained_steps() >= steps,
+            run_train,
+            needs,
+            rate_key=f"train:{run.contender}",
+            units=steps,
         )
 
     def curve_dir(self, run: Run, step: int) -> Path:
@@ -286,6 +300,8 @@ class Benchmark:
                 self.checkpoint(run), run, scene, out, self.preset.eval_episodes, log
             ),
             needs=[f"train/{run.label}/{run.task}"],
+            rate_key=f"eval:{run.contender}",
+            units=self.preset.eval_episodes,
         )
 
     def checkpoint_eval_dir(self, run: Run, scene: str, step: int) -> Path:
@@ -303,6 +319,8 @@ class Benchmark:
             lambda: (out / "eval_info.json").exists(),
             lambda log: self._lerobot_eval(checkpoint, run, scene, out, self.preset.eval_episodes, log),
             needs=[f"train/{run.label}/{run.task}"],
+            rate_key=f"eval:{run.contender}",
+            units=self.preset.eval_episodes,
         )
 
     def _curve_stage(self, run: Run, step: int) -> Stage:
@@ -319,6 +337,8 @@ class Benchmark:
             ),
             needs=[f"train/{run.label}/{run.task}"],
             ready=(checkpoint / "config.json").exists,
+            rate_key=f"eval:{run.contender}",
+            units=self.preset.rollout_curve_episodes,
         )
 
     def _lerobot_eval(

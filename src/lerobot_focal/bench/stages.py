@@ -45,6 +45,7 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
                     run.contender, measure_cost(bench.checkpoint(run), bench.preset.batch_size)
                 ),
                 needs=[f"train/{run.label}/{run.task}"],
+                rate_key="measure:cost",
             )
         )
     focal = next((r for r in bench.runs if r.contender == "focal_cvae" and r.train_scene == "normal"), None)
@@ -69,6 +70,7 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
                         attention_episode(bench.checkpoint(focal), cfg)
                     ),
                     needs=[f"train/{focal.label}/{focal.task}"],
+                    rate_key="measure:attention",
                 )
             )
     return stages
@@ -156,6 +158,10 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
             score,
             needs=[f"train/{run.label}/{run.task}", *bench.heldout_needs(run, scene)],
             ready=ready,
+            # Checkpoints it scores once training is done.
+            rate_key=f"{name.partition('/')[0]}:{run.contender}",
+            units=bench.preset.train_steps(run)
+            // (step_every or max(1, bench.preset.steps // bench.preset.curve_points)),
         )
 
     stages = [stage(run, None) for run in bench.runs]

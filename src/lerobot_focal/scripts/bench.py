@@ -5,6 +5,7 @@ colour vision fails - the paper's Tables 2-7 and Fig. 5 from one command.
     lerobot-focal-bench --preset cpu                   # hours on 2 cores, in resumable stages
     lerobot-focal-bench --preset gpu                   # the paper's full grid, for a machine with a GPU
     lerobot-focal-bench --preset cpu --contenders act focal_cvae --scenes normal dim
+    lerobot-focal-bench --preset cpu --plan            # the campaign and its core-hours, running nothing
 
 It records (or reuses) scripted RGB-D demonstrations with `lerobot-focal-record-sim`, trains every
 contender with `lerobot-train`, evaluates each checkpoint with `lerobot-eval` on `aloha_rgbd` in every
@@ -32,6 +33,7 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
 
 from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
+from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.results import (  # noqa: E402
     check_report_target,
@@ -110,6 +112,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="run nothing: write results.md/json from the stages finished so far (e.g. while a run goes on)",
     )
     parser.add_argument(
+        "--plan",
+        action="store_true",
+        help="run nothing: print the runs, checkpoints, episodes, comparisons and the core-hours they cost "
+        "(from the stage times measured in --work-dir and in --timings)",
+    )
+    parser.add_argument(
+        "--timings",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="STATUS_JSON",
+        help="with --plan: another work dir's status.json whose finished stages give measured times "
+        "(repeatable; the work dir's own status.json is always read)",
+    )
+    parser.add_argument(
+        "--processes",
+        type=int,
+        default=2,
+        help="with --plan: bench processes run side by side, one core each, for the wall-time estimate",
+    )
+    parser.add_argument(
         "--include-report",
         type=Path,
         action="append",
@@ -155,6 +178,14 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     if not runs:
         parser.error("nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
     work = args.work_dir or Path("outputs/bench") / preset.name
+    if args.plan:
+        bench = Benchmark(preset, runs, work)
+        stages = bench.plan() + offline_stages(bench, work / "offline.json", work / "offline_shift.json")
+        if not args.skip_measurements:
+            stages += measurement_stages(bench, work / "measurements.json")
+        rates = measured_rates(stages, read_statuses([work / "status.json", *args.timings]))
+        sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
+        return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
     included = load_included_reports(args.include_report, preset)

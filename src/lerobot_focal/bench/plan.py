@@ -1,0 +1,163 @@
+"""`lerobot-focal-bench --plan`: a campaign before it runs - its runs, checkpoints, episodes and
+pre-registered comparisons, and what it costs in core-hours from measured stage times.
+
+Each stage declares what its time scales with (`Stage.rate_key`, `Stage.units`: a training's steps, an
+evaluation's episodes, the checkpoints an offline stage scores). The seconds per unit of a key are measured
+from finished stages in status.json files (the work dir's own, or another work dir's given with
+`--timings`); a key with no finished stage takes the slowest measured rate of its kind (marked assumed).
+"""
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+from lerobot_focal.bench.presets import BenchPreset, Run
+from lerobot_focal.bench.runner import Stage
+
+
+def measured_rates(stages: list[Stage], statuses: list[dict]) -> dict[str, tuple[float, int]]:
+    """rate key -> (seconds per unit, stages measured) from the finished stages of `statuses` that are
+    among `stages` (by name) and recorded their seconds."""
+    by_name = {s.name: s for s in stages}
+    seconds: dict[str, float] = defaultdict(float)
+    units: dict[str, float] = defaultdict(float)
+    count: dict[str, int] = defaultdict(int)
+    for status in statuses:
+        for name, entry in status.items():
+            stage = by_name.get(name)
+            if (
+                stage is None
+                or not stage.rate_key
+                or entry.get("status") != "done"
+                or not entry.get("seconds")
+            ):
+                continue
+            seconds[stage.rate_key] += entry["seconds"]
+            units[stage.rate_key] += stage.units
+            count[stage.rate_key] += 1
+    return {key: (seconds[key] / units[key], count[key]) for key in seconds}
+
+
+def stage_rate(key: str, rates: dict[str, tuple[float, int]]) -> tuple[float | None, str]:
+    """(seconds per unit, how it was known) for `key`: measured, else the slowest of its kind."""
+    if key in rates:
+        return rates[key][0], f"measured on {rates[key][1]} stage(s)"
+    kind = key.partition(":")[0]
+    same_kind = [rate for k, (rate, _) in rates.items() if k.partition(":")[0] == kind]
+    if same_kind:
+        return max(same_kind), "assumed: the slowest measured of its kind"
+    return None, "unknown: no finished stage of its kind"
+
+
+def describe_plan(
+    preset: BenchPreset, runs: list[Run], stages: list[Stage], rates: dict, processes: int = 2
+) -> str:
+    """The plan as Markdown: runs, evaluation design, comparisons, and the cost table."""
+    lines = [f"# Plan of preset `{preset.name}`: {preset.description}", ""]
+    by_contender: dict[str, list[Run]] = defaultdict(list)
+    for run in runs:
+        by_contender[run.contender].append(run)
+    lines += [
+        "## Runs",
+        "",
+        "| contender | seeds | training scenes | steps | runs |",
+        "|---|---|---|---|---|",
+    ]
+    for contender, its in by_contender.items():
+        seeds = sorted({r.seed for r in its})
+        scenes = sorted({r.train_scene for r in its}, key=lambda s: s != "normal")
+        steps = sorted({preset.train_steps(r) for r in its})
+        lines.append(
+            f"| {contender} | {', '.join(map(str, seeds))} | {', '.join(scenes)} | "
+            f"{', '.join(map(str, steps))} | {len(its)} |"
+        )
+    lines += [
+        "",
+        f"{len(runs)} runs on {preset.num_demos} demos per training scene at {preset.height}x{preset.width}, "
+        f"batch {preset.batch_size}.",
+        "",
+        "## Evaluation",
+        "",
+        f"- Primary cells (a run in its training scene): checkpoints {list(preset.eval_steps())} x "
+        f"{preset.eval_episodes} episodes, environment seeds from 100000 for every contender.",
+        f"- Secondary cells (a normal-trained run in another scene): checkpoint {preset.steps} x "
+        f"{preset.eval_episodes} episodes in each of "
+        f"{[s for s in preset.eval_scenes if s != 'normal']}.",
+    ]
+    if preset.rollout_curve_steps:
+        curves = [r.label for r in runs if preset.curve_steps(r)]
+        lines.append(
+            f"- Rollout curve (a diagnostic): {curves} at steps {list(preset.rollout_curve_steps)} x "
+            f"{preset.rollout_curve_episodes} normal-scene episodes."
+        )
+    episodes = sum(s.units for s in stages if s.rate_key.startswith("eval:"))
+    lines += [f"- {int(episodes)} evaluation episodes in all.", ""]
+    if preset.comparisons:
+        lines += [
+            "## Pre-registered comparisons (Holm-adjusted together; everything else is exploratory)",
+            "",
+            "| paper row | policy | rival | trained on | rolled out in | phase |",
+            "|---|---|---|---|---|---|",
+        ]
+        for c in preset.comparisons:
+            lines.append(
+                f"| {c.row} | {c.policy} | {c.rival} | {c.train_scene} | {c.scene} | {c.phase or 'last'} |"
+            )
+        lines.append("")
+    lines += _cost_table(stages, rates, processes)
+    return "\n".join(lines) + "\n"
+
+
+def _cost_table(stages: list[Stage], rates: dict, processes: int) -> list[str]:
+    rows: dict[str, dict] = {}
+    unknown: set[str] = set()
+    notes: dict[str, str] = {}
+    for stage in stages:
+        row = rows.setdefault(
+            stage.name.partition("/")[0],
+            {"stages": 0, "todo": 0, "all_s": 0.0, "todo_s": 0.0, "unknown": False},
+        )
+        done = stage.done()
+        row["stages"] += 1
+        row["todo"] += not done
+        rate, how = stage_rate(stage.rate_key, rates) if stage.rate_key else (0.0, "")
+        if stage.rate_key:
+            notes[stage.rate_key] = how if rate is None else f"{rate:.3g} s per unit, {how}"
+        if rate is None:
+            unknown.add(stage.rate_key)
+            row["unknown"] = True
+            continue
+        row["all_s"] += rate * stage.units
+        row["todo_s"] += 0 if done else rate * stage.units
+    lines = [
+        "## Cost",
+        "",
+        "| stages | planned | still to run | core-hours, all | core-hours, still to run |",
+        "|---|---|---|---|---|",
+    ]
+    for kind, row in rows.items():
+        mark = " + ?" if row["unknown"] else ""  # some of its stages have no measured time of their kind
+        lines.append(
+            f"| {kind} | {row['stages']} | {row['todo']} | {row['all_s'] / 3600:.2f}{mark} | "
+            f"{row['todo_s'] / 3600:.2f}{mark} |"
+        )
+    total = sum(r["all_s"] for r in rows.values()) / 3600
+    todo = sum(r["todo_s"] for r in rows.values()) / 3600
+    lines += [
+        f"| **total** | {sum(r['stages'] for r in rows.values())} | {sum(r['todo'] for r in rows.values())} | "
+        f"**{total:.1f}** | **{todo:.1f}** |",
+        "",
+        f"About {todo / processes:.1f} h of wall time still to run with {processes} processes, one core each.",
+        "",
+        "Rates (seconds per step, episode or checkpoint):",
+        "",
+    ]
+    lines += [f"- `{key}`: {note}" for key, note in sorted(notes.items())]
+    if unknown:
+        lines += ["", f'Not in the totals ("+ ?": no measured time of their kind): {sorted(unknown)}.']
+    return lines
+
+
+def read_statuses(paths: list[Path]) -> list[dict]:
+    """The status.json files that exist among `paths`."""
+    return [json.loads(p.read_text()) for p in paths if p.is_file()]

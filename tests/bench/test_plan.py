@@ -1,0 +1,62 @@
+"""`--plan`: the campaign's stages, and its core-hours from measured stage times."""
+
+import subprocess
+import sys
+from dataclasses import replace
+
+from lerobot_focal.bench.plan import describe_plan, measured_rates, stage_rate
+from lerobot_focal.bench.presets import SMOKE
+from lerobot_focal.bench.runner import Benchmark
+
+
+def _smoke_stages(tmp_path):
+    preset = replace(SMOKE, seeds=(1000, 2000), eval_checkpoints=2)
+    runs = preset.runs()
+    return preset, runs, Benchmark(preset, runs, tmp_path).plan()
+
+
+def test_rates_are_seconds_per_unit_of_finished_stages_and_fill_in_by_kind(tmp_path):
+    preset, runs, stages = _smoke_stages(tmp_path)
+    status = {
+        "train/act/transfer_cube": {"status": "done", "seconds": 40.0},  # 4 steps
+        "train/act~seed2000/transfer_cube": {"status": "done", "seconds": 56.0},
+        "eval/act/transfer_cube/normal": {"status": "done", "seconds": 9.0},  # 1 episode
+        "train/focal_cvae/transfer_cube": {"status": "failed", "seconds": 3.0},  # not a measurement
+        "train/not_in_this_plan/transfer_cube": {"status": "done", "seconds": 1.0},
+    }
+    rates = measured_rates(stages, [status])
+    assert rates == {"train:act": ((40 + 56) / 8, 2), "eval:act": (9.0, 1)}
+    assert stage_rate("train:focal_cvae", rates) == (12.0, "assumed: the slowest measured of its kind")
+    assert stage_rate("record", rates)[0] is None
+    text = describe_plan(preset, runs, stages, rates, processes=2)
+    trainings = [s for s in stages if s.rate_key.startswith("train:")]
+    evaluations = [s for s in stages if s.rate_key.startswith("eval:")]
+    hours = (12.0 * sum(s.units for s in trainings) + 9.0 * sum(s.units for s in evaluations)) / 3600
+    assert f"**{hours:.1f}**" in text
+    assert f"| train | {len(trainings)} | {len(trainings)} |" in text
+    assert f"- {int(sum(s.units for s in evaluations))} evaluation episodes in all." in text
+    assert "| record | 1 | 1 | 0.00 + ? |" in text  # no record time measured: not hidden as zero
+
+
+def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_focal.scripts.bench",
+            "--preset",
+            "cpu",
+            "--plan",
+            "--work-dir",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = result.stdout
+    assert "| act_trainable_norm | 1000, 2000, 3000 | normal, background_color | 4000 | 6 |" in out
+    assert "| act | 1000 | normal, background_color | 4000 | 2 |" in out
+    assert "checkpoints [3000, 3500, 4000] x 10 episodes" in out
+    assert "| Table 6, cube, + depth | focal_cvae | act_depth_trainable_norm | background_color |" in out
+    assert not (tmp_path / "status.json").exists()  # it ran nothing
