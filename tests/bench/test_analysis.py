@@ -8,7 +8,7 @@ import pytest
 from scipy.stats import chi2
 
 from lerobot_focal.bench.analysis import (
-    _resampled_rate,
+    _resampled_rates,
     difference_interval,
     hierarchical_bootstrap,
     holm,
@@ -31,7 +31,7 @@ def test_the_rate_is_the_mean_over_seeds_not_over_pooled_episodes():
 
 def test_the_hierarchical_bootstrap_draws_the_hand_computed_distribution():
     rng = np.random.default_rng(0)
-    draws = Counter(_resampled_rate(SMALL, rng) for _ in range(40_000))
+    draws = Counter(_resampled_rates(SMALL, rng, 40_000).tolist())
     for value, probability in EXACT.items():
         assert draws[value] / 40_000 == pytest.approx(probability, abs=0.01)
     # Percentiles of that distribution: 2.5% falls in the 0.25 step (cumulative 0.016 -> 0.078), 97.5% at 1.
@@ -74,3 +74,69 @@ def test_outcomes_must_be_episodes_of_seeds():
         seed_mean_rate([[1, 2]])
     with pytest.raises(ValueError, match="at least one seed"):
         hierarchical_bootstrap([])
+
+
+def _rewards(per_label: dict[str, list[int]], scene="normal"):
+    """(label, task, scene) -> max rewards, from per-label transfer outcomes (4: transferred, 2: lifted)."""
+    return {
+        (label, "AlohaTransferCube-v0", scene): [4 if o else 2 for o in outcomes]
+        for label, outcomes in per_label.items()
+    }
+
+
+def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
+    from dataclasses import replace
+
+    from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, verdict
+    from lerobot_focal.bench.presets import CPU
+
+    task = "AlohaTransferCube-v0"
+    focal = {
+        "focal_cvae": [1] * 9 + [0],
+        "focal_cvae~seed2000": [1] * 8 + [0] * 2,
+        "focal_cvae~seed3000": [1] * 10,
+    }
+    act = {"act_trainable_norm": [1] * 2 + [0] * 8, "act_trainable_norm~seed2000": [0] * 10}
+    rewards = _rewards({**focal, **act})
+    entries = registered_comparisons(CPU, rewards, task, draws=2000)
+    by_row = {e["row"]: e for e in entries}
+    table2 = by_row["Table 2, cube"]
+    # Only the seeds both sides have are paired (seed 3000 has no ACT run yet).
+    assert table2["seeds"] == [1000, 2000] and table2["phase"] == "transferred"
+    assert table2["policy_rate"]["percent"] == pytest.approx(85.0)
+    assert table2["rival_rate"]["percent"] == pytest.approx(10.0)
+    assert table2["difference"][0] == pytest.approx(75.0)
+    a, b = (
+        [focal["focal_cvae"], focal["focal_cvae~seed2000"]],
+        [act["act_trainable_norm"], act["act_trainable_norm~seed2000"]],
+    )
+    assert table2["p"] == pytest.approx(stratified_test(a, b))
+    # One comparison has data, so Holm leaves its p as it is; the others are pending.
+    assert table2["holm_p"] == pytest.approx(table2["p"]) and table2["verdict"] == "reproduced"
+    assert [e["status"] for e in entries] == ["tested", "pending", "pending", "pending"]
+    # With a second tested comparison, Holm adjusts both.
+    second = _rewards(
+        {
+            "focal_cvae@background_color": [1] * 5 + [0] * 5,
+            "act_trainable_norm@background_color": [1] * 4 + [0] * 6,
+        },
+        "background_color",
+    )
+    both = [
+        e
+        for e in registered_comparisons(CPU, {**rewards, **second}, task, draws=500)
+        if e["status"] == "tested"
+    ]
+    assert [e["holm_p"] for e in both] == pytest.approx(holm([e["p"] for e in both]))
+    assert both[1]["verdict"] == "the data cannot tell"  # 50% vs 40% in one seed: +8 claimed, interval wide
+    # Verdicts: the paper's direction at Holm p < 0.05; the opposite, or the paper's gap outside our interval.
+    assert verdict((-30.0, -50.0, -10.0), 0.01, (94, 86)) == "not reproduced"
+    assert verdict((0.0, -5.0, 4.0), 0.9, (90, 72)) == "not reproduced"  # +18 lies outside [-5, 4]
+    assert verdict((0.0, -5.0, 4.0), 0.9, (94, 92)) == "the data cannot tell"
+    cells = {(c["contender"], c["scene"]): c for c in protocol_cells(replace(CPU), rewards, task, draws=500)}
+    assert cells[("focal_cvae", "normal")]["phases"]["lifted"]["percent"] == 100.0  # every episode lifted
+    assert cells[("focal_cvae", "normal")]["phases"]["transferred"]["per_seed_percent"] == [90.0, 80.0, 100.0]
+    assert (
+        cells[("focal_cvae", "normal")]["primary"]
+        and not cells[("act_trainable_norm", "normal")]["reference"]
+    )

@@ -286,3 +286,49 @@ def test_two_processes_updating_one_results_file_keep_every_entry(tmp_path):
     runs = json.loads(target.read_text())["runs"]
     assert len(runs) == 1000 and runs["a-499"] == 499 and runs["b-0"] == 0
     assert not list(tmp_path.glob("*.tmp"))  # every temporary file was renamed into place
+
+
+def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparisons(tmp_path):
+    """Two seeds of focal_cvae and act_trainable_norm, each run evaluated at two checkpoints: the cells
+    pool a run's checkpoints, average its seeds, and the Table 2 comparison pairs the seeds."""
+    from lerobot_focal.bench.analysis import stratified_test
+    from lerobot_focal.scripts.bench import main
+    from tests.scripts.test_report import write_eval_info
+
+    work, out = tmp_path / "work", tmp_path / "report"
+    task = "AlohaTransferCube-v0"
+    outcomes = {
+        "focal_cvae": ([4] * 9 + [2], [4] * 8 + [1, 0]),  # (budget checkpoint, the one before it)
+        "focal_cvae~seed2000": ([4] * 7 + [2] * 3, [4] * 9 + [0]),
+        "act_trainable_norm": ([4] * 3 + [2] * 7, [4] * 2 + [0] * 8),
+        "act_trainable_norm~seed2000": ([4] * 1 + [1] * 9, [4] * 4 + [0] * 6),
+    }
+    for label, (last, before) in outcomes.items():
+        write_eval_info(work / "eval" / label / task / "normal", last)
+        write_eval_info(work / "eval-checkpoints" / "003500" / label / task / "normal", before)
+    write_eval_info(work / "eval" / "focal_cvae" / task / "dim", [0] * 10)  # a secondary cell
+    assert main(["--preset", "cpu", "--report-only", "--work-dir", str(work), "--output", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    cells = {(c["contender"], c["scene"]): c for c in results["protocol"][task]["cells"]}
+    focal = cells[("focal_cvae", "normal")]["phases"]["transferred"]
+    assert focal["seeds"] == [1000, 2000] and focal["episodes_per_seed"] == [20, 20]
+    assert focal["per_seed_percent"] == [85.0, 80.0] and focal["percent"] == 82.5
+    assert cells[("focal_cvae", "dim")]["primary"] is False
+    table2 = next(e for e in results["protocol"][task]["comparisons"] if e["row"] == "Table 2, cube")
+    transferred = {label: [int(r == 4) for r in last + before] for label, (last, before) in outcomes.items()}
+    expected_p = stratified_test(
+        [transferred["focal_cvae"], transferred["focal_cvae~seed2000"]],
+        [transferred["act_trainable_norm"], transferred["act_trainable_norm~seed2000"]],
+    )
+    assert table2["p"] == pytest.approx(expected_p) and table2["holm_p"] == pytest.approx(expected_p)
+    assert table2["difference"][0] == pytest.approx(82.5 - 25.0) and table2["verdict"] == "reproduced"
+    md = (out / "results.md").read_text()
+    assert "| Table 2, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 94 / 86 | 82.5 [" in md
+    assert (
+        "| Table 3, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 90 / 82 | - | - | - | 0 |"
+        in md
+    )
+    assert "| focal_cvae | normal | 2 x 20 |" in md
+    assert (out / f"protocol_{task}.png").stat().st_size > 0 and (
+        out / f"robustness_{task}.png"
+    ).stat().st_size > 0

@@ -11,9 +11,12 @@ Input everywhere: per seed, the 0/1 outcomes of its episodes (all checkpoints of
 [[1, 0, 1, ...], [0, 0, 1, ...], ...].
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
+
+from lerobot_focal.bench.presets import BenchPreset, Comparison, contender_of, seed_of, train_scene_of
+from lerobot_focal.envs.phases import phase_names, phases_reached
 
 Outcomes = Sequence[Sequence[int]]  # per seed, its episodes' 0/1 outcomes
 
@@ -30,7 +33,7 @@ def hierarchical_bootstrap(
     """(rate, low, high): the seed-mean rate and its percentile interval from `draws` two-stage resamples
     (seeds with replacement, then each drawn seed's episodes with replacement)."""
     return _interval(
-        lambda rng: _resampled_rate(outcomes, rng), seed_mean_rate(outcomes), draws, confidence, seed
+        lambda rng, n: _resampled_rates(outcomes, rng, n), seed_mean_rate(outcomes), draws, confidence, seed
     )
 
 
@@ -43,7 +46,7 @@ def difference_interval(
     _check(b, "b")
     observed = 100 * (seed_mean_rate(a) - seed_mean_rate(b))
     return _interval(
-        lambda rng: 100 * (_resampled_rate(a, rng) - _resampled_rate(b, rng)),
+        lambda rng, n: 100 * (_resampled_rates(a, rng, n) - _resampled_rates(b, rng, n)),
         observed,
         draws,
         confidence,
@@ -79,22 +82,149 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     return [float(p) for p in multipletests(list(pvalues), method="holm")[1]]
 
 
-def _resampled_rate(outcomes: Outcomes, rng: np.random.Generator) -> float:
-    seeds = rng.integers(len(outcomes), size=len(outcomes))
-    rates = []
-    for i in seeds:
-        episodes = np.asarray(outcomes[i])
-        rates.append(episodes[rng.integers(len(episodes), size=len(episodes))].mean())
-    return float(np.mean(rates))
+# A comparison's p below which it is called different (after Holm's adjustment for pre-registered ones).
+ALPHA = 0.05
+
+Rewards = Mapping[tuple[str, str, str], Sequence[float]]  # (run label, task, scene) -> max rewards
+
+
+def cell_outcomes(
+    rewards: Rewards, contender: str, train_scene: str, task: str, scene: str, phase: str
+) -> dict[int, list[int]]:
+    """Training seed -> the 0/1 outcomes (reached `phase`) of every episode of `contender`'s run trained
+    on `train_scene` demos, rolled out in `scene` (all its evaluated checkpoints pooled)."""
+    cell = {}
+    for (label, t, s), episodes in rewards.items():
+        if (contender_of(label), train_scene_of(label), t, s) == (contender, train_scene, task, scene):
+            cell[seed_of(label)] = [int(phases_reached(task, r)[phase]) for r in episodes]
+    return dict(sorted(cell.items()))
+
+
+def policy_rate(outcomes: Mapping[int, Sequence[int]], **bootstrap) -> dict:
+    """A cell's success: mean over seeds in percent, its hierarchical-bootstrap 95% interval, the seeds
+    and their episodes."""
+    rate, low, high = hierarchical_bootstrap(list(outcomes.values()), **bootstrap)
+    return {
+        "percent": 100 * rate,
+        "ci_low": 100 * low,
+        "ci_high": 100 * high,
+        "seeds": list(outcomes),
+        "episodes_per_seed": [len(o) for o in outcomes.values()],
+        "per_seed_percent": [100 * float(np.mean(o)) for o in outcomes.values()],
+    }
+
+
+def protocol_cells(preset: BenchPreset, rewards: Rewards, task: str, **bootstrap) -> list[dict]:
+    """Every cell of `task` with data: a contender trained on some scene's demos and rolled out in some
+    scene ("primary" when the two are equal), each phase's rate over its seeds (`policy_rate`)."""
+    cells = []
+    for contender in preset.contenders:
+        trainings = [("normal", preset.eval_scenes)]
+        trainings += [(scene, (scene,)) for scene in preset.extra_train_scenes.get(contender, ())]
+        for train_scene, scenes in trainings:
+            for scene in scenes:
+                phases = {}
+                for phase in phase_names(task):
+                    outcomes = cell_outcomes(rewards, contender, train_scene, task, scene, phase)
+                    if outcomes:
+                        phases[phase] = policy_rate(outcomes, **bootstrap)
+                if phases:
+                    cells.append(
+                        {
+                            "contender": contender,
+                            "train_scene": train_scene,
+                            "scene": scene,
+                            "task": task,
+                            "primary": train_scene == scene,
+                            "reference": contender in preset.reference_contenders,
+                            "phases": phases,
+                        }
+                    )
+    return cells
+
+
+def verdict(difference: tuple[float, float, float], holm_p: float, paper: tuple[float, float] | None) -> str:
+    """The plain verdict on a paper row: "reproduced" (different at ALPHA after Holm, in the paper's
+    direction), "not reproduced" (different the other way, or the paper's difference lies outside our 95%
+    interval) or "the data cannot tell"."""
+    observed, low, high = difference
+    if paper is None:
+        return "different" if holm_p < ALPHA else "the data cannot tell"
+    claimed = paper[0] - paper[1]
+    if holm_p < ALPHA and np.sign(observed) == np.sign(claimed) != 0:
+        return "reproduced"
+    if holm_p < ALPHA or not low <= claimed <= high:
+        return "not reproduced"
+    return "the data cannot tell"
+
+
+def registered_comparisons(preset: BenchPreset, rewards: Rewards, task: str, **bootstrap) -> list[dict]:
+    """The preset's pre-registered comparisons on `task`: each policy's and rival's rate over their common
+    seeds, the difference in points with its interval, the seed-stratified CMH p, Holm's adjustment over
+    the comparisons that have data, and the verdict. A comparison without data on both sides is
+    "pending"."""
+    entries = []
+    for comparison in preset.comparisons:
+        entries.append(_compare(comparison, rewards, task, bootstrap))
+    tested = [e for e in entries if e["status"] == "tested"]
+    for entry, adjusted in zip(tested, holm([e["p"] for e in tested]), strict=True):
+        entry["holm_p"] = adjusted
+        entry["verdict"] = verdict(entry["difference"], adjusted, entry["paper"])
+    return entries
+
+
+def _compare(comparison: Comparison, rewards: Rewards, task: str, bootstrap: dict) -> dict:
+    phase = comparison.phase or phase_names(task)[-1]
+    sides = {
+        name: cell_outcomes(rewards, contender, comparison.train_scene, task, comparison.scene, phase)
+        for name, contender in (("policy", comparison.policy), ("rival", comparison.rival))
+    }
+    common = sorted(set(sides["policy"]) & set(sides["rival"]))
+    entry = {
+        "row": comparison.row,
+        "policy": comparison.policy,
+        "rival": comparison.rival,
+        "train_scene": comparison.train_scene,
+        "scene": comparison.scene,
+        "task": task,
+        "phase": phase,
+        "paper": list(comparison.paper) if comparison.paper else None,
+        "seeds": common,
+        "status": "tested" if common else "pending",
+    }
+    if not common:
+        return entry
+    a = {seed: sides["policy"][seed] for seed in common}
+    b = {seed: sides["rival"][seed] for seed in common}
+    entry["policy_rate"] = policy_rate(a, **bootstrap)
+    entry["rival_rate"] = policy_rate(b, **bootstrap)
+    entry["difference"] = list(difference_interval(list(a.values()), list(b.values()), **bootstrap))
+    entry["p"] = stratified_test(list(a.values()), list(b.values()))
+    return entry
+
+
+def _resampled_rates(outcomes: Outcomes, rng: np.random.Generator, draws: int) -> np.ndarray:
+    """`draws` two-stage resamples of the seed-mean rate at once: seeds with replacement, then as many
+    episodes of each drawn seed as it has, with replacement."""
+    lengths = np.array([len(seed) for seed in outcomes])
+    table = np.zeros((len(outcomes), lengths.max()))
+    for i, seed in enumerate(outcomes):
+        table[i, : len(seed)] = seed
+    seeds = rng.integers(len(outcomes), size=(draws, len(outcomes)))
+    counts = lengths[seeds]  # (draws, seeds): episodes of each drawn seed
+    picks = (rng.random((*seeds.shape, lengths.max())) * counts[..., None]).astype(int)
+    valid = np.arange(lengths.max()) < counts[..., None]
+    values = table[seeds[..., None], picks] * valid
+    return (values.sum(-1) / counts).mean(-1)
 
 
 def _interval(
     sample, observed: float, draws: int, confidence: float, seed: int
 ) -> tuple[float, float, float]:
+    """`sample(rng, draws)` gives `draws` resampled values at once; their percentile interval."""
     if not 0 < confidence < 1:
         raise ValueError(f"`confidence` must be in (0, 1). Got {confidence!r}.")
-    rng = np.random.default_rng(seed)
-    values = np.array([sample(rng) for _ in range(draws)])
+    values = sample(np.random.default_rng(seed), draws)
     tail = 100 * (1 - confidence) / 2
     low, high = np.percentile(values, [tail, 100 - tail])
     return observed, float(low), float(high)

@@ -41,6 +41,11 @@ def contender_of(label: str) -> str:
     return label.partition(SEED_TAG)[0].partition("@")[0]
 
 
+def train_scene_of(label: str) -> str:
+    """The training scene of a run label ("focal_cvae@background_color~seed2000" -> "background_color")."""
+    return label.partition(SEED_TAG)[0].partition("@")[2] or "normal"
+
+
 def seed_of(label: str) -> int:
     """The training seed of a run label (DEFAULT_SEED when it names none)."""
     _, tag, seed = label.partition(SEED_TAG)
@@ -68,6 +73,8 @@ class Comparison:
     train_scene: str = "normal"
     scene: str = "normal"
     phase: str | None = None
+    # The paper's success % of the policy and of the rival in that row and phase.
+    paper: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -318,12 +325,12 @@ CPU = BenchPreset(
     # The paper's rows, each settled on the final phase: Tables 2-3 against ACT, Tables 5-6 against
     # "baseline + depth", in the normal cell and in the background_color cell.
     comparisons=tuple(
-        Comparison(f"Table {table}, cube{row}", "focal_cvae", rival, scene, scene)
-        for rival, row, tables in (
-            ("act_trainable_norm", "", (2, 3)),
-            ("act_depth_trainable_norm", ", + depth", (5, 6)),
+        Comparison(f"Table {table}, cube{row}", "focal_cvae", rival, scene, scene, paper=paper)
+        for rival, row, tables, papers in (
+            ("act_trainable_norm", "", (2, 3), ((94, 86), (90, 82))),
+            ("act_depth_trainable_norm", ", + depth", (5, 6), ((94, 92), (90, 72))),
         )
-        for table, scene in zip(tables, ("normal", "background_color"), strict=True)
+        for table, scene, paper in zip(tables, ("normal", "background_color"), papers, strict=True)
     ),
     num_demos=50,
     height=120,

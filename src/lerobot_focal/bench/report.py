@@ -157,6 +157,18 @@ def max_rewards(eval_info: Path) -> list[float]:
         ) from error
 
 
+def collect_rewards(
+    paths: list[Path], *, task: str | None = None, scene: str | None = None, policy: str | None = None
+) -> dict[tuple[str, str, str], list[float]]:
+    """(policy, task, scene) -> every episode's highest reward, over the `eval_info.json` files under
+    `paths` (several folders of one key, e.g. checkpoints of one run, pool in order)."""
+    rewards: dict[tuple[str, str, str], list[float]] = defaultdict(list)
+    for eval_info in find_eval_infos(paths):
+        key = run_key(eval_info, task=task, scene=scene, policy=policy)
+        rewards[key].extend(max_rewards(eval_info))
+    return dict(rewards)
+
+
 def build_report(
     paths: list[Path], *, task: str | None = None, scene: str | None = None, policy: str | None = None
 ) -> list[dict]:
@@ -168,10 +180,7 @@ def build_report(
         raise UserError(f"`task` must be one of {list(TASKS)}. Got {task!r}.")
     if scene is not None and scene not in SCENES:
         raise UserError(f"`scene` must be one of {list(SCENES)}. Got {scene!r}.")
-    rewards: dict[tuple[str, str, str], list[float]] = defaultdict(list)
-    for eval_info in find_eval_infos(paths):
-        key = run_key(eval_info, task=task, scene=scene, policy=policy)
-        rewards[key].extend(max_rewards(eval_info))
+    rewards = collect_rewards(paths, task=task, scene=scene, policy=policy)
     rows = []
     for policy, scene in sorted({(p, s) for p, _, s in rewards}, key=lambda k: (k[0], SCENES.index(k[1]))):
         row = {"policy": policy, "scene": scene, "tasks": {}}

@@ -10,11 +10,13 @@ import functools
 import json
 from pathlib import Path
 
+from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.provenance import check_comparable, machine_description, read_provenance
-from lerobot_focal.bench.report import TASK_LABELS, build_report, to_markdown
+from lerobot_focal.bench.render import protocol_section
+from lerobot_focal.bench.report import TASK_LABELS, build_report, collect_rewards, to_markdown
 from lerobot_focal.bench.verdict import (
     SIGNIFICANCE,
     choose_budget,
@@ -591,6 +593,16 @@ def write_results(
         if p.parent.name in SCENES
     ]
     rows = build_report(finished) if finished else []
+    # Protocol v2: per seed, per cell, every episode; the preset's pre-registered comparisons.
+    rewards = collect_rewards(finished) if finished else {}
+    protocol = {
+        TASK_IDS[task]: {
+            "cells": protocol_cells(preset, rewards, TASK_IDS[task]),
+            "comparisons": registered_comparisons(preset, rewards, TASK_IDS[task]),
+        }
+        for task in preset.tasks
+    }
+    protocol = {task: parts for task, parts in protocol.items() if parts["cells"]}
     rollout_curves = read_rollout_curves(work, preset)
     # A run is the work dir's if any of its stages ran here (a stage taken from a report carries "from").
     own_runs = {
@@ -631,10 +643,13 @@ def write_results(
         f"{preset.eval_episodes} evaluation episodes per cell (seeds from 100000), episodes of "
         f"{preset.episode_length} steps",
         "",
-        "Rows are `contender` (trained on normal-scene demos) or `contender@scene` (trained on that scene's "
-        "demos, as in the paper's Table 3). Cells: success % [95% Wilson interval].",
+        *protocol_section(protocol, out, TASK_LABELS),
+        "## Phase success per run and scene (paper Tables 2-4)",
         "",
-        "## Phase success per scene (paper Tables 2-4)",
+        "One row per run (a contender trained with one seed): `contender` (trained on normal-scene demos) "
+        "or `contender@scene` (trained on that scene's demos, as in the paper's Table 3), `~seed<N>` for a "
+        "seed other than the first; its evaluated checkpoints pooled. Cells: success % [95% Wilson "
+        "interval over that run's episodes].",
         "",
         to_markdown(rows) if rows else "_No evaluation finished._\n",
     ]
@@ -749,6 +764,7 @@ def write_results(
                 "command": command,
                 "machine": machine_description(),
                 "stage_seconds": wall_s,
+                "protocol": protocol,
                 "phase_success": rows,
                 "comparisons": cells,
                 "rollout_curve_contender": preset.rollout_curve_contender,
