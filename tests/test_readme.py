@@ -35,7 +35,7 @@ def _ints(cell: str) -> tuple[int, ...]:
 
 def test_the_headline_table_matches_the_cpu_report():
     readme = (REPO / "README.md").read_text()
-    counts = _counts(REPO / "docs/benchmarks/cpu/results.json")
+    counts = _counts(REPO / "docs/benchmarks/cpu_v1/results.json")
     table = _table_after(readme, "## Current results")
     assert [row[0] for row in table] == ["normal", "dim", "shadow", "background_color"]
     for scene, *cells in table:
@@ -45,7 +45,7 @@ def test_the_headline_table_matches_the_cpu_report():
 
 def test_the_table_3_cell_matches_its_report():
     readme = (REPO / "README.md").read_text()
-    counts = _counts(REPO / "docs/benchmarks/cpu/background_color/results.json")
+    counts = _counts(REPO / "docs/benchmarks/cpu_v1/background_color/results.json")
     table = _table_after(readme, "Trained and evaluated in background_color")
     for run, *cells in table:
         label = run.split("`")[1]

@@ -5,6 +5,7 @@ env:
   type: aloha_rgbd
   task: AlohaInsertion-v0
   scene: depth_noise
+  severity: 1.0
   cameras: [top]
   observation_height: 120
   observation_width: 160

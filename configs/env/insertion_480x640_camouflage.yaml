@@ -5,6 +5,7 @@ env:
   type: aloha_rgbd
   task: AlohaInsertion-v0
   scene: camouflage
+  severity: 1.0
   cameras: [top]
   observation_height: 480
   observation_width: 640

@@ -80,7 +80,10 @@ def test_gpu_preset_is_the_papers_grid():
 
 def test_selection_and_errors():
     runs = SMOKE.runs(contenders=("focal_cvae",), scenes=("normal",))
-    assert [(r.contender, r.eval_scenes) for r in runs] == [("focal_cvae", ("normal",))]
+    assert [(r.label, r.eval_scenes) for r in runs] == [
+        ("focal_cvae", ("normal",)),
+        ("focal_cvae~seed2000", ("normal",)),
+    ]
     with pytest.raises(ValueError, match="must be one of"):
         get_preset("huge")
 

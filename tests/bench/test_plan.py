@@ -5,12 +5,12 @@ import sys
 from dataclasses import replace
 
 from lerobot_focal.bench.plan import describe_plan, measured_rates, stage_rate
-from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.runner import Benchmark
+from tests.bench.curve_preset import SMALL
 
 
 def _smoke_stages(tmp_path):
-    preset = replace(SMOKE, seeds=(1000, 2000), eval_checkpoints=2)
+    preset = replace(SMALL, seeds=(1000, 2000), eval_checkpoints=2)
     runs = preset.runs()
     return preset, runs, Benchmark(preset, runs, tmp_path).plan()
 

@@ -38,9 +38,20 @@ def test_runs_of_other_demos_or_presets_are_refused_or_marked():
     assert "--allow-mixed-provenance" in str(refused.value)
     notes = check_comparable(mixed, allow_mixed=True)
     assert notes == [
-        "different demonstrations (demo_fingerprint): f1: act, focal_cvae; f2: act_depth",
+        "different demonstrations (demo_fingerprint, normal): f1: act, focal_cvae; f2: act_depth",
         "different preset settings (preset_hash): p1: act, act_depth; p2: focal_cvae",
     ]
+    # Runs trained in another scene learn from that scene's demos: compared among themselves only.
+    by_scene = {
+        "act/AlohaTransferCube-v0": _record("f1"),
+        "focal_cvae~seed2000/AlohaTransferCube-v0": _record("f1"),
+        "act@background_color/AlohaTransferCube-v0": _record("b1"),
+        "focal_cvae@background_color~seed2000/AlohaTransferCube-v0": _record("b1"),
+    }
+    assert check_comparable(by_scene) == []
+    by_scene["focal_cvae@background_color~seed2000/AlohaTransferCube-v0"] = _record("b2")
+    with pytest.raises(UserError, match="demo_fingerprint, AlohaTransferCube-v0 background_color"):
+        check_comparable(by_scene)
     assert check_comparable({"act": _record("f1"), "old": None}, allow_mixed=True) == [
         "no provenance recorded for old"
     ]

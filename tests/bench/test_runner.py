@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from lerobot_focal.bench import runner
-from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.runner import Benchmark, Stage
+from tests.bench.curve_preset import SMALL
 
 
 def _stage(tmp_path, name, needs=(), fail=False, calls=None):
@@ -33,7 +33,7 @@ def test_done_stages_are_skipped_failures_recorded_and_dependants_skipped(tmp_pa
         _stage(tmp_path, "train/y", needs=["record/a"], calls=calls),
     ]
     (tmp_path / "record_a.done").write_text("from an earlier invocation")
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work")
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path / "work")
     bench.execute(stages)
     assert calls == ["train/x", "train/y"]  # record/a was done, eval/x depends on the failure
     status = json.loads((tmp_path / "work" / "status.json").read_text())
@@ -46,7 +46,7 @@ def test_done_stages_are_skipped_failures_recorded_and_dependants_skipped(tmp_pa
     # Started again: only the failed stage and its dependant run.
     calls.clear()
     stages[1] = _stage(tmp_path, "train/x", needs=["record/a"], calls=calls)
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages)
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages)
     assert calls == ["train/x", "eval/x"]
 
 
@@ -56,10 +56,10 @@ def test_a_stage_without_its_inputs_stays_pending(tmp_path):
     inputs = tmp_path / "checkpoint"
     stage = _stage(tmp_path, "offline/x", needs=["train/x"], calls=calls)
     stage.ready = inputs.exists
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute([stage])
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute([stage])
     assert calls == [] and not (tmp_path / "work" / "status.json").exists()
     inputs.write_text("now there")
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute([stage])
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute([stage])
     assert calls == ["offline/x"]
     assert json.loads((tmp_path / "work" / "status.json").read_text())["offline/x"]["status"] == "done"
 
@@ -71,15 +71,15 @@ def test_a_selected_stage_waits_for_unselected_needs(tmp_path):
         _stage(tmp_path, "view/a", calls=calls),
         _stage(tmp_path, "train/x", needs=["view/a"], calls=calls),
     ]
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="train/*")
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="train/*")
     assert calls == [] and not (tmp_path / "work" / "status.json").exists()
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="view/*")
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(stages, only="train/*")
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="view/*")
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="train/*")
     assert calls == ["view/a", "train/x"]
 
 
 def test_plan_orders_recordings_before_their_runs(tmp_path):
-    names = [s.name for s in Benchmark(SMOKE, SMOKE.runs(), tmp_path).plan()]
+    names = [s.name for s in Benchmark(SMALL, SMALL.runs(), tmp_path).plan()]
     assert names[0] == "record/transfer_cube/normal"
     assert names.index("view/transfer_cube/normal/rgb") < names.index("train/act/transfer_cube")
     assert names.index("train/act/transfer_cube") < names.index("eval/act/transfer_cube/normal")
@@ -87,7 +87,7 @@ def test_plan_orders_recordings_before_their_runs(tmp_path):
 
 
 def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path)
     stages = {s.name: s for s in bench.plan()}
     assert bench.heldout_recording("transfer_cube", "normal") == (
         tmp_path / "datasets" / "aloha_transfer_cube_normal_heldout1ep_48x64"
@@ -130,11 +130,11 @@ def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
 
     with pytest.raises(runner.StageError, match="stopped at step 0"):
         stages["train/focal_cvae/transfer_cube"].run(tmp_path / "log")
-    assert f"--save_freq={SMOKE.steps // SMOKE.curve_points}" in commands[-1]
+    assert f"--save_freq={SMALL.steps // SMALL.curve_points}" in commands[-1]
 
 
 def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_path, monkeypatch):
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path)
     stages = {s.name: s for s in bench.plan()}
     curve = [n for n in stages if n.startswith("curve/")]
     # ACT's (the budget) and the compared focal_cvae's, both of their normal-demo runs only.
@@ -146,7 +146,7 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
     assert stages["curve/focal_cvae/transfer_cube/4"].needs == ["train/focal_cvae/transfer_cube"]
     # Second-seed replicates of the two curve policies get curves too; other contenders do not.
     replicates = Benchmark(
-        SMOKE, SMOKE.runs(contenders=("act_seed2", "focal_cvae_seed2", "baseline")), tmp_path
+        SMALL, SMALL.runs(contenders=("act_seed2", "focal_cvae_seed2", "baseline")), tmp_path
     )
     assert sorted(n for n in (s.name for s in replicates.plan()) if n.startswith("curve/")) == [
         f"curve/{c}/transfer_cube/{s}" for c in ("act_seed2", "focal_cvae_seed2") for s in (2, 4)
@@ -173,14 +173,14 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
     stage.run(tmp_path / "log")
     (cmd,) = commands
     assert f"--policy.path={model}" in cmd and "--env.scene=normal" in cmd
-    assert f"--eval.n_episodes={SMOKE.rollout_curve_episodes}" in cmd and "--seed=100000" in cmd
+    assert f"--eval.n_episodes={SMALL.rollout_curve_episodes}" in cmd and "--seed=100000" in cmd
     assert out == tmp_path / "curve" / "000002" / "act" / "AlohaTransferCube-v0" / "normal"
     assert stage.done() and json.loads((out / "eval_env.json").read_text())["scene"] == "normal"
 
 
 def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monkeypatch):
     # e.g. a work dir moved or a run renamed since it started: checkpoints keep going where they are.
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path)
     act = next(r for r in bench.runs if r.contender == "act")
     last = bench.train_dir(act) / "checkpoints" / "last"
     (last / "training_state").mkdir(parents=True)
@@ -192,18 +192,18 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
     with pytest.raises(runner.StageError, match="stopped at step 2 of 4"):
         stage.run(tmp_path / "log")
     (cmd,) = commands
-    assert "--resume=true" in cmd and f"--steps={SMOKE.steps}" in cmd
+    assert "--resume=true" in cmd and f"--steps={SMALL.steps}" in cmd
     assert f"--output_dir={bench.train_dir(act)}" in cmd
     assert f"--config_path={last / 'pretrained_model' / 'train_config.json'}" in cmd
 
 
 def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path)
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path)
     act = next(r for r in bench.runs if r.contender == "act")
     checkpoints = bench.train_dir(act) / "checkpoints"
     (checkpoints / "last" / "pretrained_model").mkdir(parents=True)
     assert bench.checkpoint(act) == checkpoints / "last" / "pretrained_model"  # no budget checkpoint yet
-    (checkpoints / f"{SMOKE.steps:06d}" / "pretrained_model").mkdir(parents=True)
+    (checkpoints / f"{SMALL.steps:06d}" / "pretrained_model").mkdir(parents=True)
     assert bench.checkpoint(act) == checkpoints / "000004" / "pretrained_model"
 
 
@@ -211,9 +211,9 @@ def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoint
     from dataclasses import replace
 
     from lerobot_focal.bench import runner as runner_module
-    from lerobot_focal.bench.presets import SMOKE, contender_of, same_demos_label, seed_of
+    from lerobot_focal.bench.presets import contender_of, same_demos_label, seed_of
 
-    preset = replace(SMOKE, seeds=(1000, 2000), eval_checkpoints=2, curve_points=2)
+    preset = replace(SMALL, seeds=(1000, 2000), eval_checkpoints=2, curve_points=2)
     runs = preset.runs(contenders=("act", "focal_cvae"))
     # Seed-major: a campaign cut short holds whole replicates.
     assert [r.label for r in runs] == ["act", "focal_cvae", "act~seed2000", "focal_cvae~seed2000"]
@@ -246,7 +246,7 @@ def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoint
     assert any(a.endswith("checkpoints/000002/pretrained_model") for a in evaluated)
     assert "--seed=100000" in evaluated  # the same environment seeds for every checkpoint and contender
     with pytest.raises(ValueError, match="eval_checkpoints"):
-        replace(SMOKE, eval_checkpoints=3, curve_points=2)
+        replace(SMALL, eval_checkpoints=3, curve_points=2)
 
 
 def _shared_stages(tmp_path):
@@ -276,7 +276,7 @@ def _shared_stages(tmp_path):
 
 
 def _execute_in_child(tmp_path):
-    Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work").execute(_shared_stages(tmp_path), poll_s=0.1)
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(_shared_stages(tmp_path), poll_s=0.1)
 
 
 def test_two_processes_on_one_work_dir_run_every_stage_once(tmp_path):
@@ -310,7 +310,7 @@ def test_a_claim_left_by_a_dead_process_is_taken_over(tmp_path):
     dead = subprocess.run(
         [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
     )
-    bench = Benchmark(SMOKE, SMOKE.runs(), tmp_path / "work")
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path / "work")
     claim = bench.claim_file("train/a")
     claim.parent.mkdir(parents=True)
     claim.write_text(dead.stdout.strip() + " 0")  # a killed benchmark's claim

@@ -137,7 +137,13 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     # Every contender is compared with the rivals it names: the colour-jitter run with the ACT trained
     # with the same augmentation, then plain ACT; the plain rows as before.
     rows += [row("act_color_jitter", "dim", 8, 2, 1), row("focal_cvae_color_jitter", "dim", 15, 12, 9)]
-    assert rival_pairings()["focal_cvae"] == ("act", "act_depth")
+    # The equal-trunk rivals first, then LeRobot's ACT and ACT + depth as shipped (absent here: no cells).
+    assert rival_pairings()["focal_cvae"] == (
+        "act_trainable_norm",
+        "act_depth_trainable_norm",
+        "act",
+        "act_depth",
+    )
     keys = [(c["contender"], c["rival"], c["scene"]) for c in compare_with_rivals(rows)]
     assert keys[:4] == [(c["contender"], c["rival"], c["scene"]) for c in cells]
     assert keys[4:] == [

@@ -48,6 +48,7 @@ TINY_ARGS = [
         (["--task", "insertion", "--num-episodes", "0"], "`--num-episodes` must be a positive integer"),
         (["--task", "insertion", "--num-workers", "0"], "`--num-workers` must be a positive integer"),
         (["--task", "insertion", "--seed", "-1"], "`--seed` must be a non-negative integer"),
+        (["--task", "insertion", "--severity", "1.5"], "`--severity` must be a number in [0, 1]"),
         (["--task", "insertion", "--repo-id", "no_slash"], "`--repo-id` must look like USER/NAME"),
         (["--task", "insertion", "--push-to-hub"], "`--push-to-hub` needs `--repo-id USER/NAME`"),
     ],

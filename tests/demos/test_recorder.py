@@ -96,6 +96,7 @@ def test_quantisation_step_is_sub_millimetre_on_the_table():
         ({"height": 0}, "`height` must be a positive integer"),
         ({"width": -3}, "`width` must be a positive integer"),
         ({"seed": -1}, "`seed` must be a non-negative integer"),
+        ({"severity": 1.2}, r"`severity` must lie in \[0, 1\]"),
     ],
 )
 def test_bad_spec_errors(overrides, match):
@@ -118,6 +119,7 @@ def test_bad_counts(tmp_path):
         ({"cameras": ("top", "angle")}, "features differ from the request"),
         ({"seed": 7}, "made with other arguments"),
         ({"scene": "dim"}, "made with other arguments"),
+        ({"severity": 0.5}, "made with other arguments"),
     ],
 )
 def test_existing_root_with_other_request_is_refused_untouched(tiny_recording, overrides, match):
@@ -189,3 +191,27 @@ def test_the_dataset_card_names_the_scene_the_depth_unit_and_the_paper():
     assert "Depth unit: **millimetres**" in text and "observation.images.top_depth" in text
     assert "120 x 160" in text and "@misc{shen2025focalcvae" in text
     assert {"rgbd", "background_color", "LeRobot"} <= set(card.data.tags)
+
+
+def test_a_recording_at_half_severity_has_the_same_demo_in_other_light(tiny_recording, tmp_path):
+    """`--severity` reaches the env: the same seed's actions and depth, a darker image in half-dim light,
+    and the dataset card says which severity (a resume checks it: see the refusal test above)."""
+    import torch
+
+    from lerobot_focal.demos.card import dataset_card_fields
+
+    spec = make_spec(scene="dim", severity=0.5)
+    half = record_dataset(spec, root=tmp_path / "half", num_episodes=1, repo_id=REPO_ID)
+    normal = LeRobotDataset(REPO_ID, root=tiny_recording.root)
+    dim = LeRobotDataset(REPO_ID, root=half.root)
+    frames = range(dim.meta.episodes["length"][0])
+    for key in ("action", "observation.state"):
+        assert torch.equal(
+            torch.stack([dim[i][key] for i in frames]), torch.stack([normal[i][key] for i in frames])
+        )
+    middle = len(frames) // 2
+    assert torch.equal(
+        dim[middle]["observation.images.top_depth"], normal[middle]["observation.images.top_depth"]
+    )
+    assert dim[middle]["observation.images.top"].mean() < normal[middle]["observation.images.top"].mean()
+    assert "at severity 0.5" in dataset_card_fields(spec, episodes=1)["dataset_description"]

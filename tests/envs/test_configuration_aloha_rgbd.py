@@ -18,7 +18,13 @@ from lerobot.envs.utils import preprocess_observation
 
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES, AlohaRGBDEnvConfig
-from lerobot_focal.envs.env_presets import PRESET_SIZES, all_presets, preset_yaml, write_presets
+from lerobot_focal.envs.env_presets import (
+    PRESET_SEVERITIES,
+    PRESET_SIZES,
+    all_presets,
+    preset_yaml,
+    write_presets,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -65,6 +71,7 @@ def test_registered_and_features_describe_every_camera():
         ({"depth_min_m": 2.0, "depth_max_m": 1.0}, r"`depth_min_m` and `depth_max_m`"),
         ({"observation_height": 0}, r"`observation_height` and `observation_width` must be positive"),
         ({"multisampling": -1}, r"`multisampling` must be >= 0"),
+        ({"severity": 2.0}, r"`severity` must lie in \[0, 1\]"),
     ],
 )
 def test_invalid_config_values_are_rejected(overrides, match):
@@ -74,12 +81,15 @@ def test_invalid_config_values_are_rejected(overrides, match):
 
 @pytest.mark.parametrize("preset", sorted((REPO / "configs" / "env").glob("*.yaml")), ids=lambda p: p.stem)
 def test_presets_decode_to_valid_configs(preset):
-    """Presets are named <task>_<H>x<W>_<scene>.yaml and say what their name says."""
+    """Presets are named <task>_<H>x<W>_<scene>[_severity<s>].yaml and say what their name says."""
     cfg = draccus.decode(EnvConfig, yaml.safe_load(preset.read_text())["env"])
-    task, size, scene = re.fullmatch(r"(transfer_cube|insertion)_(\d+x\d+)_(\w+)", preset.stem).groups()
+    task, size, scene, severity = re.fullmatch(
+        r"(transfer_cube|insertion)_(\d+x\d+)_([a-z_]+?)(?:_severity([\d.]+))?", preset.stem
+    ).groups()
     assert isinstance(cfg, AlohaRGBDEnvConfig)
     assert cfg.task == TASK_IDS[task]
     assert cfg.scene == scene and f"{cfg.observation_height}x{cfg.observation_width}" == size
+    assert cfg.severity == (1.0 if severity is None else float(severity))
 
 
 def test_env_presets_are_current():
@@ -89,7 +99,9 @@ def test_env_presets_are_current():
     assert sorted(on_disk) == sorted(generated)
     stale = [name for name, text in generated.items() if on_disk[name] != text]
     assert not stale, f"stale presets, run `python scripts/generate_env_presets.py`: {stale}"
-    assert len(generated) == len(TASK_IDS) * len(PRESET_SIZES) * len(SCENES)
+    # Every scene at each preset severity, `normal` (no dial) once.
+    scenes = 1 + (len(SCENES) - 1) * len(PRESET_SEVERITIES)
+    assert len(generated) == len(TASK_IDS) * len(PRESET_SIZES) * scenes
 
 
 def test_write_presets_reports_foreign_files_and_keeps_them(tmp_path):

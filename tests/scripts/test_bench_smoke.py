@@ -46,24 +46,48 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
 def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     work, out, cmd, _ = smoke_run
     results = json.loads((out / "results.json").read_text())
-    rows = {(r["policy"], r["scene"]) for r in results["phase_success"]}
-    assert rows == {
-        (c, s) for c in ("act", "act_depth", "focal_cvae") for s in ("normal", "background_color")
+    rivals = ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm")
+    normal_runs = [f"{c}{seed}" for c in rivals for seed in ("", "~seed2000")]
+    colour_runs = [f"act_depth_trainable_norm@background_color{seed}" for seed in ("", "~seed2000")]
+    rows = {(r["policy"], r["scene"]): r for r in results["phase_success"]}
+    assert set(rows) == {(label, s) for label in normal_runs for s in ("normal", "background_color")} | {
+        (label, "background_color") for label in colour_runs
     }
-    for row in results["phase_success"]:
+    # A primary cell pools the run's 2 checkpoints (1 episode each); a secondary cell has the budget's alone.
+    for (label, scene), row in rows.items():
         touched = row["tasks"]["AlohaTransferCube-v0"]["touched"]
-        assert touched["episodes"] == 1 and 0 <= touched["ci_low"] <= touched["percent"] <= touched["ci_high"]
+        primary = scene == ("normal" if "@" not in label else "background_color")
+        assert touched["episodes"] == (2 if primary else 1), (label, scene)
+        assert 0 <= touched["ci_low"] <= touched["percent"] <= touched["ci_high"]
+    # Protocol v2: each cell over its 2 seeds, the two pre-registered comparisons tested and Holm-adjusted.
+    protocol = results["protocol"]["AlohaTransferCube-v0"]
+    cells = {(c["contender"], c["train_scene"], c["scene"]): c for c in protocol["cells"]}
+    assert set(cells) == {(c, "normal", s) for c in rivals for s in ("normal", "background_color")} | {
+        ("act_depth_trainable_norm", "background_color", "background_color")
+    }
+    transferred = cells[("focal_cvae", "normal", "normal")]["phases"]["transferred"]
+    assert transferred["seeds"] == [1000, 2000] and transferred["episodes_per_seed"] == [2, 2]
+    comparisons = protocol["comparisons"]
+    assert [(c["rival"], c["status"], c["seeds"]) for c in comparisons] == [
+        ("act_trainable_norm", "tested", [1000, 2000]),
+        ("act_depth_trainable_norm", "tested", [1000, 2000]),
+    ]
+    assert all(0 < c["p"] <= c["holm_p"] <= 1 and c["verdict"] for c in comparisons)
     # Every trained run records where it comes from; all trained on one recording under one preset.
     provenance = results["provenance"]
-    assert set(provenance) == {f"{c}/transfer_cube" for c in ("act", "act_depth", "focal_cvae")}
-    assert len({p["demo_fingerprint"] for p in provenance.values()}) == 1  # RGB and depth views alike
+    assert set(provenance) == {f"{label}/transfer_cube" for label in normal_runs + colour_runs}
+    for trained_in_colour in (False, True):  # one recording per training scene, RGB and depth views alike
+        fingerprints = {
+            p["demo_fingerprint"] for k, p in provenance.items() if ("@" in k) == trained_in_colour
+        }
+        assert len(fingerprints) == 1
     assert (
         len({p["preset_hash"] for p in provenance.values()}) == 1 and results["provenance_differences"] == []
     )
     assert all(p["versions"]["lerobot"] and p["commit"] for p in provenance.values())
     cost = results["measurements"]["cost"]
-    assert set(cost) == {"act", "act_depth", "focal_cvae"}
-    assert cost["act_depth"]["gflops"] > cost["act"]["gflops"]  # a second ResNet stream
+    assert set(cost) == set(rivals)
+    assert cost["act_depth_trainable_norm"]["gflops"] > cost["act_trainable_norm"]["gflops"]  # a depth ResNet
     assert all(c["params_m"] > 0 and c["latency_ms"] > 0 and c["train_step_s"] > 0 for c in cost.values())
     episodes = {e["scene"]: e for e in results["measurements"]["attention"]}
     assert set(episodes) == {"normal", "background_color"}
@@ -72,12 +96,12 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         assert all(0 < share < 1 for share in episode["depth_share"])
     # Held-out action error at every saved checkpoint (steps 4 // curve_points 2 = 2 and 4).
     offline = results["offline"]
-    assert set(offline) == {"act", "act_depth", "focal_cvae"}
+    assert set(offline) == set(normal_runs) | set(colour_runs)
     for label, curve in offline.items():
         assert curve["steps"] == [2, 4]
         assert len(curve["action_l1"]) == 2 and all(math.isfinite(v) and v > 0 for v in curve["action_l1"])
         blanked = curve["action_l1_depth_blanked"]
-        if label == "act":  # RGB only: nothing to blank
+        if label.startswith("act_trainable_norm"):  # RGB only: nothing to blank
             assert blanked == [None, None]
         else:
             assert len(blanked) == 2 and all(math.isfinite(v) and v > 0 for v in blanked)
@@ -97,19 +121,21 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     )
     assert not torch.equal(normal[frame]["observation.images.top"], dark[frame]["observation.images.top"])
     shifted = results["offline_shift"]
-    assert set(shifted) == {"act", "act_depth", "focal_cvae"}
+    assert set(shifted) == set(normal_runs)  # a run trained in background_color is evaluated there only
     for by_scene in shifted.values():
         assert set(by_scene) == {"background_color"}
         assert by_scene["background_color"]["steps"] == [4]
         assert all(math.isfinite(v) and v > 0 for v in by_scene["background_color"]["action_l1"])
     assert shifted["focal_cvae"]["background_color"]["action_l1"] != offline["focal_cvae"]["action_l1"][-1:]
     markdown = (out / "results.md").read_text()
-    assert "Phase success per scene" in markdown and "Efficiency (paper Table 7)" in markdown
+    assert "Phase success per run and scene" in markdown and "Efficiency (paper Table 7)" in markdown
+    assert "| Table 2, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 94 / 86 |" in markdown
+    assert (out / "protocol_AlohaTransferCube-v0.png").stat().st_size > 0
     assert "Held-out action error" in markdown and "| focal_cvae | " in markdown
     assert "| run | step | training scene | background_color |" in markdown
     assert (out / "phase_success.png").stat().st_size > 0 and (out / "attention_share.png").stat().st_size > 0
     assert (out / "learning_curves.png").stat().st_size > 0
-    # ACT's rollout curve at both checkpoints, the budget read from it, and focal_cvae's Fisher cells.
+    # act_trainable_norm's rollout curve at both checkpoints, the budget read from it, and focal_cvae's Fisher cells.
     curve = results["rollout_curve"]["AlohaTransferCube-v0"]
     assert [p["step"] for p in curve] == [2, 4] and all(p["rates"]["touched"]["episodes"] == 1 for p in curve)
     assert results["budget"] == 4  # declared by the preset
@@ -119,12 +145,19 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert [p["step"] for p in focal_curve] == [2, 4]
     assert all(p["rates"]["touched"]["episodes"] == 1 for p in focal_curve)
     assert "`focal_cvae` (Focal-CVAE (ours)) trained on the same demos" in markdown
-    assert "Fisher p against `act`:" in markdown and results["rollout_curve_pooled"] == {}  # one seed each
-    assert {(c["rival"], c["scene"]) for c in results["comparisons"]} == {
-        (r, s) for r in ("act", "act_depth") for s in ("normal", "background_color")
+    assert "Fisher p against `act_trainable_norm`:" in markdown
+    assert results["rollout_curve_pooled"] == {}  # the curves are of the first seeds
+    # Exploratory, per run: each focal_cvae run against the same-seed runs of its rivals, in each scene.
+    assert {(c["contender"], c["rival"], c["scene"]) for c in results["comparisons"]} == {
+        (f"focal_cvae{seed}", f"{r}{seed}", s)
+        for seed in ("", "~seed2000")
+        for r in ("act_trainable_norm", "act_depth_trainable_norm")
+        for s in ("normal", "background_color")
     }
     assert all(0 < v["p"] <= 1 for c in results["comparisons"] for v in c["phases"].values())
-    assert "The rollout curve (a diagnostic)" in markdown and "focal_cvae against its rivals" in markdown
+    assert (
+        "The rollout curve (a diagnostic)" in markdown and "Per run, cell by cell (exploratory)" in markdown
+    )
     assert (out / "rollout_curve.png").stat().st_size > 0
     assert all(s["status"] == "done" for s in results["status"].values())
 
@@ -188,11 +221,11 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
     cmd = smoke_cmd(work, out)
     logs = work / "logs"
     # Kill once the stage's log has content, i.e. its command has started: mid-recording, mid-training
-    # (ACT + depth, after ACT has finished) and mid-evaluation (focal_cvae, after the other evaluations).
+    # (ACT + depth, after ACT has finished) and mid-evaluation (focal_cvae's second seed).
     kill_points = [
         logs / "record_transfer_cube_normal.log",
-        logs / "train_act_depth_transfer_cube.log",
-        logs / "eval_focal_cvae_transfer_cube_normal.log",
+        logs / "train_act_depth_trainable_norm_transfer_cube.log",
+        logs / "eval_focal_cvae~seed2000_transfer_cube_normal.log",
     ]
     done: list[str] = []
     for marker in kill_points:

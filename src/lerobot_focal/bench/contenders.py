@@ -160,7 +160,13 @@ CONTENDERS = {
         Contender(
             "baseline_depth", "baseline + depth", "focal_cvae", "rgbd", use_mfa=False, use_saliency=False
         ),
-        Contender("focal_cvae", "Focal-CVAE (ours)", "focal_cvae", "rgbd", rivals=("act", "act_depth")),
+        Contender(
+            "focal_cvae",
+            "Focal-CVAE (ours)",
+            "focal_cvae",
+            "rgbd",
+            rivals=("act_trainable_norm", "act_depth_trainable_norm", "act", "act_depth"),
+        ),
         Contender(
             "focal_cvae_paper",
             "Focal-CVAE, paper settings",

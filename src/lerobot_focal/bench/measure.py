@@ -94,7 +94,25 @@ def attention_episode(checkpoint: Path, env_config, seed: int = 100000) -> dict:
         "uniform_depth_share": uniform[0] if uniform else None,
         "reward": rewards.tolist(),
         "max_reward": float(rewards.max()) if steps else 0.0,
+        "seed": seed,
     }
+
+
+def attention_pair(checkpoint: Path, env_config, seeds: range) -> list[dict]:
+    """One successful and one failed attention episode (`attention_episode`) in `env_config`'s scene: the
+    first of each among `seeds`, tried in order until both are found. Each is marked "outcome" ("success":
+    the task's last phase reached, or "failure"); where every seed tried ends one way, that one alone."""
+    from lerobot_focal.envs.phases import phase_names, phases_reached
+
+    found: dict[str, dict] = {}
+    for seed in seeds:
+        episode = attention_episode(checkpoint, env_config, seed)
+        final = phase_names(env_config.task)[-1]
+        outcome = "success" if phases_reached(env_config.task, episode["max_reward"])[final] else "failure"
+        found.setdefault(outcome, {**episode, "outcome": outcome, "seeds_tried": len(seeds)})
+        if len(found) == 2:
+            break
+    return [found[o] for o in ("success", "failure") if o in found]
 
 
 def write_json(path: Path, payload: dict) -> None:

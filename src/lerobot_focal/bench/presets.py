@@ -9,7 +9,6 @@ from dataclasses import dataclass, field, replace
 
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 
-PAPER_CONTENDERS = ("act", "act_depth", "focal_cvae")
 ABLATIONS = ("baseline", "baseline_mfa", "baseline_sat", "baseline_depth", "focal_cvae")
 
 
@@ -276,7 +275,16 @@ SMOKE = BenchPreset(
     description="proves the pipeline end to end in a few minutes on CPU; its numbers mean nothing",
     publish=False,
     tasks=("transfer_cube",),
-    contenders=PAPER_CONTENDERS,
+    # Protocol v2 in miniature: the equal-trunk rivals, two seeds, two checkpoints per primary cell, an
+    # ACT + depth trained in background_color, and two pre-registered comparisons.
+    contenders=("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm"),
+    seeds=(1000, 2000),
+    eval_checkpoints=2,
+    extra_train_scenes={"act_depth_trainable_norm": ("background_color",)},
+    comparisons=(
+        Comparison("Table 2, cube", "focal_cvae", "act_trainable_norm", paper=(94, 86)),
+        Comparison("Table 5, cube, + depth", "focal_cvae", "act_depth_trainable_norm", paper=(94, 92)),
+    ),
     eval_scenes=("normal", "background_color"),
     num_demos=2,
     height=48,
@@ -301,6 +309,7 @@ SMOKE = BenchPreset(
     heldout_demos=1,
     shifted_heldout_every=4,
     curve_points=2,
+    rollout_curve_contender="act_trainable_norm",
     rollout_curve_steps=(2, 4),
     rollout_curve_compared=("focal_cvae",),
     rollout_curve_episodes=1,

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.presets import BenchPreset, train_scene_of
 from lerobot_focal.errors import UserError
 
 PROVENANCE_FILE = "provenance.json"
@@ -107,13 +107,15 @@ def read_provenance(train_dir: Path) -> dict | None:
 
 
 def check_comparable(records: dict[str, dict | None], *, allow_mixed: bool = False) -> list[str]:
-    """Raise UserError unless every run of a table shares one demo fingerprint and one preset hash.
+    """Raise UserError unless the runs of a table share one preset hash and, per task and training scene,
+    one demo fingerprint (runs trained in background_color learn from that scene's demos by design).
 
     Runs trained on different views of one recording (RGB, depth as RGB) are compared by the fingerprint
     of the recording itself, which the views share (their actions and states are the recording's).
 
     Args:
-        records: run label -> its provenance (None: a run without one, e.g. trained before it existed).
+        records: "<run label>/<task>" (or a bare run label) -> its provenance (None: a run without one,
+            e.g. trained before it existed).
         allow_mixed: report the differences instead of refusing them.
 
     Returns:
@@ -121,15 +123,24 @@ def check_comparable(records: dict[str, dict | None], *, allow_mixed: bool = Fal
     """
     known = {label: r for label, r in records.items() if r is not None}
     notes = []
-    for key, what in (("demo_fingerprint", "demonstrations"), ("preset_hash", "preset settings")):
-        groups: dict[str, list[str]] = {}
+
+    def demos_of(name: str) -> str:
+        label, _, task = name.partition("/")
+        return f"{task} {train_scene_of(label)}".strip()
+
+    for key, what, within in (
+        ("demo_fingerprint", "demonstrations", demos_of),
+        ("preset_hash", "preset settings", lambda name: ""),
+    ):
+        by_set: dict[str, dict[str, list[str]]] = {}
         for label, record in sorted(known.items()):
-            groups.setdefault(record[key], []).append(label)
-        if len(groups) > 1:
-            notes.append(
-                f"different {what} ({key}): "
-                + "; ".join(f"{value}: {', '.join(labels)}" for value, labels in groups.items())
-            )
+            by_set.setdefault(within(label), {}).setdefault(record[key], []).append(label)
+        for where, groups in by_set.items():
+            if len(groups) > 1:
+                notes.append(
+                    f"different {what} ({key}{f', {where}' if where else ''}): "
+                    + "; ".join(f"{value}: {', '.join(labels)}" for value, labels in groups.items())
+                )
     missing = sorted(label for label, r in records.items() if r is None)
     if known and missing:
         notes.append(f"no provenance recorded for {', '.join(missing)}")

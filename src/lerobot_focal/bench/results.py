@@ -300,9 +300,18 @@ def plot_rollout_curve(
 
 
 def plot_attention(episodes: list[dict], path: Path) -> None:
-    """Fig. 5: depth vs RGB share of the decoder's cross-attention over one episode per scene."""
-    fig, axes = pyplot().subplots(1, len(episodes), figsize=(5 * len(episodes), 3.2), squeeze=False)
-    for ax, ep in zip(axes[0], episodes, strict=True):
+    """Fig. 5: depth vs RGB share of the decoder's cross-attention over an episode, one row per scene
+    and one column per outcome (a successful and a failed episode where both were found)."""
+    scenes = list(dict.fromkeys(ep["scene"] for ep in episodes))
+    outcomes = list(dict.fromkeys(ep.get("outcome", "episode") for ep in episodes))
+    fig, axes = pyplot().subplots(
+        len(scenes), len(outcomes), figsize=(5 * len(outcomes), 3.2 * len(scenes)), squeeze=False
+    )
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for ep in episodes:
+        ax = axes[scenes.index(ep["scene"])][outcomes.index(ep.get("outcome", "episode"))]
+        ax.set_visible(True)
         depth = ep["depth_share"]
         steps = range(len(depth))
         ax.plot(steps, [100 * d for d in depth], label="depth")
@@ -314,16 +323,19 @@ def plot_attention(episodes: list[dict], path: Path) -> None:
         ax.set_ylim(0, 100)
         ax.set_xlabel("step")
         ax.set_ylabel("attention share (%)")
-        ax.set_title(f"{ep['scene']} (episode max reward {ep['max_reward']:.0f})")
-        ax.legend()
+        outcome = ep.get("outcome", "episode")
+        ax.set_title(
+            f"{ep['scene']}: {outcome} (seed {ep.get('seed', '?')}, max reward {ep['max_reward']:.0f})"
+        )
+        ax.legend(fontsize=7)
     _save_figure(fig, path)
 
 
 def attention_table(episodes: list[dict]) -> str:
     """Episode means of the depth share: raw, over active rows only, and the uniform share."""
     lines = [
-        "| scene | depth share (all rows) | depth share (active rows) | uniform share | max reward |",
-        "|---|---|---|---|---|",
+        "| scene | outcome (seed) | depth share (all rows) | depth share (active rows) | uniform share | max reward |",
+        "|---|---|---|---|---|---|",
     ]
     for ep in episodes:
         raw, active = ep["depth_share"], ep.get("depth_share_active") or []
@@ -333,7 +345,8 @@ def attention_table(episodes: list[dict]) -> str:
             f"{100 * sum(active) / len(active):.1f}%" if active else "-",
             f"{100 * uniform:.1f}%" if uniform is not None else "-",
         ]
-        lines.append(f"| {ep['scene']} | {' | '.join(cells)} | {ep['max_reward']:.0f} |")
+        outcome = f"{ep.get('outcome', '-')} ({ep.get('seed', '-')})"
+        lines.append(f"| {ep['scene']} | {outcome} | {' | '.join(cells)} | {ep['max_reward']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -656,9 +669,11 @@ def write_results(
     cells = compare_with_rivals(rows)
     if cells:
         md += [
-            "## focal_cvae against its rivals, cell by cell",
+            "## Per run, cell by cell (exploratory)",
             "",
-            "Each run against the rivals its contender names ("
+            "Uncorrected tests of one training run against one other, so not verdicts (those are the "
+            "pre-registered comparisons above, over seeds). Each run against the rivals its contender "
+            "names ("
             + "; ".join(
                 f"`{name}`: " + ", ".join(f"`{r}`" for r in rivals)
                 for name, rivals in rival_pairings().items()
@@ -731,9 +746,11 @@ def write_results(
     if episodes:
         plot_attention(episodes, out / "attention_share.png")
         md += [
-            "## Modality attention over one episode (paper Fig. 5)",
+            "## Modality attention over an episode (paper Fig. 5)",
             "",
-            "focal_cvae trained on normal-scene demos, queried every step; share of the decoder's "
+            "focal_cvae trained on normal-scene demos, queried every step, in a successful and a failed "
+            "episode per scene (the first of each among the evaluation seeds; a scene where every seed "
+            "tried ended one way shows that one); share of the decoder's "
             "cross-attention on depth vs RGB tokens, averaged over heads, layers and action queries. "
             "Inactive saliency rows are exactly uniform, so the share over active rows is also given, "
             "and the uniform share (depth tokens / visual tokens) is the level that means no preference.",

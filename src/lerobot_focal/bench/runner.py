@@ -446,6 +446,9 @@ class Benchmark:
                     attempted.add(stage.name)
                     progressed = True
                     bar.update(1)
+                    # Look again from the first stage: one that became ready meanwhile (a curve point
+                    # whose checkpoint another process saved) comes before later ones.
+                    break
             if progressed:
                 continue
             if not waiting_on_others:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import view_root
-from lerobot_focal.bench.measure import attention_episode, measure_cost, update_json
+from lerobot_focal.bench.measure import attention_pair, measure_cost, update_json
 from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
 from lerobot_focal.bench.presets import Run
 from lerobot_focal.bench.runner import Benchmark, Stage
@@ -26,10 +26,11 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
     def set_cost(contender: str, cost: dict) -> None:
         update_json(measurements_file, lambda data: data.setdefault("cost", {}).__setitem__(contender, cost))
 
-    def add_attention(episode: dict) -> None:
+    def add_attention(episodes: list[dict]) -> None:
         def add(data: dict) -> None:
-            kept = [e for e in data.get("attention", []) if e["scene"] != episode["scene"]]
-            data["attention"] = [*kept, episode]
+            scenes = {e["scene"] for e in episodes}
+            kept = [e for e in data.get("attention", []) if e["scene"] not in scenes]
+            data["attention"] = [*kept, *episodes]
 
         update_json(measurements_file, add)
 
@@ -53,6 +54,8 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
         from lerobot_focal.envs.configuration_aloha_rgbd import AlohaRGBDEnvConfig
 
         p = bench.preset
+        # The evaluation seeds, tried until a success and a failure are found (at least two tries).
+        attention_seeds = range(100_000, 100_000 + max(2, p.eval_episodes))
         for scene in p.attention_scenes:
             env_config = AlohaRGBDEnvConfig(
                 task=TASK_IDS[focal.task],
@@ -65,9 +68,12 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
                 Stage(
                     f"measure/attention/{scene}",
                     "measure",
-                    lambda scene=scene: any(e.get("scene") == scene for e in load().get("attention", [])),
+                    # Done once this scene's pair was sought (an episode marked with its outcome).
+                    lambda scene=scene: any(
+                        e.get("scene") == scene and "outcome" in e for e in load().get("attention", [])
+                    ),
                     lambda log, cfg=env_config: add_attention(
-                        attention_episode(bench.checkpoint(focal), cfg)
+                        attention_pair(bench.checkpoint(focal), cfg, attention_seeds)
                     ),
                     needs=[f"train/{focal.label}/{focal.task}"],
                     rate_key="measure:attention",

@@ -20,7 +20,13 @@ def dataset_card_fields(spec: RecordingSpec, episodes: int) -> dict[str, object]
             f"gym-aloha's model), recorded in the **`{spec.scene}`** scene of the `aloha_rgbd` env from the "
             "lerobot-focal plugin, for RGB-D imitation learning (the Focal-CVAE policy, `focal_cvae`).",
             "",
-            f"- Scene: `{spec.scene}`, one of {', '.join(f'`{s}`' for s in SCENES)}. Scenes change appearance "
+            f"- Scene: `{spec.scene}`"
+            + (
+                f" at severity {spec.severity:g} (0: normal, 1: the full scene)"
+                if spec.severity != 1.0
+                else ""
+            )
+            + f", one of {', '.join(f'`{s}`' for s in SCENES)}. Scenes change appearance "
             "only (light, materials, fog); geometry, and so depth, are the same in all of them except "
             "`depth_noise`, which corrupts depth.",
             f"- Cameras: {cameras}, {spec.height} x {spec.width} pixels, colour and depth rendered from one "

@@ -65,6 +65,7 @@ class RecordingSpec:
         height, width: image size in pixels.
         seed: first seed tried; episode k is the k-th seed from `seed` on whose scripted demo succeeds.
         episode_length: frames per episode (control steps, 50 Hz).
+        severity: the scene's strength in [0, 1] (the env's `severity`; 1 = the scene as named).
     """
 
     task: str
@@ -74,6 +75,7 @@ class RecordingSpec:
     width: int
     seed: int = 0
     episode_length: int = EPISODE_LENGTH
+    severity: float = 1.0
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -91,6 +93,8 @@ class RecordingSpec:
                 raise ValueError(f"`{name}` must be a positive integer. Got {value!r}.")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"`seed` must be a non-negative integer. Got {self.seed!r}.")
+        if not 0.0 <= self.severity <= 1.0:
+            raise ValueError(f"`severity` must lie in [0, 1]. Got {self.severity!r}.")
 
     @property
     def env_task(self) -> str:
@@ -110,6 +114,7 @@ class RecordingSpec:
             "width": self.width,
             "seed": self.seed,
             "episode_length": self.episode_length,
+            "severity": self.severity,
         }
 
     @classmethod
@@ -180,6 +185,7 @@ class EpisodeRecorder:
         self.env = AlohaRGBDEnv(
             task=spec.env_task,
             scene=spec.scene,
+            severity=spec.severity,
             cameras=spec.cameras,
             height=spec.height,
             width=spec.width,

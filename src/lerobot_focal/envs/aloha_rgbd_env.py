@@ -126,6 +126,7 @@ class AlohaRGBDEnv(gym.Env):
         task: str = TRANSFER_CUBE,
         *,
         scene: str = "normal",
+        severity: float = 1.0,
         cameras: tuple[str, ...] | list[str] = ("top",),
         height: int = 480,
         width: int = 640,
@@ -142,6 +143,7 @@ class AlohaRGBDEnv(gym.Env):
         Args:
             task: "AlohaTransferCube-v0" or "AlohaInsertion-v0".
             scene: one of `configuration_aloha_rgbd.SCENES`.
+            severity: in [0, 1], the scene's strength from `normal` (0) to the full scene (1).
             cameras: cameras to render, any of `configuration_aloha_rgbd.CAMERAS`.
             height, width: image size in pixels.
             episode_length: steps before the episode is truncated.
@@ -173,6 +175,7 @@ class AlohaRGBDEnv(gym.Env):
         model, self.look = build_model(
             task,
             scene,
+            severity=severity,
             height=height,
             width=width,
             shadow_map_size=shadow_map_size,
@@ -284,7 +287,9 @@ class AlohaRGBDEnv(gym.Env):
             rgb, depth_m = self._renderer.render_rgbd(self.data, cam)
             min_m, max_m = self.depth_range_m
             if self.look.depth_noise:  # the sensor model acts on what lies within the working range
-                depth_m = corrupt_depth(mask_depth_range(depth_m, min_m=min_m, max_m=max_m), self._depth_rng)
+                depth_m = corrupt_depth(
+                    mask_depth_range(depth_m, min_m=min_m, max_m=max_m), self._depth_rng, self.look.severity
+                )
             pixels[cam] = rgb
             out[depth_key(cam)] = depth_to_millimetres(depth_m, min_m=min_m, max_m=max_m)
         self._last_rgb = pixels[self.cameras[0]]

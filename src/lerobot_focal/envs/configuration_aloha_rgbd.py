@@ -83,6 +83,9 @@ class AlohaRGBDEnvConfig(EnvConfig):
     task: str | None = TRANSFER_CUBE
     # Appearance variant, one of SCENES (see lerobot_focal.envs.scenes for what each one changes).
     scene: str = "normal"
+    # The scene's strength in [0, 1]: 0 renders `normal`, 1 the scene as described in envs.scenes, values
+    # in between move every edited setting linearly between the two (`normal` has no dial).
+    severity: float = 1.0
     # Cameras rendered every step, each as RGB and depth, any of CAMERAS.
     cameras: tuple[str, ...] = ("top",)
     fps: int = ALOHA_FPS
@@ -112,6 +115,11 @@ class AlohaRGBDEnvConfig(EnvConfig):
         check_task(self.task)
         if self.scene not in SCENES:
             raise ValueError(f"`scene` must be one of {list(SCENES)}. Got {self.scene!r}.")
+        if not 0.0 <= self.severity <= 1.0:
+            raise ValueError(
+                f"`severity` must lie in [0, 1] (0: the normal scene, 1: the scene at full strength). "
+                f"Got {self.severity!r}."
+            )
         self.cameras = tuple(self.cameras)
         if not self.cameras:
             raise ValueError(f"`cameras` must name at least one camera. Valid choices: {list(CAMERAS)}.")
@@ -165,6 +173,7 @@ class AlohaRGBDEnvConfig(EnvConfig):
         return {
             "task": self.task,
             "scene": self.scene,
+            "severity": self.severity,
             "cameras": self.cameras,
             "height": self.observation_height,
             "width": self.observation_width,

@@ -17,6 +17,13 @@ scene; only `depth_noise` corrupts the depth it reports.
 |                    | the objects vanish and the arms are flat silhouettes (harsher than the paper)      |
 | `depth_noise`      | normal RGB; depth with distance-dependent noise, edge dropouts and invalid holes   |
 
+**Severity.** Every scene but `normal` takes a severity in [0, 1] (`build_model(..., severity=)`, the env's
+`severity`): 0 is `normal` (no edit at all), 1 the scene as described above, and in between each setting
+moves linearly from gym-aloha's value to the scene's - light strengths, headlight, shadow-caster strength,
+glare (the fog's far end moves out as 1 / severity, so the glare at a given distance scales with it), the
+objects' colours in `camouflage`, the sensor-model rates of `depth_noise`. Geometry and depth stay those
+of `normal` at every severity.
+
 The slats of `shadow` hang 1.5 m above the table, higher than every camera of the scene, and have no
 contacts; the model's statistics (extent, centre) are pinned to gym-aloha's so the clipping planes and
 hence the depth stay identical.
@@ -81,6 +88,7 @@ class SceneLook:
     name: str
     fog: bool = False
     depth_noise: bool = False
+    severity: float = 1.0
 
 
 def check_scene(scene: str) -> str:
@@ -90,6 +98,12 @@ def check_scene(scene: str) -> str:
     return scene
 
 
+def _lerp(stock, target, severity: float) -> np.ndarray:
+    """gym-aloha's value moved `severity` of the way to the scene's (the scene's exactly at 1)."""
+    stock, target = np.asarray(stock, dtype=float), np.asarray(target, dtype=float)
+    return target if severity == 1.0 else stock + severity * (target - stock)
+
+
 def _scale_lights(spec: mujoco.MjSpec, scale: float) -> None:
     for light in spec.lights:
         light.diffuse = np.asarray(light.diffuse) * scale
@@ -97,34 +111,38 @@ def _scale_lights(spec: mujoco.MjSpec, scale: float) -> None:
         light.ambient = np.asarray(light.ambient) * scale
 
 
-def _set_headlight(spec: mujoco.MjSpec, level: float) -> None:
-    spec.visual.headlight.ambient = [level] * 3
-    spec.visual.headlight.diffuse = [level] * 3
-    spec.visual.headlight.specular = [min(level, 0.5)] * 3
+def _set_headlight(spec: mujoco.MjSpec, level: float, severity: float = 1.0) -> None:
+    """The headlight at `level` (specular at most 0.5), `severity` of the way from gym-aloha's."""
+    headlight = spec.visual.headlight
+    headlight.ambient = _lerp(headlight.ambient, [level] * 3, severity)
+    headlight.diffuse = _lerp(headlight.diffuse, [level] * 3, severity)
+    headlight.specular = _lerp(headlight.specular, [min(level, 0.5)] * 3, severity)
 
 
-def _edit_dim(spec: mujoco.MjSpec, task: str) -> None:
-    _scale_lights(spec, DIM_LIGHT_SCALE)
-    _set_headlight(spec, DIM_HEADLIGHT)
+def _edit_dim(spec: mujoco.MjSpec, task: str, severity: float) -> None:
+    _scale_lights(spec, float(_lerp(1.0, DIM_LIGHT_SCALE, severity)))
+    _set_headlight(spec, DIM_HEADLIGHT, severity)
 
 
-def _edit_overexposed(spec: mujoco.MjSpec, task: str) -> None:
+def _edit_overexposed(spec: mujoco.MjSpec, task: str, severity: float) -> None:
     for light in spec.lights:
-        light.diffuse = [OVEREXPOSED_LIGHT] * 3
-        light.specular = [OVEREXPOSED_LIGHT] * 3
-    _set_headlight(spec, OVEREXPOSED_HEADLIGHT)
-    # MuJoCo measures fog in units of the model extent.
+        light.diffuse = _lerp(light.diffuse, [OVEREXPOSED_LIGHT] * 3, severity)
+        light.specular = _lerp(light.specular, [OVEREXPOSED_LIGHT] * 3, severity)
+    _set_headlight(spec, OVEREXPOSED_HEADLIGHT, severity)
+    # MuJoCo measures fog in units of the model extent; linear fog from the camera, so moving its far end
+    # out by 1 / severity scales the glare at every distance by severity.
     extent = spec.stat.extent
     spec.visual.map.fogstart = OVEREXPOSED_FOG_START_M / extent
-    spec.visual.map.fogend = OVEREXPOSED_FOG_END_M / extent
+    spec.visual.map.fogend = OVEREXPOSED_FOG_END_M / extent / severity
     spec.visual.rgba.fog = [1.0, 1.0, 1.0, 1.0]
 
 
-def _edit_shadow(spec: mujoco.MjSpec, task: str) -> None:
-    _scale_lights(spec, SHADOW_FILL_SCALE)
-    for light in spec.lights:  # one shadow pass, as in `normal`, but from the new light
+def _edit_shadow(spec: mujoco.MjSpec, task: str, severity: float) -> None:
+    _scale_lights(spec, float(_lerp(1.0, SHADOW_FILL_SCALE, severity)))
+    # One shadow pass, as in `normal`, but from the new light (the slats would shadow the stock lights too).
+    for light in spec.lights:
         light.castshadow = False
-    _set_headlight(spec, SHADOW_HEADLIGHT)
+    _set_headlight(spec, SHADOW_HEADLIGHT, severity)
     direction = np.asarray(SHADOW_LIGHT_DIR) / np.linalg.norm(SHADOW_LIGHT_DIR)
     table_centre = np.asarray(spec.body("table").pos)
     # Slats up-light of the table centre at SLAT_HEIGHT_M, so their shadow falls on the workspace.
@@ -148,28 +166,34 @@ def _edit_shadow(spec: mujoco.MjSpec, task: str) -> None:
     light.type = mujoco.mjtLightType.mjLIGHT_SPOT
     light.cutoff = SHADOW_LIGHT_CUTOFF_DEG
     light.exponent = 1.0  # nearly even over the cone, the stripes rather than the falloff should show
-    light.diffuse = [SHADOW_LIGHT] * 3
-    light.specular = [0.3] * 3
+    light.diffuse = _lerp([0.0] * 3, [SHADOW_LIGHT] * 3, severity)
+    light.specular = _lerp([0.0] * 3, [0.3] * 3, severity)
 
 
-def _ambient_only(spec: mujoco.MjSpec, ambient: float) -> None:
-    for light in list(spec.lights):
-        spec.delete(light)
-    # Ambient light only: shading no longer separates surfaces of one colour (cube faces from the table).
-    spec.visual.headlight.ambient = [ambient] * 3
-    spec.visual.headlight.diffuse = [0.0] * 3
-    spec.visual.headlight.specular = [0.0] * 3
+def _ambient_only(spec: mujoco.MjSpec, ambient: float, severity: float) -> None:
+    """Lights fading out and the headlight's ambient moving to `ambient`; at severity 1 the lights are
+    removed: ambient light only, so shading no longer separates surfaces of one colour (cube faces from
+    the table)."""
+    if severity == 1.0:
+        for light in list(spec.lights):
+            spec.delete(light)
+    else:
+        _scale_lights(spec, 1.0 - severity)
+    headlight = spec.visual.headlight
+    headlight.ambient = _lerp(headlight.ambient, [ambient] * 3, severity)
+    headlight.diffuse = _lerp(headlight.diffuse, [0.0] * 3, severity)
+    headlight.specular = _lerp(headlight.specular, [0.0] * 3, severity)
 
 
-def _edit_background_color(spec: mujoco.MjSpec, task: str) -> None:
-    _ambient_only(spec, BACKGROUND_AMBIENT)
+def _edit_background_color(spec: mujoco.MjSpec, task: str, severity: float) -> None:
+    _ambient_only(spec, BACKGROUND_AMBIENT, severity)
 
 
-def _edit_camouflage(spec: mujoco.MjSpec, task: str) -> None:
-    _ambient_only(spec, CAMOUFLAGE_AMBIENT)
+def _edit_camouflage(spec: mujoco.MjSpec, task: str, severity: float) -> None:
+    _ambient_only(spec, CAMOUFLAGE_AMBIENT, severity)
     table_rgba = np.asarray(spec.geom(TABLE_GEOM).rgba)
     for name in OBJECT_GEOMS[task]:
-        spec.geom(name).rgba = table_rgba
+        spec.geom(name).rgba = _lerp(spec.geom(name).rgba, table_rgba, severity)
 
 
 _EDITS = {
@@ -183,10 +207,21 @@ _EDITS = {
 }
 
 
+def check_severity(severity: float) -> float:
+    """Return `severity` if it lies in [0, 1], else raise a `ValueError` saying so."""
+    if not 0.0 <= severity <= 1.0:
+        raise ValueError(
+            f"`severity` must lie in [0, 1] (0: the normal scene, 1: the scene at full strength). "
+            f"Got {severity!r}."
+        )
+    return float(severity)
+
+
 def build_model(
     task: str,
     scene: str,
     *,
+    severity: float = 1.0,
     height: int,
     width: int,
     shadow_map_size: int | None = None,
@@ -197,6 +232,7 @@ def build_model(
     Args:
         task: "AlohaTransferCube-v0" or "AlohaInsertion-v0".
         scene: one of SCENES.
+        severity: in [0, 1], how far the scene's edits go from `normal` (0) to the full scene (1).
         height, width: image size; the offscreen buffer is made exactly this large.
         shadow_map_size: shadow-map side in texels; None = `default_shadow_map_size(height, width)`.
         multisampling: MSAA samples; None = `default_multisampling(height, width)`.
@@ -206,6 +242,7 @@ def build_model(
     """
     check_task(task)
     check_scene(scene)
+    severity = check_severity(severity)
     spec = mujoco.MjSpec.from_file(str(ASSETS_DIR / MODEL_FILES[task]))
     # Pin the statistics of the unedited model: the clipping planes (hence depth) derive from them.
     stock = spec.compile()
@@ -215,8 +252,8 @@ def build_model(
     spec.stat.meanmass = stock.stat.meanmass
     spec.stat.meaninertia = stock.stat.meaninertia
     edit = _EDITS[scene]
-    if edit is not None:
-        edit(spec, task)
+    if edit is not None and severity > 0:
+        edit(spec, task, severity)
     spec.visual.global_.offwidth = width
     spec.visual.global_.offheight = height
     spec.visual.quality.shadowsize = (
@@ -226,7 +263,12 @@ def build_model(
         default_multisampling(height, width) if multisampling is None else multisampling
     )
     model = spec.compile()
-    return model, SceneLook(name=scene, fog=scene == "overexposed", depth_noise=scene == "depth_noise")
+    return model, SceneLook(
+        name=scene,
+        fog=scene == "overexposed" and severity > 0,
+        depth_noise=scene == "depth_noise" and severity > 0,
+        severity=severity,
+    )
 
 
 # Depth sensor model of `depth_noise`, loosely after structured-light / active-stereo cameras: axial
@@ -241,18 +283,21 @@ MEAN_HOLES = 3.0
 HOLE_RADIUS_FRAC = (0.02, 0.07)  # of the image width
 
 
-def corrupt_depth(depth_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def corrupt_depth(depth_m: np.ndarray, rng: np.random.Generator, severity: float = 1.0) -> np.ndarray:
     """Apply `depth_noise`'s sensor model to a clean depth map.
 
     Args:
         depth_m: (H, W) metres, 0 = no measurement (stays 0).
         rng: the episode's generator (seeded by `reset`).
+        severity: in [0, 1]; scales the noise, the dropout and dead-pixel rates and the mean hole count.
 
     Returns:
         (H, W) float32 metres with noise; 0 where the sensor gives no measurement.
     """
     height, width = depth_m.shape
-    noise = rng.standard_normal(depth_m.shape) * (NOISE_STD_M_AT_0 + NOISE_STD_M_PER_M2 * depth_m**2)
+    noise = (
+        rng.standard_normal(depth_m.shape) * (NOISE_STD_M_AT_0 + NOISE_STD_M_PER_M2 * depth_m**2) * severity
+    )
     noisy = np.where(depth_m > 0, depth_m + noise, 0.0)
     jump = np.zeros(depth_m.shape, dtype=bool)
     jump[:, 1:] |= np.abs(np.diff(depth_m, axis=1)) > EDGE_JUMP_M
@@ -260,11 +305,11 @@ def corrupt_depth(depth_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     # Widen the discontinuities by a pixel, as the shadow of a stereo baseline does.
     jump[:, :-1] |= jump[:, 1:]
     jump[:-1, :] |= jump[1:, :]
-    invalid = (jump & (rng.random(depth_m.shape) < EDGE_DROP_PROB)) | (
-        rng.random(depth_m.shape) < DEAD_PIXEL_PROB
+    invalid = (jump & (rng.random(depth_m.shape) < EDGE_DROP_PROB * severity)) | (
+        rng.random(depth_m.shape) < DEAD_PIXEL_PROB * severity
     )
     rows, cols = np.ogrid[:height, :width]
-    for _ in range(rng.poisson(MEAN_HOLES)):
+    for _ in range(rng.poisson(MEAN_HOLES * severity)):
         cy, cx = rng.uniform(0, height), rng.uniform(0, width)
         ry, rx = rng.uniform(*HOLE_RADIUS_FRAC, size=2) * width
         invalid |= ((rows - cy) / ry) ** 2 + ((cols - cx) / rx) ** 2 <= 1.0

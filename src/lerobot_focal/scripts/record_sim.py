@@ -58,6 +58,18 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _severity(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(
+            f"`--severity` must be a number in [0, 1] (0: normal, 1: the scene as named). Got {text!r}."
+        )
+    return value
+
+
 def _task(text: str) -> str:
     """A short task name or its gym id -> the short name."""
     try:
@@ -87,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="|".join(f"{name} ({gym_id})" for name, gym_id in TASK_IDS.items()),
     )
     parser.add_argument("--scene", default="normal", type=_choice("--scene", SCENES), help="|".join(SCENES))
+    parser.add_argument(
+        "--severity",
+        type=_severity,
+        default=1.0,
+        help="the scene's strength in [0, 1]: 0 renders normal, 1 the scene as named (default)",
+    )
     parser.add_argument("--num-episodes", type=_positive_int("--num-episodes"), default=50)
     parser.add_argument(
         "--cameras",
@@ -128,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = RecordingSpec(
         task=args.task,
         scene=args.scene,
+        severity=args.severity,
         cameras=tuple(args.cameras),
         height=args.height,
         width=args.width,
