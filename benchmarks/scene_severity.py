@@ -78,7 +78,15 @@ def main() -> None:
         )
         + "\n"
     )
-    (args.output / "stats.md").write_text(table(stats))
+    header = (
+        f"# The severity dial, measured on the image\n\n"
+        f"Top camera, first frame after reset, {args.height}x{args.width}, transfer cube, seeds "
+        f"{seeds.start}-{seeds.stop - 1} (means over them). Made by `python benchmarks/scene_severity.py "
+        f"--output {args.output}`. RGB contrast: mean over the colour channels of |mean object colour - "
+        "mean table colour| (segmentation render). Depth without a measurement includes what lies beyond "
+        "the working range (in `normal` too: the share at severity 0).\n\n"
+    )
+    (args.output / "stats.md").write_text(header + table(stats))
     print(table(stats))
 
 

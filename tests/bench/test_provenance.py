@@ -21,9 +21,17 @@ def test_a_fingerprint_depends_on_the_demos_not_on_the_recording_or_its_view(tmp
         demo_fingerprint(tmp_path / "nothing")
 
 
-def test_the_preset_hash_changes_with_any_setting():
+def test_the_preset_hash_changes_with_training_settings_only():
     assert preset_hash(SMOKE) == preset_hash(dataclasses.replace(SMOKE))
     assert preset_hash(SMOKE) != preset_hash(dataclasses.replace(SMOKE, lr=2e-4))
+    assert preset_hash(SMOKE) != preset_hash(
+        dataclasses.replace(SMOKE, size=dataclasses.replace(SMOKE.size, dim_model=64))
+    )
+    # Which runs exist and how they are evaluated leave the trained runs comparable.
+    evaluation = dataclasses.replace(
+        SMOKE, eval_episodes=7, eval_scenes=("normal",), seeds=(5,), name="other"
+    )
+    assert preset_hash(SMOKE) == preset_hash(evaluation)
 
 
 def _record(fingerprint, preset="p1"):

@@ -43,10 +43,17 @@ def demo_fingerprint(dataset_root: Path) -> str:
     return digest.hexdigest()[:16]
 
 
+# The preset fields a training depends on. The others say which runs exist and how they are evaluated
+# (contenders, seeds, scenes, episodes, comparisons, checkpoint frequency), so a preset that adds an
+# evaluation keeps its trained runs comparable, and so does a new evaluation field of BenchPreset.
+TRAINING_FIELDS = ("num_demos", "height", "width", "steps", "batch_size", "lr", "device", "use_amp", "size")
+
+
 def preset_hash(preset: BenchPreset) -> str:
-    """sha256 (16 hex digits) of every field of the preset: equal hashes, equal training settings."""
-    fields = json.dumps(dataclasses.asdict(preset), sort_keys=True, default=str)
-    return hashlib.sha256(fields.encode()).hexdigest()[:16]
+    """sha256 (16 hex digits) of the preset's training settings (`TRAINING_FIELDS`): equal hashes, equal
+    training settings."""
+    settings = {name: dataclasses.asdict(preset)[name] for name in TRAINING_FIELDS}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def project_commit() -> str | None:
