@@ -307,6 +307,9 @@ def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparison
         write_eval_info(work / "eval" / label / task / "normal", last)
         write_eval_info(work / "eval-checkpoints" / "003500" / label / task / "normal", before)
     write_eval_info(work / "eval" / "focal_cvae" / task / "dim", [0] * 10)  # a secondary cell
+    write_eval_info(
+        work / "eval-severity" / "0.5" / "focal_cvae" / task / "dim", [4] * 5 + [0] * 5
+    )  # halfway
     assert main(["--preset", "cpu", "--report-only", "--work-dir", str(work), "--output", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
     cells = {(c["contender"], c["scene"]): c for c in results["protocol"][task]["cells"]}

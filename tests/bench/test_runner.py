@@ -324,3 +324,28 @@ def test_a_claim_left_by_a_dead_process_is_taken_over(tmp_path):
     assert not bench._claim("train/a")
     claim.write_text(f"{os.getppid()} 0")
     assert bench._claim("train/a")
+
+
+def test_robustness_points_roll_the_budget_checkpoint_out_at_each_severity(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    preset = replace(SMALL, robustness_severities=(0.5,))
+    bench = Benchmark(preset, preset.runs(contenders=("act",)), tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    assert [n for n in stages if n.startswith("eval-severity/")] == [
+        "eval-severity/act/transfer_cube/background_color/0.5"
+    ]  # the normal-trained run in its other scene only
+    commands = {}
+    monkeypatch.setattr(runner, "run_logged", lambda cmd, log: commands.setdefault(log.stem, cmd))
+    for name in (
+        "eval-severity/act/transfer_cube/background_color/0.5",
+        "eval/act/transfer_cube/background_color",
+    ):
+        with pytest.raises(runner.StageError):
+            stages[name].run(bench.log(name))
+    assert "--env.severity=0.5" in commands["eval-severity_act_transfer_cube_background_color_0.5"]
+    assert not any(
+        a.startswith("--env.severity") for a in commands["eval_act_transfer_cube_background_color"]
+    )
+    with pytest.raises(ValueError, match="robustness_severities"):
+        replace(SMALL, robustness_severities=(1.0,))

@@ -73,6 +73,12 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         ("act_depth_trainable_norm", "tested", [1000, 2000]),
     ]
     assert all(0 < c["p"] <= c["holm_p"] <= 1 and c["verdict"] for c in comparisons)
+    # The robustness curve: every normal-trained contender in background_color at severity 0, 0.5 and 1.
+    curves = {(c["contender"], c["scene"]): c for c in protocol["robustness"]}
+    assert set(curves) == {(c, "background_color") for c in rivals}
+    for curve in curves.values():
+        assert [p["severity"] for p in curve["points"]] == [0.0, 0.5, 1.0]
+        assert all(p["phases"]["touched"]["episodes_per_seed"] == [1, 1] for p in curve["points"])
     # Every trained run records where it comes from; all trained on one recording under one preset.
     provenance = results["provenance"]
     assert set(provenance) == {f"{label}/transfer_cube" for label in normal_runs + colour_runs}
@@ -131,6 +137,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert "Phase success per run and scene" in markdown and "Efficiency (paper Table 7)" in markdown
     assert "| Table 2, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 94 / 86 |" in markdown
     assert (out / "protocol_AlohaTransferCube-v0.png").stat().st_size > 0
+    assert (out / "severity_AlohaTransferCube-v0.png").stat().st_size > 0
     assert "Held-out action error" in markdown and "| focal_cvae | " in markdown
     assert "| run | step | training scene | background_color |" in markdown
     assert (out / "phase_success.png").stat().st_size > 0 and (out / "attention_share.png").stat().st_size > 0

@@ -143,6 +143,37 @@ def protocol_cells(preset: BenchPreset, rewards: Rewards, task: str, **bootstrap
     return cells
 
 
+def robustness_curves(
+    preset: BenchPreset, at_budget: Rewards, by_severity: Mapping[float, Rewards], task: str, **bootstrap
+) -> list[dict]:
+    """Success against severity of every normal-trained contender in each of its other evaluation scenes,
+    from its budget checkpoint: severity 0 is its normal cell, 1 its secondary cell, and in between the
+    `eval-severity` rollouts (`by_severity`). Each point: every phase's rate over seeds (`policy_rate`)."""
+    curves = []
+    severities = sorted({0.0, *by_severity, 1.0})
+    for contender in preset.contenders:
+        for scene in [s for s in preset.eval_scenes if s != "normal"]:
+            points = []
+            for severity in severities:
+                rewards, where = (
+                    (at_budget, "normal")
+                    if severity == 0.0
+                    else (at_budget, scene)
+                    if severity == 1.0
+                    else (by_severity[severity], scene)
+                )
+                phases = {}
+                for phase in phase_names(task):
+                    outcomes = cell_outcomes(rewards, contender, "normal", task, where, phase)
+                    if outcomes:
+                        phases[phase] = policy_rate(outcomes, **bootstrap)
+                if phases:
+                    points.append({"severity": severity, "phases": phases})
+            if len(points) > 1:
+                curves.append({"contender": contender, "scene": scene, "task": task, "points": points})
+    return curves
+
+
 def verdict(difference: tuple[float, float, float], holm_p: float, paper: tuple[float, float] | None) -> str:
     """The plain verdict on a paper row: "reproduced" (different at ALPHA after Holm, in the paper's
     direction), "not reproduced" (different the other way, or the paper's difference lies outside our 95%

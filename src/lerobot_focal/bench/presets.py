@@ -175,6 +175,10 @@ class BenchPreset:
     # configuration (e.g. stock LeRobot ACT), not rivals in a pre-registered comparison.
     reference_contenders: tuple[str, ...] = ()
     comparisons: tuple[Comparison, ...] = ()
+    # Robustness curve: severities below 1 (`--env.severity`) at which every normal-trained run is also
+    # rolled out in each of its other evaluation scenes, at the budget's checkpoint, `eval_episodes` each;
+    # severity 0 is its normal cell and 1 its secondary cell (`eval-severity/*` stages).
+    robustness_severities: tuple[float, ...] = ()
     # Whether the default `--output` is the committed docs/benchmarks/<name> (results worth publishing)
     # or <work dir>/report (the smoke preset: its numbers mean nothing and must not dirty the tree).
     publish: bool = True
@@ -189,6 +193,11 @@ class BenchPreset:
             raise ValueError(
                 f"Preset {self.name!r}: `eval_checkpoints` must be between 1 and the {self.steps // save_freq} "
                 f"checkpoints saved up to `steps`. Got {self.eval_checkpoints}."
+            )
+        if any(not 0 < severity < 1 for severity in self.robustness_severities):
+            raise ValueError(
+                f"Preset {self.name!r}: `robustness_severities` lie strictly between 0 (the normal cell) and "
+                f"1 (the secondary cell). Got {self.robustness_severities}."
             )
         unknown = {name for c in self.comparisons for name in (c.policy, c.rival)} - set(self.contenders)
         if unknown:
@@ -306,6 +315,7 @@ SMOKE = BenchPreset(
         encoder_dim_feedforward=64,
     ),
     attention_scenes=("normal", "background_color"),
+    robustness_severities=(0.5,),
     heldout_demos=1,
     shifted_heldout_every=4,
     curve_points=2,
@@ -353,6 +363,7 @@ CPU = BenchPreset(
     curve_points=8,
     eval_checkpoints=3,
     eval_episodes=10,
+    robustness_severities=(0.5,),
     shifted_heldout_every=2000,
     # Both curves with equal trunks: learning speed per step, a diagnostic beside the budget.
     rollout_curve_contender="act_trainable_norm",

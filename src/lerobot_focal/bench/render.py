@@ -110,7 +110,72 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str]) -> 
             name = f"robustness_{task}.png"
             plot_robustness([c for c in parts["cells"] if c["train_scene"] == "normal"], task, out / name)
             md += [f"![robustness]({name})", ""]
+        if parts.get("robustness"):
+            md += [
+                f"### {label}: success against severity (normal-trained runs, budget checkpoint, exploratory)",
+                "",
+                "Severity 0 is the normal scene, 1 the scene as named (`--env.severity`); the same episodes' "
+                "seeds at every point.",
+                "",
+                severity_table(parts["robustness"], task),
+            ]
+            name = f"severity_{task}.png"
+            plot_severity(parts["robustness"], task, out / name)
+            md += [f"![success against severity]({name})", ""]
     return md
+
+
+def severity_table(curves: list[dict], task: str) -> str:
+    """One row per (contender, scene): the last phase's rate [95% interval] at each severity."""
+    final = phase_names(task)[-1]
+    severities = sorted({p["severity"] for c in curves for p in c["points"]})
+    lines = [
+        "| policy | scene | " + " | ".join(f"{final} % at {s:g}" for s in severities) + " |",
+        "|" + "---|" * (2 + len(severities)),
+    ]
+    for curve in curves:
+        by_severity = {p["severity"]: p["phases"].get(final) for p in curve["points"]}
+        cells = [_rate(by_severity.get(s)) for s in severities]
+        lines.append(f"| {curve['contender']} | {curve['scene']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_severity(curves: list[dict], task: str, path: Path) -> None:
+    """The last phase against severity, one panel per scene, one colour per contender, 95% whiskers."""
+    from lerobot_focal.bench.results import _save_figure, pyplot
+
+    plt = pyplot()
+    final = phase_names(task)[-1]
+    scenes = list(dict.fromkeys(c["scene"] for c in curves))
+    contenders = list(dict.fromkeys(c["contender"] for c in curves))
+    colours = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(1, len(scenes), figsize=(3.6 * len(scenes) + 2.5, 3.4), squeeze=False)
+    for ax, scene in zip(axes[0], scenes, strict=True):
+        for i, contender in enumerate(contenders):
+            curve = next((c for c in curves if c["scene"] == scene and c["contender"] == contender), None)
+            if curve is None:
+                continue
+            points = [(p["severity"], p["phases"][final]) for p in curve["points"] if final in p["phases"]]
+            ax.errorbar(
+                [s + (i - 1) * 0.015 for s, _ in points],
+                [r["percent"] for _, r in points],
+                yerr=[
+                    [r["percent"] - r["ci_low"] for _, r in points],
+                    [r["ci_high"] - r["percent"] for _, r in points],
+                ],
+                fmt="o-",
+                capsize=2,
+                color=colours(i % 10),
+                label=contender,
+            )
+        ax.set_xlim(-0.08, 1.08)
+        ax.set_ylim(-2, 102)
+        ax.set_xlabel("severity")
+        ax.set_ylabel(f"{final} (%)")
+        ax.set_title(scene, fontsize=9)
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle("normal-trained runs: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
+    _save_figure(fig, path)
 
 
 def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:

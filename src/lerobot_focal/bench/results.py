@@ -10,7 +10,7 @@ import functools
 import json
 from pathlib import Path
 
-from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons
+from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, robustness_curves
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
@@ -608,10 +608,18 @@ def write_results(
     rows = build_report(finished) if finished else []
     # Protocol v2: per seed, per cell, every episode; the preset's pre-registered comparisons.
     rewards = collect_rewards(finished) if finished else {}
+    # The robustness curve reads each run's budget checkpoint alone, at every severity.
+    at_budget = [p for p in finished if (work / "eval") in p.parents]
+    by_severity = {}
+    for severity in preset.robustness_severities:
+        folders = sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
+        by_severity[severity] = collect_rewards([f.parent for f in folders]) if folders else {}
+    budget_rewards = collect_rewards(at_budget) if at_budget else {}
     protocol = {
         TASK_IDS[task]: {
             "cells": protocol_cells(preset, rewards, TASK_IDS[task]),
             "comparisons": registered_comparisons(preset, rewards, TASK_IDS[task]),
+            "robustness": robustness_curves(preset, budget_rewards, by_severity, TASK_IDS[task]),
         }
         for task in preset.tasks
     }

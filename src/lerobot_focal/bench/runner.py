@@ -144,6 +144,9 @@ class Benchmark:
                 add(self._eval_stage(run, scene))
                 for step in self.preset.eval_steps_in(run, scene)[:-1]:  # those before the budget's
                     add(self._checkpoint_eval_stage(run, scene, step))
+            for scene in self.robustness_scenes(run):
+                for severity in self.preset.robustness_severities:
+                    add(self._severity_eval_stage(run, scene, severity))
         return stages
 
     @staticmethod
@@ -323,6 +326,31 @@ class Benchmark:
             units=self.preset.eval_episodes,
         )
 
+    @staticmethod
+    def robustness_scenes(run: Run) -> list[str]:
+        """The scenes of `run`'s robustness curve: its other evaluation scenes, for a normal-trained run."""
+        return [s for s in run.eval_scenes if s != "normal"] if run.train_scene == "normal" else []
+
+    def severity_eval_dir(self, run: Run, scene: str, severity: float) -> Path:
+        # <severity>/<policy>/<task>/<scene>: the report's layout under one folder per severity.
+        return self.work / "eval-severity" / f"{severity:g}" / run.label / TASK_IDS[run.task] / scene
+
+    def _severity_eval_stage(self, run: Run, scene: str, severity: float) -> Stage:
+        """Rollouts of `run`'s budget checkpoint in `scene` at `severity`: one point of its robustness
+        curve, on the same environment seeds as every other cell."""
+        out = self.severity_eval_dir(run, scene, severity)
+        return Stage(
+            f"eval-severity/{run.label}/{run.task}/{scene}/{severity:g}",
+            "eval",
+            lambda: (out / "eval_info.json").exists(),
+            lambda log: self._lerobot_eval(
+                self.checkpoint(run), run, scene, out, self.preset.eval_episodes, log, severity=severity
+            ),
+            needs=[f"train/{run.label}/{run.task}"],
+            rate_key=f"eval:{run.contender}",
+            units=self.preset.eval_episodes,
+        )
+
     def _curve_stage(self, run: Run, step: int) -> Stage:
         """Rollouts of the checkpoint at `step` in the normal scene: one point of the rollout curve that
         chooses the budget. Ready as soon as training has saved that checkpoint."""
@@ -342,7 +370,15 @@ class Benchmark:
         )
 
     def _lerobot_eval(
-        self, checkpoint: Path, run: Run, scene: str, out: Path, episodes: int, log: Path
+        self,
+        checkpoint: Path,
+        run: Run,
+        scene: str,
+        out: Path,
+        episodes: int,
+        log: Path,
+        *,
+        severity: float = 1.0,
     ) -> None:
         """`lerobot-eval` of `checkpoint` in `scene` into `out`, through a `.partial` folder, so a folder
         holding eval_info.json is always a finished evaluation."""
@@ -361,6 +397,7 @@ class Benchmark:
             "--env.type=aloha_rgbd",
             f"--env.task={TASK_IDS[run.task]}",
             f"--env.scene={scene}",
+            *([] if severity == 1.0 else [f"--env.severity={severity}"]),
             f"--env.observation_height={p.height}",
             f"--env.observation_width={p.width}",
             f"--env.episode_length={p.episode_length}",
