@@ -1,6 +1,6 @@
 """Render every `aloha_rgbd` scene of both tasks into one PNG: RGB and colour-mapped depth side by side.
 
-Rows are scenes, columns are (transfer cube RGB, depth, insertion RGB, depth) at the first step of the
+Rows are `normal` and every other scene at severity 0.5 and 1.0, columns are (transfer cube RGB, depth, insertion RGB, depth) at the first step of the
 same seed. Depth uses one colour scale for the whole sheet; black = 0 = no measurement.
 
     MUJOCO_GL=egl python scripts/render_scene_sheet.py --out docs/scenes.png
@@ -42,26 +42,33 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
+    rows = [("normal", 1.0)] + [(scene, severity) for scene in SCENES[1:] for severity in (0.5, 1.0)]
     frames = {}
     for task in TASKS:
-        for scene in SCENES:
+        for scene, severity in rows:
             env = AlohaRGBDEnv(
-                task, scene=scene, cameras=(args.camera,), height=args.height, width=args.width
+                task,
+                scene=scene,
+                severity=severity,
+                cameras=(args.camera,),
+                height=args.height,
+                width=args.width,
             )
             obs, _ = env.reset(seed=args.seed)
-            frames[task, scene] = (obs["pixels"][args.camera], obs[depth_key(args.camera)])
+            frames[task, scene, severity] = (obs["pixels"][args.camera], obs[depth_key(args.camera)])
             env.close()
     valid = np.concatenate([d[d > 0] for _, d in frames.values()])
     low, high = np.percentile(valid, [1, 99])
 
-    fig, axes = plt.subplots(len(SCENES), 2 * len(TASKS), figsize=(4 * 2 * len(TASKS), 3.1 * len(SCENES)))
-    for row, scene in enumerate(SCENES):
+    fig, axes = plt.subplots(len(rows), 2 * len(TASKS), figsize=(4 * 2 * len(TASKS), 3.1 * len(rows)))
+    for row, (scene, severity) in enumerate(rows):
+        name = scene if scene == "normal" else f"{scene} at {severity:g}"
         for t, task in enumerate(TASKS):
-            rgb, depth = frames[task, scene]
+            rgb, depth = frames[task, scene, severity]
             axes[row, 2 * t].imshow(rgb)
             axes[row, 2 * t + 1].imshow(colour_depth(depth, low, high))
-            axes[row, 2 * t].set_title(f"{task} / {scene}: RGB", fontsize=9)
-            axes[row, 2 * t + 1].set_title(f"{scene}: depth {low:.0f}-{high:.0f} mm", fontsize=9)
+            axes[row, 2 * t].set_title(f"{task} / {name}: RGB", fontsize=9)
+            axes[row, 2 * t + 1].set_title(f"{name}: depth {low:.0f}-{high:.0f} mm", fontsize=9)
     for ax in axes.flat:
         ax.set_axis_off()
     fig.suptitle(f"aloha_rgbd scenes, camera {args.camera}, {args.height}x{args.width}, seed {args.seed}")
