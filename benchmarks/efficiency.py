@@ -22,7 +22,7 @@ that several benchmark runs left behind), with ratios against the one named `--r
         act=<work>/train/act@background_color/AlohaTransferCube-v0/checkpoints/008000/pretrained_model \
         act_depth=<...>/act_depth/... focal_cvae=<...>/focal_cvae@background_color/...
 
-How each number is taken: `lerobot_focal.bench.efficiency` (FLOPs from torch.utils.flop_counter plus our
+How each number is taken: `lerobot_focal.bench.cost` (FLOPs from torch.utils.flop_counter plus our
 grid_sample formula, median
 latency of `predict_action_chunk` at batch 1 on the CPU after a warm-up call). Inputs are random tensors
 of the policies' feature shapes; the cost does not depend on their values.
@@ -40,7 +40,7 @@ from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.efficiency import AUTOCAST_DTYPES, FUSED, inference_cost, train_step_times
+from lerobot_focal.bench.cost import AUTOCAST_DTYPES, FUSED, inference_cost, train_step_times
 from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.presets import PRESETS, get_preset
 from lerobot_focal.policy.act_trainable_norm.configuration_act_trainable_norm import ACTTrainableNormConfig
@@ -53,7 +53,7 @@ STATE_DIM = 14
 
 
 @dataclass
-class Contender:
+class BuiltPolicy:
     name: str
     policy: torch.nn.Module
 
@@ -70,7 +70,7 @@ def _features(cameras: int, height: int, width: int, depth: Callable[[str], dict
 
 def build_contenders(
     cameras: int, height: int, width: int, act_fields: dict, focal_fields: dict, act_policy: str = "act"
-) -> list[Contender]:
+) -> list[BuiltPolicy]:
     """ACT (RGB), ACT + depth (depth as a 3-channel stream) and focal_cvae on the same frames; `act_policy`
     "act_trainable_norm" builds both ACTs with focal_cvae's trunk norm (the benchmark's equal trunks)."""
     config_class, policy_class = (
@@ -89,18 +89,18 @@ def build_contenders(
         config = config_class(**{"pretrained_backbone_weights": None, "device": "cpu", **act_fields})
         config.input_features = _features(cameras, height, width, depth)
         config.output_features = output
-        contenders.append(Contender(name, policy_class(config).eval()))
+        contenders.append(BuiltPolicy(name, policy_class(config).eval()))
 
     focal = FocalCVAEConfig(**{"device": "cpu", **focal_fields})
     focal.input_features = _features(cameras, height, width, depth_1ch)
     focal.input_features["observation.velocity"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
     focal.output_features = output
-    contenders.append(Contender("focal_cvae", FocalCVAEPolicy(focal).eval()))
+    contenders.append(BuiltPolicy("focal_cvae", FocalCVAEPolicy(focal).eval()))
     return contenders
 
 
 def measure(
-    contender: Contender, repeats: int, train_batch: int | None, dtypes: tuple[str, ...] = ("fp32",)
+    contender: BuiltPolicy, repeats: int, train_batch: int | None, dtypes: tuple[str, ...] = ("fp32",)
 ) -> dict[str, float]:
     """Inference cost (fp32), and with `train_batch` the train step per precision: `train_step_s` for
     fp32 and `train_step_s_<dtype>` for the others, timed interleaved."""
@@ -112,7 +112,7 @@ def measure(
     return cost
 
 
-def load_checkpoints(items: list[str]) -> list[Contender]:
+def load_checkpoints(items: list[str]) -> list[BuiltPolicy]:
     """NAME=PATH items (PATH a `pretrained_model` folder) as contenders, loaded as lerobot-eval does."""
     contenders = []
     for item in items:
@@ -122,7 +122,7 @@ def load_checkpoints(items: list[str]) -> list[Contender]:
                 f"--checkpoints takes NAME=PATH items, PATH a pretrained_model folder with a config.json. "
                 f"Got {item!r}."
             )
-        contenders.append(Contender(name, load_checkpoint(Path(path))[0].eval()))
+        contenders.append(BuiltPolicy(name, load_checkpoint(Path(path))[0].eval()))
     return contenders
 
 

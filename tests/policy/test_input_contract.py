@@ -1,4 +1,4 @@
-"""Every input a LeRobot user can hand focal_cvae gets a correct result or a clear error (issue 10):
+"""Every input a LeRobot user can hand focal_cvae gets a correct result or a clear error:
 input dtypes (property-based), the camera shape contract at inference, and non-finite outputs."""
 
 import functools

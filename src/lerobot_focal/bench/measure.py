@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lerobot_focal.bench.efficiency import inference_cost, train_step_time
+from lerobot_focal.bench.cost import inference_cost, train_step_time
 
 
 def load_checkpoint(path: Path, **config_overrides):
