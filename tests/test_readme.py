@@ -36,7 +36,7 @@ def _ints(cell: str) -> tuple[int, ...]:
 def test_the_headline_table_matches_the_cpu_report():
     readme = (REPO / "README.md").read_text()
     counts = _counts(REPO / "docs/benchmarks/cpu_v1/results.json")
-    table = _table_after(readme, "## Current results")
+    table = _table_after(readme, "### Protocol v1")
     assert [row[0] for row in table] == ["normal", "dim", "shadow", "background_color"]
     for scene, *cells in table:
         for policy, cell in zip(("act", "act_depth", "focal_cvae"), cells[:3], strict=True):
@@ -51,3 +51,26 @@ def test_the_table_3_cell_matches_its_report():
         label = run.split("`")[1]
         found = tuple(int(cell.split("/")[0].strip("* ")) for cell in cells)
         assert found == counts[(label, "background_color")], (label, cells)
+
+
+def test_the_campaign_table_matches_its_report():
+    """Campaign 1's cells in the README: each row's seeds x episodes and phase rates [95% interval] are
+    the committed report's (docs/benchmarks/cpu/results.json, protocol v2)."""
+    readme = (REPO / "README.md").read_text()
+    results = json.loads((REPO / "docs/benchmarks/cpu/results.json").read_text())
+    cells = {}
+    for cell in results["protocol"][TASK]["cells"]:
+        trained = "" if cell["train_scene"] == "normal" else f"@{cell['train_scene']}"
+        cells[(cell["contender"] + trained, cell["scene"])] = cell
+    table = _table_after(readme, "### Campaign 1")
+    assert table, "no campaign table in the README"
+    for policy, scene, design, *rates in table:
+        cell = cells[(policy.strip("`"), scene)]
+        first = cell["phases"][PHASES[0]]
+        assert design == f"{len(first['seeds'])} x {first['episodes_per_seed'][0]}", (policy, scene)
+        for phase, text in zip(PHASES, rates, strict=True):
+            rate = cell["phases"][phase]
+            assert text == f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]", (
+                policy,
+                phase,
+            )

@@ -113,6 +113,7 @@ def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
     assert table2["p"] == pytest.approx(stratified_test(a, b))
     # One comparison has data, so Holm leaves its p as it is; the others are pending.
     assert table2["holm_p"] == pytest.approx(table2["p"]) and table2["verdict"] == "reproduced"
+    assert table2["complete"] is False  # 2 of the preset's 3 seeds: an interim verdict
     assert [e["status"] for e in entries] == ["tested", "pending", "pending", "pending"]
     # With a second tested comparison, Holm adjusts both.
     second = _rewards(

@@ -327,6 +327,7 @@ def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparison
     assert table2["difference"][0] == pytest.approx(82.5 - 25.0) and table2["verdict"] == "reproduced"
     md = (out / "results.md").read_text()
     assert "| Table 2, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 94 / 86 | 82.5 [" in md
+    assert "| interim, 2 seed(s) of the design: reproduced |" in md  # the cpu preset declares 3 seeds
     assert (
         "| Table 3, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 90 / 82 | - | - | - | 0 |"
         in md

@@ -201,6 +201,8 @@ def registered_comparisons(preset: BenchPreset, rewards: Rewards, task: str, **b
     for entry, adjusted in zip(tested, holm([e["p"] for e in tested]), strict=True):
         entry["holm_p"] = adjusted
         entry["verdict"] = verdict(entry["difference"], adjusted, entry["paper"])
+        # The verdict is the design's only once every declared seed of both sides is in; before, interim.
+        entry["complete"] = len(entry["seeds"]) == len(preset.seeds)
     return entries
 
 

@@ -327,7 +327,7 @@ SMOKE = BenchPreset(
 
 CPU = BenchPreset(
     name="cpu",
-    description="campaign 1: transfer cube at 120x160, 3 training seeds per policy (about 16 core-hours, resumable)",
+    description="campaign 1: transfer cube at 120x160, 3 training seeds per policy (resumable; --plan gives its cost)",
     tasks=("transfer_cube",),
     # The paper's "ACT" and "baseline + depth" with a trunk normalised as focal_cvae's (every trunk from
     # random weights, trainable batch norm), focal_cvae first: a campaign cut short still holds the

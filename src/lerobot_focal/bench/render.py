@@ -50,6 +50,13 @@ def _p(value: float | None) -> str:
     return "< 0.001" if value < 0.001 else f"{value:.3f}"
 
 
+def _verdict(entry: dict) -> str:
+    """The verdict, marked interim while the comparison lacks some of the declared seeds."""
+    if entry.get("complete", True):
+        return entry["verdict"]
+    return f"interim, {len(entry['seeds'])} seed(s) of the design: {entry['verdict']}"
+
+
 def comparisons_table(entries: list[dict]) -> str:
     """The paper's rows: paper values, ours with intervals, the difference in points, CMH and Holm p,
     the verdict."""
@@ -67,7 +74,7 @@ def comparisons_table(entries: list[dict]) -> str:
         diff, low, high = e["difference"]
         lines.append(
             f"{head} {_rate(e['policy_rate'])} | {_rate(e['rival_rate'])} | {diff:+.1f} [{low:+.1f}, {high:+.1f}] | "
-            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {e['verdict']} |"
+            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {_verdict(e)} |"
         )
     return "\n".join(lines) + "\n"
 
