@@ -104,10 +104,10 @@ def attention_pair(checkpoint: Path, env_config, seeds: range) -> list[dict]:
     the task's last phase reached, or "failure"); where every seed tried ends one way, that one alone."""
     from lerobot_focal.envs.phases import phase_names, phases_reached
 
+    final = phase_names(env_config.task)[-1]
     found: dict[str, dict] = {}
     for seed in seeds:
         episode = attention_episode(checkpoint, env_config, seed)
-        final = phase_names(env_config.task)[-1]
         outcome = "success" if phases_reached(env_config.task, episode["max_reward"])[final] else "failure"
         found.setdefault(outcome, {**episode, "outcome": outcome, "seeds_tried": len(seeds)})
         if len(found) == 2:

@@ -16,6 +16,15 @@ def _rate(rate: dict | None) -> str:
     return "-" if rate is None else f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
 
 
+def _whiskers(rates: list[dict | None]) -> list[list[float]]:
+    """matplotlib's `yerr` of rates (percent with its interval): [distances down, distances up]; 0 where
+    a rate is missing."""
+    return [
+        [r["percent"] - r["ci_low"] if r else 0.0 for r in rates],
+        [r["ci_high"] - r["percent"] if r else 0.0 for r in rates],
+    ]
+
+
 def _design(rate: dict) -> str:
     """ "3 x 30": seeds x episodes per seed (a range when the seeds differ)."""
     counts = sorted(set(rate["episodes_per_seed"]))
@@ -166,10 +175,7 @@ def plot_severity(curves: list[dict], task: str, path: Path) -> None:
             ax.errorbar(
                 [s + (i - 1) * 0.015 for s, _ in points],
                 [r["percent"] for _, r in points],
-                yerr=[
-                    [r["percent"] - r["ci_low"] for _, r in points],
-                    [r["ci_high"] - r["percent"] for _, r in points],
-                ],
+                yerr=_whiskers([r for _, r in points]),
                 fmt="o-",
                 capsize=2,
                 color=colours(i % 10),
@@ -205,12 +211,8 @@ def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
             xs = [j + (i - (len(names) - 1) / 2) * width for j in range(len(phases))]
             rates = [cell["phases"].get(p) for p in phases]
             ys = [r["percent"] if r else 0.0 for r in rates]
-            errs = [
-                [r["percent"] - r["ci_low"] if r else 0 for r in rates],
-                [r["ci_high"] - r["percent"] if r else 0 for r in rates],
-            ]
             colour = colours(i % 10)
-            ax.bar(xs, ys, width, yerr=errs, capsize=2, color=colour, label=name)
+            ax.bar(xs, ys, width, yerr=_whiskers(rates), capsize=2, color=colour, label=name)
             zeros = [x for x, y in zip(xs, ys, strict=True) if y == 0]
             ax.plot(zeros, [0.8] * len(zeros), "v", color=colour, markersize=5, clip_on=False)
         ax.set_xticks(range(len(phases)), phases)
@@ -239,10 +241,7 @@ def plot_robustness(cells: list[dict], task: str, path: Path) -> None:
         ax.errorbar(
             [x + offset for x, _ in points],
             [r["percent"] for _, r in points],
-            yerr=[
-                [r["percent"] - r["ci_low"] for _, r in points],
-                [r["ci_high"] - r["percent"] for _, r in points],
-            ],
+            yerr=_whiskers([r for _, r in points]),
             fmt="o",
             capsize=2,
             color=colours(i % 10),

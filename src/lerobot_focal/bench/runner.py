@@ -13,6 +13,7 @@ stage that was cut. A stage that fails is recorded with its log and the benchmar
 that do not depend on it.
 """
 
+import contextlib
 import fnmatch
 import json
 import logging
@@ -566,9 +567,8 @@ def _alive(claim: Path) -> bool:
     except (OSError, ValueError, IndexError):
         return False
     try:
-        os.kill(pid, 0)
+        with contextlib.suppress(PermissionError):  # it exists, but is another user's
+            os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        pass
     return _process_id(pid) == held or " " not in held
