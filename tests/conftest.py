@@ -2,6 +2,11 @@
 
 import os
 
+from lerobot_focal.video_backend import encoder_threads_at_normal_priority
+
+# Tests record videos in this process: as root the encoder would make it real-time (see the function).
+encoder_threads_at_normal_priority()
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")

@@ -4,9 +4,12 @@ Without a backend, LeRobot (`get_safe_default_video_backend`) tries torchcodec; 
 installed but cannot load (its FFmpeg or torch build does not match), every call logs the whole loading
 traceback before it falls back to PyAV. Our datasets, and the `lerobot-train` runs the benchmark starts
 (`--dataset.video_backend`), name PyAV instead, and say so once per process. No heavy imports.
+
+It also keeps the encoder's threads at normal priority (`encoder_threads_at_normal_priority`).
 """
 
 import contextlib
+import ctypes
 import functools
 import logging
 import os
@@ -30,11 +33,59 @@ QUIET_WRITING_ENV = {
 }
 
 
+# Linux capability numbers and prctl/capget codes (linux/capability.h, linux/prctl.h).
+_CAP_SYS_NICE = 23
+_PR_CAPBSET_DROP = 24
+_CAPABILITY_VERSION_3 = 0x20080522
+
+
+class _CapHeader(ctypes.Structure):
+    _fields_ = [("version", ctypes.c_uint32), ("pid", ctypes.c_int)]
+
+
+class _CapData(ctypes.Structure):
+    _fields_ = [
+        ("effective", ctypes.c_uint32),
+        ("permitted", ctypes.c_uint32),
+        ("inheritable", ctypes.c_uint32),
+    ]
+
+
+def encoder_threads_at_normal_priority() -> bool:
+    """Drop CAP_SYS_NICE from this process and everything it starts; True if it was held.
+
+    SVT-AV1, LeRobot's video encoder, makes its threads and the calling thread real-time (SCHED_FIFO,
+    priority 99) when it may, i.e. when run as root. A real-time thread that busy-waits keeps every
+    normal thread off its core for good; pinned to one core (one process per core), a recorder or a test
+    process then stalls, and SIGKILL cannot end it while it spins. Without the capability the encoder
+    runs at normal priority and writes the same videos. Linux only; elsewhere, and without the
+    capability, nothing changes. Call before the first video is encoded, from the main thread (threads
+    started afterwards inherit it).
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    header, data = _CapHeader(_CAPABILITY_VERSION_3, 0), (_CapData * 2)()
+    if libc.capget(ctypes.byref(header), data) != 0 or not data[0].permitted & (1 << _CAP_SYS_NICE):
+        return False
+    libc.prctl(_PR_CAPBSET_DROP, _CAP_SYS_NICE, 0, 0, 0)  # children started by exec lose it too
+    keep = ~(1 << _CAP_SYS_NICE) & 0xFFFFFFFF
+    data[0].effective &= keep
+    data[0].permitted &= keep
+    data[0].inheritable &= keep
+    if libc.capset(ctypes.byref(header), data) != 0:
+        logger.warning("lerobot-focal: could not drop CAP_SYS_NICE (errno %d).", ctypes.get_errno())
+        return False
+    return True
+
+
 def quiet_dataset_writing() -> None:
-    """Silence the encoder's and `datasets`' per-video chatter in this process and those it starts.
+    """Silence the encoder's and `datasets`' per-video chatter in this process and those it starts, and
+    keep the encoder's threads at normal priority (`encoder_threads_at_normal_priority`).
 
     A variable the user set keeps its value. Call before `datasets` or PyAV is imported.
     """
+    encoder_threads_at_normal_priority()
     for name, value in QUIET_WRITING_ENV.items():
         os.environ.setdefault(name, value)
     # `datasets` reads its variable once, at import, into `datasets.config` and `datasets.utils.tqdm`;

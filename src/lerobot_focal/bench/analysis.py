@@ -96,7 +96,8 @@ def cell_outcomes(
     cell = {}
     for (label, t, s), episodes in rewards.items():
         if (contender_of(label), train_scene_of(label), t, s) == (contender, train_scene, task, scene):
-            cell[seed_of(label)] = [int(phases_reached(task, r)[phase]) for r in episodes]
+            # Sorted: the bootstrap's draws then depend on the episodes, not on the order they were read.
+            cell[seed_of(label)] = sorted(int(phases_reached(task, r)[phase]) for r in episodes)
     return dict(sorted(cell.items()))
 
 

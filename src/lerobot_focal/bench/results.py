@@ -12,6 +12,13 @@ from pathlib import Path
 
 from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, robustness_curves
 from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
+from lerobot_focal.bench.included import (
+    RECONSTRUCTED,
+    curve_contender_of,
+    episodes_record,
+    merge_included,
+    run_label_of,
+)
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.provenance import check_comparable, machine_description, read_provenance
@@ -405,12 +412,6 @@ def rollout_curve_section(
     return md
 
 
-def curve_contender_of(results: dict) -> str:
-    """The contender whose curve a results.json holds under "rollout_curve" (reports written before the
-    field existed drew it from LeRobot's `act`)."""
-    return results.get("rollout_curve_contender", "act")
-
-
 def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
     """{policy: {task: points}} of the rollout curves in several results.json files (`rollout_curve` and
     `rollout_curve_compared`), e.g. a second-seed pair trained in another work dir beside the first. A
@@ -433,93 +434,6 @@ def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
                 )
             curves[policy], origin[policy] = curve, report
     return curves
-
-
-def load_included_reports(paths: list[Path], preset: BenchPreset) -> list[dict]:
-    """The results.json of earlier runs of `preset` (each a report folder or its results.json), with their
-    path under "path", for a report that continues them from another work dir (`--include-report`)."""
-    included = []
-    for given in paths:
-        path = given / "results.json" if given.is_dir() else given
-        if not path.is_file():
-            raise UserError(
-                f"--include-report {given}: expected a report folder or its results.json; found none."
-            )
-        try:
-            results = json.loads(path.read_text())
-            found = results["preset"]
-        except (json.JSONDecodeError, KeyError, TypeError) as error:
-            raise UserError(
-                f"--include-report {path} is not a benchmark results.json ({error}); expected the JSON object "
-                "lerobot-focal-bench writes."
-            ) from error
-        if found != preset.name:
-            raise UserError(
-                f"--include-report {path} is a report of preset {found!r}; expected one of {preset.name!r} "
-                "(only the same demonstrations, budget and seeds can share a table)."
-            )
-        included.append({**results, "path": str(path)})
-    return included
-
-
-def merged_status(status: dict, included: list[dict]) -> dict:
-    """The work dir's stage status with the stages finished in `included` reports that it has not finished,
-    each marked with the report it comes from ("from"); earlier reports first, the work dir wins."""
-    merged = dict(status)
-    for report in included:
-        for name, stage in report.get("status", {}).items():
-            if stage.get("status") == "done" and merged.get(name, {}).get("status") != "done":
-                merged[name] = {**stage, "from": stage.get("from", report["path"])}
-    return merged
-
-
-def _merge_included(
-    preset: BenchPreset,
-    included: list[dict],
-    rows: list[dict],
-    rollout_curves: dict,
-    measurements: dict,
-    offline: dict,
-    offline_shift: dict,
-    own_runs: set[str],
-) -> None:
-    """Fill in, in place, the runs the work dir does not have from the `included` reports: their phase
-    rows, rollout and held-out curves, costs (marked with the report they were measured in) and, for
-    focal_cvae's normal run, the attention episodes. A run (label) with any stage in the work dir
-    (`own_runs`) takes nothing from a report, so no table mixes two trainings of one label; among reports,
-    the first that has a run gives all of it."""
-
-    def per_task(held: dict) -> dict:  # results.json holds one task's curves unwrapped
-        return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
-
-    taken = set(own_runs)
-    for report in included:
-        theirs = {r["policy"] for r in report.get("phase_success", [])}
-        curves = {curve_contender_of(report): report.get("rollout_curve") or {}}
-        curves.update(report.get("rollout_curve_compared", {}))
-        held = report.get("measurements", {})
-        held_offline, held_shift = (
-            per_task(report.get("offline", {})),
-            per_task(report.get("offline_shift", {})),
-        )
-        theirs |= {p for p, c in curves.items() if c} | set(held.get("cost", {}))
-        theirs |= {label for by_label in (*held_offline.values(), *held_shift.values()) for label in by_label}
-        new = theirs - taken
-        rows += [r for r in report.get("phase_success", []) if r["policy"] in new]
-        rollout_curves.update({p: c for p, c in curves.items() if c and p in new})
-        for mine, held_curves in ((offline, held_offline), (offline_shift, held_shift)):
-            for task, by_label in held_curves.items():
-                mine.setdefault(task, {}).update({k: v for k, v in by_label.items() if k in new})
-        for contender, cost in held.get("cost", {}).items():
-            if contender in new:
-                measurements["cost"][contender] = {
-                    **cost,
-                    "measured_in": cost.get("measured_in", report["path"]),
-                }
-        if "focal_cvae" in new:
-            measurements["attention"] += held.get("attention", [])
-        taken |= new
-    rows.sort(key=lambda r: (r["policy"], SCENES.index(r["scene"])))
 
 
 def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> list[str]:
@@ -615,22 +529,10 @@ def write_results(
         folders = sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
         by_severity[severity] = collect_rewards([f.parent for f in folders]) if folders else {}
     budget_rewards = collect_rewards(at_budget) if at_budget else {}
-    protocol = {
-        TASK_IDS[task]: {
-            "cells": protocol_cells(preset, rewards, TASK_IDS[task]),
-            "comparisons": registered_comparisons(preset, rewards, TASK_IDS[task]),
-            "robustness": robustness_curves(preset, budget_rewards, by_severity, TASK_IDS[task]),
-        }
-        for task in preset.tasks
-    }
-    protocol = {task: parts for task, parts in protocol.items() if parts["cells"]}
     rollout_curves = read_rollout_curves(work, preset)
     # A run is the work dir's if any of its stages ran here (a stage taken from a report carries "from").
     own_runs = {
-        name.split("/")[1]
-        for name, stage in status.items()
-        if "from" not in stage
-        and name.split("/")[0] in ("train", "eval", "curve", "offline", "offline-shift")
+        label for name, stage in status.items() if "from" not in stage and (label := run_label_of(name))
     }
     own_runs |= {r["policy"] for r in rows} | set(rollout_curves) | set(measurements["cost"])
     own_runs |= {label for by_label in (*offline.values(), *offline_shift.values()) for label in by_label}
@@ -641,8 +543,28 @@ def write_results(
         for label in sorted(own_runs)
         if (train_dir := work / "train" / label / gym_id).is_dir()
     }
+    taken_from = merge_included(
+        preset,
+        included,
+        own_runs,
+        rows=rows,
+        rollout_curves=rollout_curves,
+        measurements=measurements,
+        offline=offline,
+        offline_shift=offline_shift,
+        episodes=(rewards, budget_rewards, by_severity),
+        provenance=provenance,
+    )
     provenance_notes = check_comparable(provenance, allow_mixed=allow_mixed_provenance)
-    _merge_included(preset, included, rows, rollout_curves, measurements, offline, offline_shift, own_runs)
+    protocol = {
+        TASK_IDS[task]: {
+            "cells": protocol_cells(preset, rewards, TASK_IDS[task]),
+            "comparisons": registered_comparisons(preset, rewards, TASK_IDS[task]),
+            "robustness": robustness_curves(preset, budget_rewards, by_severity, TASK_IDS[task]),
+        }
+        for task in preset.tasks
+    }
+    protocol = {task: parts for task, parts in protocol.items() if parts["cells"]}
     from_reports = {r["path"]: sum(s.get("from") == r["path"] for s in status.values()) for r in included}
     wall_s = sum(s.get("seconds", 0) for s in status.values())
     failed = {n: s for n, s in status.items() if s.get("status") in ("failed", "skipped")}
@@ -658,6 +580,12 @@ def write_results(
         *(
             f"- {n} finished stage(s) taken from `{path}` (an earlier run of this preset in another work dir)"
             for path, n in from_reports.items()
+        ),
+        *(
+            f"- run(s) taken whole from `{path}`: {', '.join(f'`{label}`' for label in sorted(labels))}"
+            + ("; their episodes " + RECONSTRUCTED if "episodes" not in report else "")
+            for report in included
+            if (labels := taken_from.get(path := report["path"]))
         ),
         f"- data: {preset.num_demos} scripted demos per task and training scene, {preset.height}x{preset.width} top "
         f"camera RGB-D; {preset.steps} training steps at batch {preset.batch_size} for every contender; "
@@ -816,6 +744,7 @@ def write_results(
                 "included_reports": [r["path"] for r in included],
                 "provenance": provenance,
                 "provenance_differences": provenance_notes,
+                "episodes": episodes_record(rewards, budget_rewards, by_severity),
             },
             indent=2,
         )

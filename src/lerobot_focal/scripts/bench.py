@@ -16,8 +16,8 @@ numbers mean nothing, `<work dir>/report`). Work files (datasets, checkpoints, e
 status.json) live in `--work-dir` (default `outputs/bench/<preset>`); started again with the same
 arguments it resumes from what is finished. It refuses to write into a report folder whose results.json
 holds finished stages that the work dir lacks (a committed report built elsewhere) unless told
-`--overwrite-report`; `--include-report <that report>` continues it instead: a run in a new work dir adds
-its stages to the earlier report's, which fill in what the new work dir lacks.
+`--overwrite-report`; `--include-report <that report>` continues it instead: the runs it finished are not
+run again, and its episodes, curves and costs join the new work dir's in one analysis.
 """
 
 import argparse
@@ -33,15 +33,10 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
 
 from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
+from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
-from lerobot_focal.bench.results import (  # noqa: E402
-    check_report_target,
-    load_included_reports,
-    merged_status,
-    pyplot,
-    write_results,
-)
+from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
 from lerobot_focal.bench.runner import Benchmark  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
@@ -138,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="REPORT",
-        help="a report (folder or results.json) of an earlier run of this preset in another work dir: its "
-        "finished stages count as finished and its results fill in what this work dir lacks (repeatable; "
-        "this work dir's own results win)",
+        help="a report (folder or results.json) of an earlier run of this preset in another work dir: the "
+        "runs it finished are not trained or evaluated again, and its results (every episode, curves, "
+        "costs, provenance) fill in what this work dir lacks (repeatable; this work dir's own runs win)",
     )
     parser.add_argument(
         "--allow-mixed-provenance",
@@ -178,6 +173,14 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     if not runs:
         parser.error("nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
     work = args.work_dir or Path("outputs/bench") / preset.name
+    included = load_included_reports(args.include_report, preset)
+    # The runs an included report finished are not run again: their results come from it.
+    continued = continued_runs(Benchmark(preset, runs, work), included)
+    runs = [run for run in runs if run.label not in continued]
+    if continued:
+        logger.info(
+            "%d run(s) taken whole from the included report(s): %s", len(continued), sorted(continued)
+        )
     if args.plan:
         bench = Benchmark(preset, runs, work)
         stages = bench.plan() + offline_stages(bench, work / "offline.json", work / "offline_shift.json")
@@ -188,7 +191,6 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     bench = Benchmark(preset, runs, work)
-    included = load_included_reports(args.include_report, preset)
     # Now, not after hours of stages.
     check_report_target(out, merged_status(bench.status, included), overwrite=args.overwrite_report)
     measurements_file = work / "measurements.json"

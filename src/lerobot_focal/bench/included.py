@@ -1,0 +1,268 @@
+"""Continuing a benchmark report from another work dir (`lerobot-focal-bench --include-report`).
+
+A committed report outlives its work dir. A new work dir continues it: the runs the report finished are
+neither trained nor evaluated again (`continued_runs`), and their results join the new report. For that
+the report keeps every evaluated episode, not only rates: results.json's "episodes"
+(`episodes_record`) holds each episode's highest reward per run, task and scene, in the three pools the
+analysis reads (all evaluated checkpoints, the budget checkpoint alone, each robustness severity). The
+protocol's cells, comparisons and robustness curves are then computed over the work dir's episodes and
+the report's together, exactly as if one work dir had run everything.
+
+A report written before it held episodes gives them back from its phase counts
+(`episodes_from_phase_counts`): the phases are nested (an episode that lifted the cube also touched it),
+so the number of episodes reaching each phase fixes how many episodes ended at each phase, and the
+analysis reads nothing but the phases an episode reached.
+
+One training of a run label only: a run with any stage in the work dir takes nothing from a report, and
+among reports the first that has a run gives all of it.
+"""
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+from lerobot_focal.bench.analysis import Rewards
+from lerobot_focal.bench.presets import BenchPreset, Run, train_scene_of
+from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import PHASES
+from lerobot_focal.errors import UserError
+
+# The stage kinds that roll a run out; a report that finished all of them for a run finished the run.
+ROLLOUT_STAGE_KINDS = ("train", "eval", "curve", "eval-severity")
+# Every stage kind named after the run it belongs to ("<kind>/<run label>/...").
+RUN_STAGE_KINDS = (*ROLLOUT_STAGE_KINDS, "offline", "offline-shift")
+RECONSTRUCTED = "reconstructed from the report's phase counts (nested phases: exact for every rate)"
+
+
+def curve_contender_of(results: dict) -> str:
+    """The contender whose curve a results.json holds under "rollout_curve" (reports written before the
+    field existed drew it from LeRobot's `act`)."""
+    return results.get("rollout_curve_contender", "act")
+
+
+def load_included_reports(paths: list[Path], preset: BenchPreset) -> list[dict]:
+    """The results.json of earlier runs of `preset` (each a report folder or its results.json), with their
+    path under "path", for a report that continues them from another work dir (`--include-report`)."""
+    included = []
+    for given in paths:
+        path = given / "results.json" if given.is_dir() else given
+        if not path.is_file():
+            raise UserError(
+                f"--include-report {given}: expected a report folder or its results.json; found none."
+            )
+        try:
+            results = json.loads(path.read_text())
+            found = results["preset"]
+        except (json.JSONDecodeError, KeyError, TypeError) as error:
+            raise UserError(
+                f"--include-report {path} is not a benchmark results.json ({error}); expected the JSON object "
+                "lerobot-focal-bench writes."
+            ) from error
+        if found != preset.name:
+            raise UserError(
+                f"--include-report {path} is a report of preset {found!r}; expected one of {preset.name!r} "
+                "(only the same demonstrations, budget and seeds can share a table)."
+            )
+        included.append({**results, "path": str(path)})
+    return included
+
+
+def merged_status(status: dict, included: list[dict]) -> dict:
+    """The work dir's stage status with the stages finished in `included` reports that it has not finished,
+    each marked with the report it comes from ("from"); earlier reports first, the work dir wins."""
+    merged = dict(status)
+    for report in included:
+        for name, stage in report.get("status", {}).items():
+            if stage.get("status") == "done" and merged.get(name, {}).get("status") != "done":
+                merged[name] = {**stage, "from": stage.get("from", report["path"])}
+    return merged
+
+
+def run_label_of(stage_name: str) -> str | None:
+    """The run a stage belongs to ("eval/focal_cvae~seed2000/transfer_cube/dim" -> "focal_cvae~seed2000"),
+    None for stages shared by runs (recordings, dataset views, measurements)."""
+    kind, _, rest = stage_name.partition("/")
+    return rest.partition("/")[0] if kind in RUN_STAGE_KINDS and rest else None
+
+
+def continued_runs(bench: Benchmark, included: list[dict]) -> set[str]:
+    """Labels of the runs of `bench` that an included report finished and the work dir has not started:
+    every rollout stage of the run that `bench` plans (its training and every evaluation) is done in one
+    report, and the work dir has neither a stage status nor a training folder of it. These runs are not
+    run again; their held-out scoring (offline stages) needs their checkpoints, so a report that lacks
+    it goes without."""
+    own = {label for name in bench.status if (label := run_label_of(name)) is not None}
+    own |= {run.label for run in bench.runs if bench.train_dir(run).exists()}
+    planned: dict[str, set[str]] = {}
+    for stage in bench.plan():
+        if stage.name.partition("/")[0] in ROLLOUT_STAGE_KINDS and (label := run_label_of(stage.name)):
+            planned.setdefault(label, set()).add(stage.name)
+    continued = set()
+    for label, names in planned.items():
+        if label in own:
+            continue
+        for report in included:
+            if names <= {n for n, s in report.get("status", {}).items() if s.get("status") == "done"}:
+                continued.add(label)
+                break
+    return continued
+
+
+def episodes_record(pooled: Rewards, budget: Rewards, by_severity: Mapping[float, Rewards]) -> dict:
+    """results.json's "episodes": every evaluated episode's highest reward, as lists of
+    {"run", "task", "scene", "max_rewards"}: over all evaluated checkpoints of each run ("checkpoints"),
+    its budget checkpoint alone ("budget") and at each robustness severity ("severity": {"0.5": [...]})."""
+
+    def rows(rewards: Rewards) -> list[dict]:
+        return [
+            {"run": label, "task": task, "scene": scene, "max_rewards": [float(r) for r in episodes]}
+            for (label, task, scene), episodes in sorted(rewards.items())
+        ]
+
+    return {
+        "checkpoints": rows(pooled),
+        "budget": rows(budget),
+        "severity": {f"{severity:g}": rows(rewards) for severity, rewards in sorted(by_severity.items())},
+    }
+
+
+def read_episodes(report: dict) -> dict:
+    """A report's "episodes" (`episodes_record`'s layout), rebuilt from its phase counts when it was
+    written before it held them (then marked "source": RECONSTRUCTED)."""
+    return report["episodes"] if "episodes" in report else episodes_from_phase_counts(report)
+
+
+def episodes_from_phase_counts(report: dict) -> dict:
+    """The "episodes" of a report that holds only phase counts: for each cell, as many episodes ending at
+    each phase as the counts imply, each with that phase's reward threshold as its highest reward.
+
+    "checkpoints" comes from the per-run phase rows; "budget" is the same for the cells where only the
+    budget checkpoint was evaluated (a run's secondary scenes) and, for a normal-trained run's normal
+    scene, the robustness curves' severity-0 point; "severity" their points between 0 and 1."""
+
+    def ending(task: str, reached: list[int], episodes: int) -> list[float]:
+        thresholds = [threshold for _, threshold in PHASES[task]]
+        counts = [episodes, *reached, 0]
+        rewards: list[float] = []
+        for level, threshold in enumerate([0, *thresholds]):
+            rewards += [float(threshold)] * (counts[level] - counts[level + 1])
+        return rewards
+
+    checkpoints, budget, severity = [], [], {}
+    for row in report.get("phase_success", []):
+        label = row["policy"]
+        for task, phases in row["tasks"].items():
+            if not phases:
+                continue
+            episodes = next(iter(phases.values()))["episodes"]
+            reached = [phases[name]["successes"] for name, _ in PHASES[task]]
+            entry = {
+                "run": label,
+                "task": task,
+                "scene": row["scene"],
+                "max_rewards": ending(task, reached, episodes),
+            }
+            checkpoints.append(entry)
+            if row["scene"] != train_scene_of(label):
+                budget.append(entry)
+    for task, parts in report.get("protocol", {}).items():
+        for curve in parts.get("robustness", []):
+            for point in curve["points"]:
+                scene = "normal" if point["severity"] == 0.0 else curve["scene"]
+                if point["severity"] == 1.0:
+                    continue  # the secondary cell itself, from the phase rows
+                phases = point["phases"]
+                first = next(iter(phases.values()))
+                for i, seed in enumerate(first["seeds"]):
+                    episodes = first["episodes_per_seed"][i]
+                    reached = [
+                        round(phases[name]["per_seed_percent"][i] * episodes / 100)
+                        for name, _ in PHASES[task]
+                    ]
+                    label = Run(task, "normal", curve["contender"], (), seed).label
+                    entry = {
+                        "run": label,
+                        "task": task,
+                        "scene": scene,
+                        "max_rewards": ending(task, reached, episodes),
+                    }
+                    target = (
+                        budget
+                        if point["severity"] == 0.0
+                        else severity.setdefault(f"{point['severity']:g}", [])
+                    )
+                    if not any((e["run"], e["task"], e["scene"]) == (label, task, scene) for e in target):
+                        target.append(entry)
+    return {"checkpoints": checkpoints, "budget": budget, "severity": severity, "source": RECONSTRUCTED}
+
+
+def _as_rewards(rows: list[dict], labels: set[str]) -> dict[tuple[str, str, str], list[float]]:
+    return {(r["run"], r["task"], r["scene"]): list(r["max_rewards"]) for r in rows if r["run"] in labels}
+
+
+def merge_included(
+    preset: BenchPreset,
+    included: list[dict],
+    own_runs: set[str],
+    *,
+    rows: list[dict],
+    rollout_curves: dict,
+    measurements: dict,
+    offline: dict,
+    offline_shift: dict,
+    episodes: tuple[dict, dict, dict[float, dict]],
+    provenance: dict,
+) -> dict[str, set[str]]:
+    """Fill in, in place, the runs the work dir does not have from the `included` reports: their phase
+    rows, rollout and held-out curves, costs (marked with the report they were measured in), episodes
+    (`episodes`: the work dir's (all checkpoints, budget, {severity: rewards}) pools), provenance (marked
+    "from") and, for focal_cvae's normal run, the attention episodes. A run (label) with any stage in the
+    work dir (`own_runs`) takes nothing from a report, so no table mixes two trainings of one label;
+    among reports, the first that has a run gives all of it. Returns each report path's runs taken."""
+
+    def per_task(held: dict) -> dict:  # results.json holds one task's curves unwrapped
+        return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
+
+    pooled, budget, by_severity = episodes
+    taken = set(own_runs)
+    taken_from: dict[str, set[str]] = {}
+    for report in included:
+        theirs = {r["policy"] for r in report.get("phase_success", [])}
+        curves = {curve_contender_of(report): report.get("rollout_curve") or {}}
+        curves.update(report.get("rollout_curve_compared", {}))
+        held = report.get("measurements", {})
+        held_offline, held_shift = (
+            per_task(report.get("offline", {})),
+            per_task(report.get("offline_shift", {})),
+        )
+        held_episodes = read_episodes(report)
+        theirs |= {p for p, c in curves.items() if c} | set(held.get("cost", {}))
+        theirs |= {label for by_label in (*held_offline.values(), *held_shift.values()) for label in by_label}
+        theirs |= {e["run"] for e in held_episodes["checkpoints"]}
+        new = theirs - taken
+        rows += [r for r in report.get("phase_success", []) if r["policy"] in new]
+        rollout_curves.update({p: c for p, c in curves.items() if c and p in new})
+        for mine, held_curves in ((offline, held_offline), (offline_shift, held_shift)):
+            for task, by_label in held_curves.items():
+                mine.setdefault(task, {}).update({k: v for k, v in by_label.items() if k in new})
+        for contender, cost in held.get("cost", {}).items():
+            if contender in new:
+                measurements["cost"][contender] = {
+                    **cost,
+                    "measured_in": cost.get("measured_in", report["path"]),
+                }
+        if "focal_cvae" in new:
+            measurements["attention"] += held.get("attention", [])
+        pooled.update(_as_rewards(held_episodes["checkpoints"], new))
+        budget.update(_as_rewards(held_episodes["budget"], new))
+        for severity, held_rows in held_episodes["severity"].items():
+            by_severity.setdefault(float(severity), {}).update(_as_rewards(held_rows, new))
+        for key, record in report.get("provenance", {}).items():
+            if key.partition("/")[0] in new and record is not None:
+                provenance[key] = {**record, "from": record.get("from", report["path"])}
+        taken |= new
+        if new:
+            taken_from[report["path"]] = new
+    rows.sort(key=lambda r: (r["policy"], SCENES.index(r["scene"])))
+    return taken_from
