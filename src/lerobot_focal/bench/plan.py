@@ -159,5 +159,7 @@ def _cost_table(stages: list[Stage], rates: dict, processes: int) -> list[str]:
 
 
 def read_statuses(paths: list[Path]) -> list[dict]:
-    """The status.json files that exist among `paths`."""
-    return [json.loads(p.read_text()) for p in paths if p.is_file()]
+    """The stage statuses of the files that exist among `paths`: a work dir's status.json, or a report's
+    results.json (its "status")."""
+    statuses = [json.loads(p.read_text()) for p in paths if p.is_file()]
+    return [s["status"] if isinstance(s.get("status"), dict) and "preset" in s else s for s in statuses]

@@ -175,7 +175,8 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     work = args.work_dir or Path("outputs/bench") / preset.name
     included = load_included_reports(args.include_report, preset)
     # The runs an included report finished are not run again: their results come from it.
-    continued = continued_runs(Benchmark(preset, runs, work), included)
+    every_run = Benchmark(preset, runs, work)
+    continued = continued_runs(every_run, included)
     runs = [run for run in runs if run.label not in continued]
     if continued:
         logger.info(
@@ -186,7 +187,12 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         stages = bench.plan() + offline_stages(bench, work / "offline.json", work / "offline_shift.json")
         if not args.skip_measurements:
             stages += measurement_stages(bench, work / "measurements.json")
-        rates = measured_rates(stages, read_statuses([work / "status.json", *args.timings]))
+        # Rates also from the stages of continued runs, as the included reports timed them.
+        timed = every_run.plan() + offline_stages(
+            every_run, work / "offline.json", work / "offline_shift.json"
+        )
+        statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
+        rates = measured_rates(timed, statuses)
         sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
