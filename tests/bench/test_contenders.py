@@ -1,21 +1,35 @@
-"""Contender flags parse into the configs lerobot-train builds, with equal budgets for every contender."""
+"""Contender flags parse into the configs lerobot-train builds, with equal budgets for every contender; the
+pilot contenders are read from benchmarks/pilot_contenders.yaml."""
+
+from pathlib import Path
 
 import draccus
 import lerobot.policies  # noqa: F401  (registers LeRobot's policy configs, as lerobot-train does)
 import pytest
+import yaml
 from lerobot.configs.train import TrainPipelineConfig
 
-from lerobot_focal.bench.contenders import CONTENDERS
-from lerobot_focal.bench.presets import CPU, GPU, SMOKE, get_preset
+from lerobot_focal.bench.contenders import (
+    CONTENDERS,
+    DEFAULT_PILOTS,
+    PHOTOMETRIC_TRANSFORMS,
+    PILOTS_ENV,
+    get_contender,
+    known_contenders,
+    pilot_contenders,
+)
+from lerobot_focal.bench.presets import CPU, GPU, PRESETS, SMOKE, get_preset
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _parse(flags: list[str]) -> TrainPipelineConfig:
     return draccus.parse(TrainPipelineConfig, args=["--dataset.repo_id=local/x", *flags])
 
 
-@pytest.mark.parametrize("name", list(CONTENDERS))
+@pytest.mark.parametrize("name", list(known_contenders()))
 def test_flags_build_the_intended_policy(name):
-    contender = CONTENDERS[name]
+    contender = get_contender(name)
     policy = _parse(contender.train_flags(CPU)).policy
     assert policy.type == contender.policy_type
     assert policy.dim_model == CPU.size.dim_model and policy.chunk_size == CPU.size.chunk_size
@@ -36,8 +50,8 @@ def test_flags_build_the_intended_policy(name):
 def test_photometric_augmentation_is_lerobots_default_less_the_warp():
     from lerobot.transforms.transforms import ImageTransformsConfig
 
-    jitter = _parse(CONTENDERS["focal_cvae_color_jitter"].train_flags(CPU)).dataset.image_transforms
-    photometric = _parse(CONTENDERS["act_photometric"].train_flags(CPU)).dataset.image_transforms
+    jitter = _parse(get_contender("focal_cvae_color_jitter").train_flags(CPU)).dataset.image_transforms
+    photometric = _parse(get_contender("act_photometric").train_flags(CPU)).dataset.image_transforms
     assert jitter.enable and photometric.enable
     assert jitter.tfs == ImageTransformsConfig().tfs and "affine" in jitter.tfs
     assert sorted(photometric.tfs) == ["brightness", "contrast", "hue", "saturation", "sharpness"]
@@ -45,6 +59,169 @@ def test_photometric_augmentation_is_lerobots_default_less_the_warp():
         default = jitter.tfs[name]
         assert (tf.weight, tf.type) == (default.weight, default.type)
         assert {k: tuple(v) for k, v in tf.kwargs.items()} == {k: tuple(v) for k, v in default.kwargs.items()}
+
+
+# The cpu preset's `lerobot-train` flags of three pilots, written out: the policy fields every contender
+# shares, then ACT's encoder depth or focal_cvae's fields, then each pilot's own flags.
+_SHARED_FLAGS = [
+    "--policy.push_to_hub=false",
+    "--policy.device=cpu",
+    "--policy.use_amp=true",
+    "--policy.pretrained_backbone_weights=null",
+    "--policy.dim_model=256",
+    "--policy.n_heads=8",
+    "--policy.dim_feedforward=1024",
+    "--policy.n_vae_encoder_layers=2",
+    "--policy.latent_dim=32",
+    "--policy.chunk_size=50",
+    "--policy.n_action_steps=50",
+    "--policy.optimizer_lr=0.0001",
+    "--policy.optimizer_lr_backbone=0.0001",
+    "--policy.vision_backbone=resnet18",
+]
+_FOCAL_FLAGS = [
+    "--policy.depth_backbone=resnet18",
+    "--policy.use_depth=true",
+    "--policy.use_mfa=true",
+    "--policy.use_saliency=true",
+    "--policy.n_encoder_layers_without_mfa=2",
+    "--policy.mfa_dim_feedforward=512",
+    "--policy.encoder_dim_feedforward=512",
+    "--policy.depth_downsample=2",
+    "--policy.depth_backbone_stages=3",
+]
+_PHOTOMETRIC_FLAG = (
+    '--dataset.image_transforms.tfs={"brightness": {"weight": 1.0, "type": "ColorJitter", "kwargs": '
+    '{"brightness": [0.8, 1.2]}}, "contrast": {"weight": 1.0, "type": "ColorJitter", "kwargs": {"contrast": '
+    '[0.8, 1.2]}}, "saturation": {"weight": 1.0, "type": "ColorJitter", "kwargs": {"saturation": [0.5, 1.5]}}, '
+    '"hue": {"weight": 1.0, "type": "ColorJitter", "kwargs": {"hue": [-0.05, 0.05]}}, "sharpness": {"weight": '
+    '1.0, "type": "SharpnessJitter", "kwargs": {"sharpness": [0.5, 1.5]}}}'
+)
+EXPECTED_PILOT_FLAGS = {
+    "focal_cvae_photometric": [
+        "--policy.type=focal_cvae",
+        *_SHARED_FLAGS,
+        *_FOCAL_FLAGS,
+        "--policy.reconstruction_loss=l1",
+        "--policy.saliency_sites=[vae_encoder,encoder,decoder_self]",
+        "--dataset.image_transforms.enable=true",
+        _PHOTOMETRIC_FLAG,
+    ],
+    "act_seed2": ["--policy.type=act", *_SHARED_FLAGS, "--policy.n_encoder_layers=2", "--seed=2000"],
+    "focal_cvae_paper": [
+        "--policy.type=focal_cvae",
+        *_SHARED_FLAGS,
+        *_FOCAL_FLAGS,
+        "--policy.reconstruction_loss=mse",
+        "--policy.saliency_sites=[vae_encoder,encoder,decoder_self,decoder_cross]",
+    ],
+}
+
+
+@pytest.mark.parametrize("name", list(EXPECTED_PILOT_FLAGS))
+def test_pilot_flags_are_written_out(name):
+    assert get_contender(name).train_flags(CPU) == EXPECTED_PILOT_FLAGS[name]
+
+
+def test_pilot_fields_read_from_the_file():
+    pilots = pilot_contenders()
+    assert pilots["focal_cvae_photometric"].rivals == ("act_photometric", "act")
+    assert pilots["focal_cvae_photometric"].extra_flags[1] == PHOTOMETRIC_TRANSFORMS
+    assert (pilots["focal_cvae_seed2"].replicates, pilots["focal_cvae_seed2"].rivals) == (
+        "focal_cvae",
+        ("act_seed2",),
+    )
+    assert pilots["focal_cvae_dense"].use_saliency is False
+    assert pilots["focal_cvae_dense_vae"].overrides == {"saliency_sites": ("encoder", "decoder_self")}
+    assert pilots["act_color_jitter"].view == "rgb" and pilots["act_color_jitter"].policy_type == "act"
+
+
+def test_no_library_contender_is_a_pilot():
+    names = yaml.safe_load(DEFAULT_PILOTS.read_text())
+    assert DEFAULT_PILOTS == REPO / "benchmarks/pilot_contenders.yaml"
+    assert names and not set(names) & set(CONTENDERS)
+    assert list(known_contenders()) == [*CONTENDERS, *names]
+
+
+def test_presets_train_library_contenders_and_cpu_pilot_resolves_its_pilots():
+    for preset in PRESETS.values():
+        if preset.name != "cpu_pilot":
+            assert set(preset.contenders) <= set(CONTENDERS), preset.name
+    pilot = get_preset("cpu_pilot")
+    assert {get_contender(name).name for name in pilot.contenders} == set(pilot.contenders)
+    assert set(pilot.contenders) - set(CONTENDERS) <= set(pilot_contenders())
+
+
+def test_an_unknown_contender_lists_the_library_and_the_pilots():
+    with pytest.raises(
+        ValueError, match=r"Unknown contender 'nope'\. Library contenders: \['act', .*'focal_cvae'\]; "
+    ) as error:
+        get_contender("nope")
+    assert f"the pilot contenders of {DEFAULT_PILOTS}: ['focal_cvae_paper'," in str(error.value)
+    assert "act_seed2" in str(error.value)
+
+
+def test_without_the_pilot_file_only_library_contenders_exist(tmp_path, monkeypatch):
+    monkeypatch.setenv(PILOTS_ENV, str(tmp_path / "absent.yaml"))
+    assert get_contender("act") is CONTENDERS["act"]
+    assert known_contenders() == CONTENDERS
+    with pytest.raises(
+        ValueError, match=r"'act_seed2'\. Library contenders: .*no pilot file \(.*absent\.yaml does not"
+    ):
+        get_contender("act_seed2")
+
+
+def test_the_environment_variable_names_another_pilot_file(tmp_path, monkeypatch):
+    path = tmp_path / "pilots.yaml"
+    path.write_text(
+        "act_photometric_seed2:\n"
+        "  paper_row: ACT, photometric, seed 2000\n  policy_type: act\n  view: rgb\n"
+        "  extra_flags: [augmentation, photometric, --seed=2000]\n  replicates: act\n"
+    )
+    monkeypatch.setenv(PILOTS_ENV, str(path))
+    pilot = get_contender("act_photometric_seed2")
+    assert pilot.extra_flags == (
+        "--dataset.image_transforms.enable=true",
+        PHOTOMETRIC_TRANSFORMS,
+        "--seed=2000",
+    )
+    assert (pilot.use_depth, pilot.overrides, pilot.rivals) == (True, {}, ())
+    assert list(known_contenders()) == [*CONTENDERS, "act_photometric_seed2"]
+    with pytest.raises(
+        ValueError, match="the pilot contenders of .*pilots.yaml: \\['act_photometric_seed2'\\]"
+    ):
+        get_contender("act_seed2")
+
+
+@pytest.mark.parametrize(
+    ("entry", "match"),
+    [
+        ("act: {paper_row: x, policy_type: act, view: rgb}", "'act' .*the name is a library contender's"),
+        ("p: {paper_row: x, policy_type: act}", "its fields must be among .* and include .*'view'"),
+        (
+            "p: {paper_row: x, policy_type: act, view: rgb, seed: 2}",
+            "its fields must be among .*Got .*'seed'",
+        ),
+        (
+            "p: {paper_row: x, policy_type: diffusion, view: rgb}",
+            "`policy_type` must be one of .*'diffusion'",
+        ),
+        ("p: {paper_row: x, policy_type: act, view: depth}", "`view` must be one of .*Got 'depth'"),
+        ("p: {paper_row: x, policy_type: act, view: rgb, use_mfa: 1}", "`use_mfa` must be true or false"),
+        (
+            "p: {paper_row: x, policy_type: act, view: rgb, extra_flags: [jitter]}",
+            "`--flag` or one of .*'jitter'",
+        ),
+        ("p: {paper_row: x, policy_type: act, view: rgb, rivals: [ghost]}", "must name contenders.*'ghost'"),
+        ("p: {paper_row: x, policy_type: act, view: rgb, overrides: [a]}", "`overrides` must map"),
+        ("- p", "must map contender names to their fields. Got list"),
+    ],
+)
+def test_malformed_pilot_entries_are_refused(tmp_path, entry, match):
+    path = tmp_path / "pilots.yaml"
+    path.write_text(entry + "\n")
+    with pytest.raises(ValueError, match=match):
+        pilot_contenders(path)
 
 
 def test_runs_of_the_cpu_preset_are_campaign_one():
@@ -90,18 +267,15 @@ def test_selection_and_errors():
 
 def test_cpu_policy_yaml_equals_the_cpu_preset():
     """configs/policy/focal_cvae_cpu.yaml and the cpu preset's focal_cvae are one configuration."""
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[2]
     train = draccus.parse(
         TrainPipelineConfig,
-        args=["--dataset.repo_id=local/x", f"--config_path={root / 'configs/policy/focal_cvae_cpu.yaml'}"],
+        args=["--dataset.repo_id=local/x", f"--config_path={REPO / 'configs/policy/focal_cvae_cpu.yaml'}"],
     )
     from_yaml = train.policy
     # The training run too: budget, batch and checkpoint spacing.
     assert (train.steps, train.batch_size) == (CPU.steps, CPU.batch_size)
     assert train.save_freq == CPU.steps // CPU.curve_points
-    from_bench = _parse(CONTENDERS["focal_cvae"].train_flags(CPU)).policy
+    from_bench = _parse(get_contender("focal_cvae").train_flags(CPU)).policy
     # use_depth: the bench states it for its ablation rows; the YAML leaves it automatic (RGB-only works).
     ignored = {"pretrained_path", "repo_id", "tags", "license", "private", "use_depth"}
     differ = {

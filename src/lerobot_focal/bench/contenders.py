@@ -12,17 +12,10 @@
 | `baseline_depth` | baseline + depth   | `focal_cvae`, depth, no MFA, no saliency     | RGB-D                     |
 | `focal_cvae`     | Focal-CVAE (ours)  | `focal_cvae`, everything on                  | RGB-D                     |
 
-Variants of `focal_cvae` for choosing its settings with the held-out signal (same everything else):
-`focal_cvae_paper` (MSE, saliency in all four attentions: the paper read literally),
-`focal_cvae_all_sites` (the preset's loss, saliency in all four), `focal_cvae_dense` (the preset's loss,
-no saliency anywhere), `focal_cvae_dense_vae` (the preset's saliency sites less the CVAE encoder),
-`focal_cvae_mse` (MSE, the preset's saliency sites), `focal_cvae_modality_dropout` (the preset's settings
-plus modality dropout 0.2) and `focal_cvae_color_jitter` (LeRobot's `--dataset.image_transforms.enable=true`:
-up to three of brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees and
-+-5% shift, on colour frames only, so the warp also moves RGB against depth; `act_color_jitter` is ACT with
-the same augmentation; `focal_cvae_photometric` and `act_photometric` use the same transforms less the
-affine warp). `act_seed2` and `focal_cvae_seed2` are `act` and `focal_cvae` with
-another training seed.
+The presets train these (`cpu_pilot` pilots too). Pilot variants (settings of `focal_cvae` chosen with
+the held-out signal, augmentations, second training seeds) are data, read by name after this table:
+`benchmarks/pilot_contenders.yaml` of the checkout, or the file `$LEROBOT_FOCAL_PILOTS` names (a wheel
+install has none).
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
@@ -31,16 +24,20 @@ video under the depth key, the env renders it the same way (`--env.depth_as_rgb=
 normalises it with the dataset's mean/std like any camera.
 """
 
+import functools
 import json
-from dataclasses import dataclass, field
-from typing import Literal
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Literal, get_args
 
+import yaml
 from lerobot.transforms.transforms import ImageTransformsConfig
 
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
-ALL_SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
+PolicyType = Literal["act", "act_trainable_norm", "focal_cvae"]
 AUGMENTATION = "--dataset.image_transforms.enable=true"
 # LeRobot's default augmentation less its geometric warp: the colour frame stays aligned with the
 # (never augmented) depth map and with the actions. draccus takes the transform dict as JSON.
@@ -57,7 +54,7 @@ PHOTOMETRIC_TRANSFORMS = "--dataset.image_transforms.tfs=" + json.dumps(
 class Contender:
     name: str
     paper_row: str
-    policy_type: Literal["act", "act_trainable_norm", "focal_cvae"]
+    policy_type: PolicyType
     view: DatasetView
     # focal_cvae switches (ignored for ACT).
     use_depth: bool = True
@@ -167,140 +164,129 @@ CONTENDERS = {
             "rgbd",
             rivals=("act_trainable_norm", "act_depth_trainable_norm", "act", "act_depth"),
         ),
-        Contender(
-            "focal_cvae_paper",
-            "Focal-CVAE, paper settings",
-            "focal_cvae",
-            "rgbd",
-            overrides={"reconstruction_loss": "mse", "saliency_sites": ALL_SALIENCY_SITES},
-        ),
-        Contender(
-            "focal_cvae_all_sites",
-            "Focal-CVAE, saliency everywhere",
-            "focal_cvae",
-            "rgbd",
-            overrides={"saliency_sites": ALL_SALIENCY_SITES},
-        ),
-        Contender(
-            "focal_cvae_dense", "Focal-CVAE, dense attention", "focal_cvae", "rgbd", use_saliency=False
-        ),
-        # Saliency where the policy acts (SCS encoder, decoder self-attention) but not in the training-only
-        # CVAE encoder: 500-step diagnostic of 2026-12-15 (docs/benchmarks/log.md), held-out L1 0.153
-        # against 0.172.
-        Contender(
-            "focal_cvae_dense_vae",
-            "Focal-CVAE, dense CVAE encoder",
-            "focal_cvae",
-            "rgbd",
-            overrides={"saliency_sites": ("encoder", "decoder_self")},
-        ),
-        Contender(
-            "focal_cvae_mse",
-            "Focal-CVAE, MSE loss",
-            "focal_cvae",
-            "rgbd",
-            overrides={"reconstruction_loss": "mse"},
-        ),
-        Contender(
-            "focal_cvae_modality_dropout",
-            "Focal-CVAE, modality dropout 0.2",
-            "focal_cvae",
-            "rgbd",
-            overrides={"modality_dropout": 0.2},
-        ),
-        # The cpu preset's earlier depth path: full-resolution depth through all four ResNet stages (as
-        # many tokens as RGB too, at the RGB trunk's cost).
-        Contender(
-            "focal_cvae_depth_full",
-            "Focal-CVAE, full-resolution 4-stage depth trunk",
-            "focal_cvae",
-            "rgbd",
-            overrides={"depth_downsample": 1, "depth_backbone_stages": 4},
-        ),
-        # The trunks' normalisation without pretrained weights (`backbone_norm`, default batch norm):
-        # group norm (the default until 2026-12-15, e2f489e), and the frozen batch norm that LeRobot's ACT
-        # keeps, which with random statistics is the identity (no normalisation at all).
-        Contender(
-            "focal_cvae_group_norm",
-            "Focal-CVAE, group-norm trunks",
-            "focal_cvae",
-            "rgbd",
-            overrides={"backbone_norm": "group_norm"},
-        ),
-        Contender(
-            "focal_cvae_no_norm",
-            "Focal-CVAE, unnormalised trunks (ACT's)",
-            "focal_cvae",
-            "rgbd",
-            overrides={"backbone_norm": "frozen_batch_norm"},
-        ),
-        # LeRobot's image augmentation (colour jitter, sharpness, a small affine warp) skips depth maps.
-        Contender(
-            "focal_cvae_color_jitter",
-            "Focal-CVAE, LeRobot's image augmentation on RGB",
-            "focal_cvae",
-            "rgbd",
-            extra_flags=(AUGMENTATION,),
-            rivals=("act_color_jitter", "act"),
-        ),
-        # The same augmentation for ACT, so that a robustness comparison does not credit the policy with
-        # what the augmentation does.
-        Contender(
-            "act_color_jitter",
-            "ACT, LeRobot's image augmentation on RGB",
-            "act",
-            "rgb",
-            extra_flags=(AUGMENTATION,),
-        ),
-        Contender(
-            "focal_cvae_photometric",
-            "Focal-CVAE, photometric augmentation on RGB",
-            "focal_cvae",
-            "rgbd",
-            extra_flags=(AUGMENTATION, PHOTOMETRIC_TRANSFORMS),
-            rivals=("act_photometric", "act"),
-        ),
-        Contender(
-            "act_photometric",
-            "ACT, photometric augmentation on RGB",
-            "act",
-            "rgb",
-            extra_flags=(AUGMENTATION, PHOTOMETRIC_TRANSFORMS),
-        ),
-        # Second training seed of the two headline runs (`lerobot-train --seed`, which sets the initial
-        # weights and the batch order; the runner's default is 1000): the seed-to-seed spread of the
-        # held-out curve, against which a ratio between one run of each policy is read.
-        Contender(
-            "act_seed2",
-            "ACT, training seed 2000",
-            "act",
-            "rgb",
-            extra_flags=("--seed=2000",),
-            replicates="act",
-        ),
-        Contender(
-            "focal_cvae_seed2",
-            "Focal-CVAE (ours), training seed 2000",
-            "focal_cvae",
-            "rgbd",
-            extra_flags=("--seed=2000",),
-            replicates="focal_cvae",
-            rivals=("act_seed2",),
-        ),
     )
 }
+
+
+# The pilot file: this environment variable names one, else the checkout's (the package runs from
+# `<repo>/src` in an editable install; in a wheel install the default path does not exist).
+PILOTS_ENV = "LEROBOT_FOCAL_PILOTS"
+DEFAULT_PILOTS = Path(__file__).resolve().parents[3] / "benchmarks" / "pilot_contenders.yaml"
+# `extra_flags` tokens of the pilot file and the `lerobot-train` flags they stand for.
+FLAG_TOKENS = {"augmentation": AUGMENTATION, "photometric": PHOTOMETRIC_TRANSFORMS}
+_REQUIRED = ("paper_row", "policy_type", "view")
+_SWITCHES = ("use_depth", "use_mfa", "use_saliency")
+
+
+def pilots_path() -> Path:
+    """The pilot file: `$LEROBOT_FOCAL_PILOTS` if set, else `<repo>/benchmarks/pilot_contenders.yaml`."""
+    return Path(os.environ.get(PILOTS_ENV) or DEFAULT_PILOTS)
+
+
+def pilot_contenders(path: Path | None = None) -> dict[str, Contender]:
+    """The contenders of the pilot file (`pilots_path()` unless given), by name; {} if it does not exist.
+
+    Raises:
+        ValueError: an entry is not a contender (a missing or unknown field, a bad value, a library
+            contender's name, replicates or rivals that name no contender).
+    """
+    path = pilots_path() if path is None else path
+    if not path.is_file():
+        return {}
+    return dict(_read_pilots(path.resolve(), path.stat().st_mtime_ns))
+
+
+# The runner and the reports look contenders up once per run and label: the file is parsed once per
+# version (its modification time is part of the key, so an edited file is read again).
+@functools.lru_cache(maxsize=8)
+def _read_pilots(path: Path, mtime_ns: int) -> dict[str, Contender]:
+    # libyaml's loader when PyYAML has it: the pure-Python one is a few hundred times slower.
+    entries = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader)) or {}
+    if not isinstance(entries, dict):
+        raise ValueError(f"{path} must map contender names to their fields. Got {type(entries).__name__}.")
+    pilots = {name: _pilot(name, entry, path) for name, entry in entries.items()}
+    known = {**CONTENDERS, **pilots}
+    for pilot in pilots.values():
+        unknown = [n for n in (pilot.replicates, *pilot.rivals) if n is not None and n not in known]
+        if unknown:
+            raise ValueError(
+                f"Pilot contender {pilot.name!r} in {path}: `replicates` and `rivals` must name contenders. "
+                f"Got unknown {unknown}."
+            )
+    return pilots
+
+
+def _pilot(name: str, entry: object, path: Path) -> Contender:
+    """One entry of the pilot file as a Contender: lists as tuples, flag tokens expanded."""
+    where = f"Pilot contender {name!r} in {path}"
+    if name in CONTENDERS:
+        raise ValueError(f"{where}: the name is a library contender's; a pilot needs a name of its own.")
+    if not isinstance(entry, dict):
+        raise ValueError(f"{where} must be a mapping of Contender fields. Got {entry!r}.")
+    valid = [f.name for f in fields(Contender) if f.name != "name"]
+    unknown = sorted(set(entry) - set(valid))
+    missing = [f for f in _REQUIRED if f not in entry]
+    if unknown or missing:
+        raise ValueError(
+            f"{where}: its fields must be among {valid} and include {list(_REQUIRED)}. Got {sorted(entry)}."
+        )
+    for key, allowed in (("policy_type", get_args(PolicyType)), ("view", get_args(DatasetView))):
+        if entry[key] not in allowed:
+            raise ValueError(f"{where}: `{key}` must be one of {list(allowed)}. Got {entry[key]!r}.")
+    for key in _SWITCHES:
+        if not isinstance(entry.get(key, True), bool):
+            raise ValueError(f"{where}: `{key}` must be true or false. Got {entry[key]!r}.")
+    overrides = entry.get("overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{where}: `overrides` must map config fields to values. Got {overrides!r}.")
+    return Contender(
+        name=name,
+        **{
+            **entry,
+            "overrides": {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()},
+            "extra_flags": tuple(_expand_flag(flag, where) for flag in entry.get("extra_flags") or ()),
+            "rivals": tuple(entry.get("rivals") or ()),
+        },
+    )
+
+
+def _expand_flag(flag: object, where: str) -> str:
+    """A `--flag` as it is, a token of FLAG_TOKENS as the flag it stands for."""
+    if not isinstance(flag, str) or not (flag.startswith("--") or flag in FLAG_TOKENS):
+        raise ValueError(
+            f"{where}: each of `extra_flags` must be a `--flag` or one of {list(FLAG_TOKENS)}. Got {flag!r}."
+        )
+    return FLAG_TOKENS.get(flag, flag)
+
+
+def known_contenders() -> dict[str, Contender]:
+    """The library's contenders, then the pilot file's."""
+    return {**CONTENDERS, **pilot_contenders()}
 
 
 def replicated_contender(label: str) -> str:
     """The run label with its contender replaced by the one it replicates ("focal_cvae_seed2@dim" ->
     "focal_cvae@dim"); labels of other contenders, known or not, are returned as they are."""
-    contender = CONTENDERS.get(contender_of(label))
+    contender = known_contenders().get(contender_of(label))
     if contender is None or contender.replicates is None:
         return label
     return same_demos_label(contender.replicates, label)
 
 
 def get_contender(name: str) -> Contender:
-    if name not in CONTENDERS:
-        raise ValueError(f"Unknown contender {name!r}. Valid choices: {list(CONTENDERS)}.")
-    return CONTENDERS[name]
+    """The contender `name`: the library's (`CONTENDERS`) if it is one, else the pilot file's.
+
+    Raises:
+        ValueError: neither has it; the message lists both, or says that there is no pilot file.
+    """
+    if name in CONTENDERS:
+        return CONTENDERS[name]
+    pilots = pilot_contenders()
+    if name in pilots:
+        return pilots[name]
+    path = pilots_path()
+    if path.is_file():
+        pilot_names = f"the pilot contenders of {path}: {list(pilots)}"
+    else:
+        pilot_names = f"no pilot file ({path} does not exist; {PILOTS_ENV} may name one)"
+    raise ValueError(f"Unknown contender {name!r}. Library contenders: {list(CONTENDERS)}; {pilot_names}.")

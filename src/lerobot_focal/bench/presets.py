@@ -96,7 +96,7 @@ class ModelSize:
     depth_backbone_stages: int = 4
     backbone: str = "resnet18"
     # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
-    # MSE, saliency in every attention; variants in bench/contenders.py override them).
+    # MSE, saliency in every attention; pilot variants in benchmarks/pilot_contenders.yaml override them).
     reconstruction_loss: str = "mse"
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 

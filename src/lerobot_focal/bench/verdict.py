@@ -7,7 +7,7 @@ task's phases as `PhaseRate` dicts: successes, episodes, percent, 95% Wilson int
 
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
+from lerobot_focal.bench.contenders import known_contenders, replicated_contender
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
 from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate, phase_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
@@ -20,7 +20,7 @@ def curve_policies(preset: BenchPreset) -> list[str]:
     """The policies with a rollout curve: the curve contender, the compared contenders, then the
     contenders that replicate one of those with another training seed."""
     policies = [preset.rollout_curve_contender, *preset.rollout_curve_compared]
-    return policies + [name for name, c in CONTENDERS.items() if c.replicates in policies]
+    return policies + [name for name, c in known_contenders().items() if c.replicates in policies]
 
 
 def read_rollout_curves(work: Path, preset: BenchPreset) -> dict[str, dict[str, list[dict]]]:
@@ -49,7 +49,7 @@ def read_rollout_curves(work: Path, preset: BenchPreset) -> dict[str, dict[str, 
 def curve_rival(policy: str, curves: dict[str, dict], preset: BenchPreset) -> str:
     """Whose curve `policy`'s rollouts are tested against: the first of its rivals (`Contender.rivals`)
     that has a curve (a second-seed focal_cvae against the second-seed ACT), else the curve contender."""
-    contender = CONTENDERS.get(policy)
+    contender = known_contenders().get(policy)
     rivals = contender.rivals if contender is not None else ()
     return next((r for r in rivals if r in curves), preset.rollout_curve_contender)
 
@@ -210,8 +210,9 @@ def compare_cells(rows: list[dict], contender: str, rivals: tuple[str, ...]) -> 
 
 
 def rival_pairings() -> dict[str, tuple[str, ...]]:
-    """Contender -> the rivals it names (`Contender.rivals`), for every contender that names some."""
-    return {name: c.rivals for name, c in CONTENDERS.items() if c.rivals}
+    """Contender -> the rivals it names (`Contender.rivals`), for every library or pilot contender that names
+    some."""
+    return {name: c.rivals for name, c in known_contenders().items() if c.rivals}
 
 
 def compare_with_rivals(rows: list[dict]) -> list[dict]:

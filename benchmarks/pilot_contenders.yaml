@@ -1,0 +1,138 @@
+# The benchmark's pilot contenders: variants run to choose focal_cvae's settings with the held-out signal
+# (the cpu_pilot preset), to check an augmentation against ACT given the same one, and second training
+# seeds. The library's contenders (`CONTENDERS` in src/lerobot_focal/bench/contenders.py) are the ones the
+# README's tables and the other presets use; `get_contender(name)` looks there first, then here. The
+# environment variable LEROBOT_FOCAL_PILOTS names another file instead of this one.
+#
+# One entry per contender, keyed by its name, with the fields of `Contender`:
+#   paper_row, policy_type (act | act_trainable_norm | focal_cvae), view (rgbd | rgb | depth_rgb): required
+#   use_depth, use_mfa, use_saliency: focal_cvae switches, default true (ignored for ACT)
+#   overrides: focal_cvae settings that differ from the preset's (`ModelSize`), field name -> value
+#   extra_flags: further `lerobot-train` flags, each written out (`--seed=2000`) or a named token:
+#     augmentation -> --dataset.image_transforms.enable=true (LeRobot's image augmentation: up to three of
+#                     brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees
+#                     and +-5% shift, on colour frames only, so the warp also moves RGB against depth)
+#     photometric  -> --dataset.image_transforms.tfs=<LeRobot's default transforms less the affine warp>:
+#                     the colour frame stays aligned with the (never augmented) depth map and the actions
+#   replicates: the contender this one repeats with another training seed (results pool their curves)
+#   rivals: the contenders its rollouts are compared with, cell by cell (Fisher test in results.md)
+
+# Variants of focal_cvae, the same everything else.
+focal_cvae_paper:  # the paper read literally
+  paper_row: Focal-CVAE, paper settings
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    reconstruction_loss: mse
+    saliency_sites: [vae_encoder, encoder, decoder_self, decoder_cross]
+
+focal_cvae_all_sites:  # the preset's loss, saliency in all four attentions
+  paper_row: Focal-CVAE, saliency everywhere
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    saliency_sites: [vae_encoder, encoder, decoder_self, decoder_cross]
+
+focal_cvae_dense:  # the preset's loss, no saliency anywhere
+  paper_row: Focal-CVAE, dense attention
+  policy_type: focal_cvae
+  view: rgbd
+  use_saliency: false
+
+# Saliency where the policy acts (SCS encoder, decoder self-attention) but not in the training-only CVAE
+# encoder (its held-out error against the preset's: docs/benchmarks/log.md).
+focal_cvae_dense_vae:
+  paper_row: Focal-CVAE, dense CVAE encoder
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    saliency_sites: [encoder, decoder_self]
+
+focal_cvae_mse:  # MSE, the preset's saliency sites
+  paper_row: Focal-CVAE, MSE loss
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    reconstruction_loss: mse
+
+focal_cvae_modality_dropout:  # the preset's settings plus modality dropout 0.2
+  paper_row: Focal-CVAE, modality dropout 0.2
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    modality_dropout: 0.2
+
+# Full-resolution depth through all four ResNet stages: as many depth tokens as RGB ones, at the RGB
+# trunk's cost.
+focal_cvae_depth_full:
+  paper_row: Focal-CVAE, full-resolution 4-stage depth trunk
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    depth_downsample: 1
+    depth_backbone_stages: 4
+
+# The trunks' normalisation without pretrained weights (`backbone_norm`, default batch norm): group norm,
+# and the frozen batch norm that LeRobot's ACT keeps, which with random statistics is the identity (no
+# normalisation at all).
+focal_cvae_group_norm:
+  paper_row: Focal-CVAE, group-norm trunks
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    backbone_norm: group_norm
+
+focal_cvae_no_norm:
+  paper_row: Focal-CVAE, unnormalised trunks (ACT's)
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    backbone_norm: frozen_batch_norm
+
+# LeRobot's image augmentation on the colour frames (depth maps are never augmented), and the same
+# augmentation for ACT, so that a robustness comparison does not credit the policy with what the
+# augmentation does.
+focal_cvae_color_jitter:
+  paper_row: Focal-CVAE, LeRobot's image augmentation on RGB
+  policy_type: focal_cvae
+  view: rgbd
+  extra_flags: [augmentation]
+  rivals: [act_color_jitter, act]
+
+act_color_jitter:
+  paper_row: ACT, LeRobot's image augmentation on RGB
+  policy_type: act
+  view: rgb
+  extra_flags: [augmentation]
+
+# The same augmentation less its affine warp.
+focal_cvae_photometric:
+  paper_row: Focal-CVAE, photometric augmentation on RGB
+  policy_type: focal_cvae
+  view: rgbd
+  extra_flags: [augmentation, photometric]
+  rivals: [act_photometric, act]
+
+act_photometric:
+  paper_row: ACT, photometric augmentation on RGB
+  policy_type: act
+  view: rgb
+  extra_flags: [augmentation, photometric]
+
+# A second training seed of the two headline runs (`lerobot-train --seed` sets the initial weights and the
+# batch order; a run whose label names no seed trains with 1000): the seed-to-seed spread of the held-out
+# curve, against which a ratio between one run of each policy is read.
+act_seed2:
+  paper_row: ACT, training seed 2000
+  policy_type: act
+  view: rgb
+  extra_flags: [--seed=2000]
+  replicates: act
+
+focal_cvae_seed2:
+  paper_row: Focal-CVAE (ours), training seed 2000
+  policy_type: focal_cvae
+  view: rgbd
+  extra_flags: [--seed=2000]
+  replicates: focal_cvae
+  rivals: [act_seed2]
