@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, robustness_curves
-from lerobot_focal.bench.contenders import CONTENDERS, replicated_contender
+from lerobot_focal.bench.contenders import get_contender, replicated_contender
 from lerobot_focal.bench.included import (
     RECONSTRUCTED,
     curve_contender_of,
@@ -73,7 +73,7 @@ def efficiency_table(costs: dict[str, dict]) -> str:
         ratio_f = f"{c['gflops'] / ref['gflops']:.2f}x" if ref else "-"
         ratio_l = f"{c['latency_ms'] / ref['latency_ms']:.2f}x" if ref else "-"
         lines.append(
-            f"| {name} | {CONTENDERS[name].paper_row} | {c['params_m']:.1f} | {c['gflops']:.2f} | "
+            f"| {name} | {get_contender(name).paper_row} | {c['params_m']:.1f} | {c['gflops']:.2f} | "
             f"{c['latency_ms']:.0f} | {c['train_step_s']:.2f} | {ratio_f} | {ratio_l} |"
         )
     elsewhere = {name: c["measured_in"] for name, c in costs.items() if c.get("measured_in")}
@@ -381,7 +381,7 @@ def rollout_curve_section(
         rival = curve_rival(other, curves, preset)
         against = f"; Fisher p against `{rival}`" if rival in curves else f" (`{rival}` has no curve here)"
         md += [
-            f"`{other}` ({CONTENDERS[other].paper_row}) trained on the same demos, its checkpoints at "
+            f"`{other}` ({get_contender(other).paper_row}) trained on the same demos, its checkpoints at "
             f"the same steps up to the budget, the same episodes{against}:",
             "",
             rollout_curve_table(points, preset, other, against=curves.get(rival), against_label=rival),

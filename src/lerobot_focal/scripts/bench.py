@@ -32,7 +32,7 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 
 quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
 
-from lerobot_focal.bench.contenders import CONTENDERS  # noqa: E402
+from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenes", nargs="+", default=None, help=f"evaluation scenes, subset of {list(SCENES)}"
     )
-    parser.add_argument("--contenders", nargs="+", default=None, help=f"subset of {list(CONTENDERS)}")
+    parser.add_argument("--contenders", nargs="+", default=None, help=f"subset of {list(known_contenders())}")
     parser.add_argument(
         "--output",
         type=Path,
@@ -168,7 +168,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     preset = get_preset(args.preset)
     tasks = _tasks(parser, args.tasks)
     scenes = _subset(parser, "--scenes", args.scenes, SCENES)
-    contenders = _subset(parser, "--contenders", args.contenders, tuple(CONTENDERS))
+    contenders = _subset(parser, "--contenders", args.contenders, tuple(known_contenders()))
     runs = preset.runs(tasks=tasks, contenders=contenders, scenes=scenes)
     if not runs:
         parser.error("nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
