@@ -238,7 +238,7 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
         "act": (3, 4),
         "act_depth": (1, 4),
     }
-    offline = results["offline"]
+    offline = results["offline"][TRANSFER_CUBE]
     assert offline["act"]["action_l1"] == [0.2, 0.1] and offline["act_depth"]["action_l1"] == [0.25, 0.125]
     assert offline["focal_cvae"]["action_l1"] == [0.1, 0.05]  # the new work dir's curve, not the report's
     assert results["measurements"]["cost"]["act"] == {**cost, "measured_in": report_json}

@@ -14,6 +14,8 @@ import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_focal.constants import TRANSFER_CUBE
+
 BIN = Path(sys.executable).parent
 
 
@@ -101,7 +103,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         assert len(episode["depth_share"]) == len(episode["reward"]) > 0
         assert all(0 < share < 1 for share in episode["depth_share"])
     # Held-out action error at every saved checkpoint (steps 4 // curve_points 2 = 2 and 4).
-    offline = results["offline"]
+    offline = results["offline"][TRANSFER_CUBE]  # results.json keys it by task
     assert set(offline) == set(normal_runs) | set(colour_runs)
     for label, curve in offline.items():
         assert curve["steps"] == [2, 4]
@@ -126,7 +128,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         normal[frame]["observation.images.top_depth"], dark[frame]["observation.images.top_depth"]
     )
     assert not torch.equal(normal[frame]["observation.images.top"], dark[frame]["observation.images.top"])
-    shifted = results["offline_shift"]
+    shifted = results["offline_shift"][TRANSFER_CUBE]
     assert set(shifted) == set(normal_runs)  # a run trained in background_color is evaluated there only
     for by_scene in shifted.values():
         assert set(by_scene) == {"background_color"}
@@ -189,7 +191,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     again = subprocess.run([*cmd, "--only", "offline/*"], capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-4000:]
     assert train_log.stat().st_size == size
-    assert json.loads((out / "results.json").read_text())["offline"] == offline
+    assert json.loads((out / "results.json").read_text())["offline"][TRANSFER_CUBE] == offline
 
 
 @pytest.mark.slow
@@ -268,15 +270,15 @@ def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_
     }
     # Held-out errors of retrained checkpoints agree to float noise (measured: 1e-9 relative).
     assert results["offline"].keys() == reference["offline"].keys()
-    for label, curve in reference["offline"].items():
-        got = results["offline"][label]
+    for label, curve in reference["offline"][TRANSFER_CUBE].items():
+        got = results["offline"][TRANSFER_CUBE][label]
         assert got["steps"] == curve["steps"]
         for key in ("action_l1", "action_l1_depth_blanked", "action_l1_rgb_blanked"):
             expected = [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]]
             assert got[key] == expected, (label, key)
-    for label, by_scene in reference["offline_shift"].items():
+    for label, by_scene in reference["offline_shift"][TRANSFER_CUBE].items():
         for scene, curve in by_scene.items():
-            got = results["offline_shift"][label][scene]
+            got = results["offline_shift"][TRANSFER_CUBE][label][scene]
             assert got["steps"] == curve["steps"]
             assert got["action_l1"] == [pytest.approx(v, rel=1e-6) for v in curve["action_l1"]], (
                 label,

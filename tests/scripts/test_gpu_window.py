@@ -164,7 +164,7 @@ def test_script_end_to_end_on_the_cpu_with_tiny_sizes(tmp_path):
         ("act", "normal"),
         ("focal_cvae", "normal"),
     }
-    assert set(results["offline"]) == {"act", "focal_cvae"}
+    assert set(results["offline"]["AlohaTransferCube-v0"]) == {"act", "focal_cvae"}
     assert set(results["measurements"]["cost"]) == {"act", "focal_cvae"}
     assert all(s["status"] == "done" for s in results["status"].values())
     assert (work / "logs" / "gpu_window_act.log").exists() and "gpu_window: total" in proc.stdout

@@ -7,16 +7,31 @@ two policies is stratified by seed: the Cochran-Mantel-Haenszel test (statsmodel
 each policy forming stratum i, next to the difference in points with its hierarchical-bootstrap interval.
 The pre-registered comparisons of a preset are Holm-adjusted together (statsmodels' `multipletests`).
 
-Input everywhere: per seed, the 0/1 outcomes of its episodes (all checkpoints of that seed pooled), e.g.
-[[1, 0, 1, ...], [0, 0, 1, ...], ...].
+Input of the statistics: per seed, the 0/1 outcomes of its episodes (all checkpoints of that seed
+pooled), e.g. [[1, 0, 1, ...], [0, 0, 1, ...], ...].
+
+`analyse` gives everything a report states about a work dir's collected results (`bench.collect`):
+protocol v2 per task, the exploratory per-run comparisons and pooled rollout curves of `bench.verdict`,
+the held-out curves pooled over training seeds (`pooled_seeds`) and the provenance check. Nothing here
+reads a work dir or lays out a table.
 """
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lerobot_focal.bench.contenders import replicated_contender
 from lerobot_focal.bench.presets import BenchPreset, Comparison, contender_of, seed_of, train_scene_of
+from lerobot_focal.bench.provenance import check_comparable
+from lerobot_focal.bench.report import Rewards
+from lerobot_focal.bench.verdict import choose_budget, compare_with_rivals, pool_replicates
+from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.phases import phase_names, phases_reached
+
+if TYPE_CHECKING:  # the input's type only: collecting is the layer below
+    from lerobot_focal.bench.collect import Collected
 
 Outcomes = Sequence[Sequence[int]]  # per seed, its episodes' 0/1 outcomes
 
@@ -84,8 +99,6 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 # A comparison's p below which it is called different (after Holm's adjustment for pre-registered ones).
 ALPHA = 0.05
-
-Rewards = Mapping[tuple[str, str, str], Sequence[float]]  # (run label, task, scene) -> max rewards
 
 
 def cell_outcomes(
@@ -235,6 +248,76 @@ def _compare(comparison: Comparison, rewards: Rewards, task: str, bootstrap: dic
     entry["difference"] = list(difference_interval(list(a.values()), list(b.values()), **bootstrap))
     entry["p"] = stratified_test(list(a.values()), list(b.values()))
     return entry
+
+
+def pooled_seeds(curves: dict[str, dict]) -> dict[str, dict]:
+    """The held-out curves of runs that repeat one contender with other training seeds, pooled.
+
+    Returns {label: {"runs": [...], "steps": [...], "action_l1": [[one per run] per step], "mean": [...],
+    "min": [...], "max": [...]}} for every label with at least two runs (itself and its replicates, e.g.
+    `act` and `act_seed2`), at the steps every one of those runs has scored.
+    """
+    groups: dict[str, list[str]] = {}
+    for label in curves:
+        groups.setdefault(replicated_contender(label), []).append(label)
+    pooled = {}
+    for label, runs in groups.items():
+        if len(runs) < 2:
+            continue
+        by_run = [dict(zip(curves[r]["steps"], curves[r]["action_l1"], strict=True)) for r in runs]
+        steps = sorted(set.intersection(*(set(values) for values in by_run)))
+        values = [[values[s] for values in by_run] for s in steps]  # (steps, runs)
+        pooled[label] = {
+            "runs": runs,
+            "steps": steps,
+            "action_l1": values,
+            "mean": [sum(v) / len(v) for v in values],
+            "min": [min(v) for v in values],
+            "max": [max(v) for v in values],
+        }
+    return pooled
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """What a report states about the collected results (`analyse`); task keys as `Collected`'s."""
+
+    protocol: dict[str, dict]  # {gym id: {"cells", "comparisons", "robustness"}}, tasks with cells only
+    run_comparisons: list[dict]  # per-run Fisher cells against each contender's rivals (exploratory)
+    offline_seeds: dict[str, dict]  # {task: `pooled_seeds` of its held-out curves}
+    rollout_curve_pooled: dict  # `pool_replicates` of the rollout curves
+    curve_target_step: dict[str, dict]  # {gym id: `choose_budget` of the curve contender's curve}
+    provenance_differences: list[str]  # `check_comparable`'s notes (only with mixed provenance allowed)
+
+
+def analyse(preset: BenchPreset, results: "Collected", *, allow_mixed_provenance: bool = False) -> Analysis:
+    """Protocol v2 per task of `preset` (cells, pre-registered comparisons, robustness curves), the
+    exploratory per-run comparisons, the seed-pooled curves and the provenance check of `results`.
+
+    Raises UserError when the runs' provenance differs, unless `allow_mixed_provenance`.
+    """
+    provenance_notes = check_comparable(results.provenance, allow_mixed=allow_mixed_provenance)
+    protocol = {
+        TASK_IDS[task]: {
+            "cells": protocol_cells(preset, results.rewards, TASK_IDS[task]),
+            "comparisons": registered_comparisons(preset, results.rewards, TASK_IDS[task]),
+            "robustness": robustness_curves(
+                preset, results.budget_rewards, results.by_severity, TASK_IDS[task]
+            ),
+        }
+        for task in preset.tasks
+    }
+    curve = results.rollout_curves.get(preset.rollout_curve_contender, {})
+    return Analysis(
+        protocol={task: parts for task, parts in protocol.items() if parts["cells"]},
+        run_comparisons=compare_with_rivals(results.rows),
+        offline_seeds={task: pooled_seeds(curves) for task, curves in results.offline.items()},
+        rollout_curve_pooled=pool_replicates(results.rollout_curves),
+        curve_target_step={
+            task: choose_budget(points, task, preset.rollout_curve_target) for task, points in curve.items()
+        },
+        provenance_differences=provenance_notes,
+    )
 
 
 def _resampled_rates(outcomes: Outcomes, rng: np.random.Generator, draws: int) -> np.ndarray:

@@ -13,6 +13,9 @@ A report written before it held episodes gives them back from its phase counts
 so the number of episodes reaching each phase fixes how many episodes ended at each phase, and the
 analysis reads nothing but the phases an episode reached.
 
+Either layout of results.json is read (`SCHEMA_VERSION`): the held-out curves of a report written before
+it are unwrapped for a one-task preset (`offline_by_task`).
+
 One training of a run label only: a run with any stage in the work dir takes nothing from a report, and
 among reports the first that has a run gives all of it.
 """
@@ -21,9 +24,10 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
-from lerobot_focal.bench.analysis import Rewards
 from lerobot_focal.bench.presets import BenchPreset, Run, train_scene_of
+from lerobot_focal.bench.report import Rewards
 from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.constants import task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import PHASES
 from lerobot_focal.errors import UserError
@@ -33,12 +37,25 @@ ROLLOUT_STAGE_KINDS = ("train", "eval", "curve", "eval-severity")
 # Every stage kind named after the run it belongs to ("<kind>/<run label>/...").
 RUN_STAGE_KINDS = (*ROLLOUT_STAGE_KINDS, "offline", "offline-shift")
 RECONSTRUCTED = "reconstructed from the report's phase counts (nested phases: exact for every rate)"
+# results.json's layout (docs/benchmarks/README.md). Version 2 keys "offline", "offline_shift" and
+# "offline_seeds" by gym id whatever the number of tasks; a report without "schema_version" holds them
+# unwrapped for a one-task preset and by short task name for several.
+SCHEMA_VERSION = 2
 
 
 def curve_contender_of(results: dict) -> str:
     """The contender whose curve a results.json holds under "rollout_curve" (reports written before the
     field existed drew it from LeRobot's `act`)."""
     return results.get("rollout_curve_contender", "act")
+
+
+def offline_by_task(report: dict, key: str, preset: BenchPreset) -> dict:
+    """A report's held-out curves `report[key]` ("offline" or "offline_shift") by short task name, as
+    offline.json holds them, from either layout of results.json (`SCHEMA_VERSION`)."""
+    held = report.get(key, {})
+    if report.get("schema_version", 1) >= 2:
+        return {task_name(gym_id): curves for gym_id, curves in held.items()}
+    return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
 
 
 def load_included_reports(paths: list[Path], preset: BenchPreset) -> list[dict]:
@@ -221,9 +238,6 @@ def merge_included(
     work dir (`own_runs`) takes nothing from a report, so no table mixes two trainings of one label;
     among reports, the first that has a run gives all of it. Returns each report path's runs taken."""
 
-    def per_task(held: dict) -> dict:  # results.json holds one task's curves unwrapped
-        return held if len(preset.tasks) > 1 else {preset.tasks[0]: held} if held else {}
-
     pooled, budget, by_severity = episodes
     taken = set(own_runs)
     taken_from: dict[str, set[str]] = {}
@@ -233,8 +247,8 @@ def merge_included(
         curves.update(report.get("rollout_curve_compared", {}))
         held = report.get("measurements", {})
         held_offline, held_shift = (
-            per_task(report.get("offline", {})),
-            per_task(report.get("offline_shift", {})),
+            offline_by_task(report, "offline", preset),
+            offline_by_task(report, "offline_shift", preset),
         )
         held_episodes = read_episodes(report)
         theirs |= {p for p, c in curves.items() if c} | set(held.get("cost", {}))

@@ -1,91 +1,52 @@
-"""Markdown and plots of protocol v2's analysis (`bench.analysis`): each cell's rate over training seeds
-with its hierarchical-bootstrap interval, the pre-registered comparisons with their verdicts, and the
-robustness of normal-trained runs in the other scenes.
+"""results.md and results.json of a benchmark from its collected results (`bench.collect`) and their
+analysis (`bench.analysis`), with the plots beside them.
 
-Input: the `protocol_cells` and `registered_comparisons` entries (lists of dicts, as results.json holds
-them under "protocol"); nothing here reads a work dir or computes a statistic.
+results.md: the paper's rows over training seeds (protocol v2), the per-run phase tables (paper Tables
+2-4 and 5-6), the rollout curve, efficiency (Table 7), the held-out learning curves and the attention
+episodes (Fig. 5), then what has not finished or failed. results.json: the same data, in the layout
+docs/benchmarks/README.md documents (`SCHEMA_VERSION`). The tables come from `bench.tables`, the plots
+from `bench.plots`; nothing here reads a work dir.
 """
 
+import json
 from pathlib import Path
 
-from lerobot_focal.bench.analysis import ALPHA
-from lerobot_focal.envs.phases import phase_names
-
-
-def _rate(rate: dict | None) -> str:
-    return "-" if rate is None else f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
-
-
-def _whiskers(rates: list[dict | None]) -> list[list[float]]:
-    """matplotlib's `yerr` of rates (percent with its interval): [distances down, distances up]; 0 where
-    a rate is missing."""
-    return [
-        [r["percent"] - r["ci_low"] if r else 0.0 for r in rates],
-        [r["ci_high"] - r["percent"] if r else 0.0 for r in rates],
-    ]
-
-
-def _design(rate: dict) -> str:
-    """ "3 x 30": seeds x episodes per seed (a range when the seeds differ)."""
-    counts = sorted(set(rate["episodes_per_seed"]))
-    per_seed = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
-    return f"{len(rate['seeds'])} x {per_seed}"
-
-
-def _cell_name(cell: dict) -> str:
-    trained = "" if cell["train_scene"] == "normal" else f"@{cell['train_scene']}"
-    return f"{cell['contender']}{trained}" + (" (reference)" if cell["reference"] else "")
-
-
-def cells_table(cells: list[dict], task: str) -> str:
-    """One row per cell: its seeds x episodes and every phase's rate [95% interval]."""
-    phases = phase_names(task)
-    lines = [
-        "| policy | rolled out in | seeds x episodes | " + " | ".join(f"{p} %" for p in phases) + " |",
-        "|" + "---|" * (3 + len(phases)),
-    ]
-    for cell in cells:
-        first = next(iter(cell["phases"].values()))
-        rates = [_rate(cell["phases"].get(p)) for p in phases]
-        lines.append(
-            f"| {_cell_name(cell)} | {cell['scene']} | {_design(first)} | " + " | ".join(rates) + " |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def _p(value: float | None) -> str:
-    if value is None:
-        return "-"
-    return "< 0.001" if value < 0.001 else f"{value:.3f}"
-
-
-def _verdict(entry: dict) -> str:
-    """The verdict, marked interim while the comparison lacks some of the declared seeds."""
-    if entry.get("complete", True):
-        return entry["verdict"]
-    return f"interim, {len(entry['seeds'])} seed(s) of the design: {entry['verdict']}"
-
-
-def comparisons_table(entries: list[dict]) -> str:
-    """The paper's rows: paper values, ours with intervals, the difference in points, CMH and Holm p,
-    the verdict."""
-    lines = [
-        "| paper row | phase | paper: policy / rival | policy % | rival % | difference, points [95%] | "
-        "seeds | CMH p | Holm p | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for e in entries:
-        paper = "-" if e["paper"] is None else f"{e['paper'][0]:g} / {e['paper'][1]:g}"
-        head = f"| {e['row']}: `{e['policy']}` vs `{e['rival']}` | {e['phase']} | {paper} |"
-        if e["status"] != "tested":
-            lines.append(f"{head} - | - | - | 0 | - | - | pending: no seed with both runs evaluated |")
-            continue
-        diff, low, high = e["difference"]
-        lines.append(
-            f"{head} {_rate(e['policy_rate'])} | {_rate(e['rival_rate'])} | {diff:+.1f} [{low:+.1f}, {high:+.1f}] | "
-            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {_verdict(e)} |"
-        )
-    return "\n".join(lines) + "\n"
+from lerobot_focal.bench.analysis import ALPHA, Analysis
+from lerobot_focal.bench.collect import Collected
+from lerobot_focal.bench.contenders import get_contender
+from lerobot_focal.bench.included import RECONSTRUCTED, SCHEMA_VERSION, episodes_record
+from lerobot_focal.bench.offline import FRAME_STRIDE
+from lerobot_focal.bench.plots import (
+    plot_attention,
+    plot_cells,
+    plot_learning_curves,
+    plot_phase_success,
+    plot_robustness,
+    plot_rollout_curve,
+    plot_severity,
+)
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of
+from lerobot_focal.bench.provenance import machine_description
+from lerobot_focal.bench.report import TASK_LABELS, to_markdown
+from lerobot_focal.bench.tables import (
+    attention_table,
+    cells_table,
+    comparisons_table,
+    efficiency_table,
+    offline_table,
+    seed_table,
+    severity_table,
+    shift_table,
+)
+from lerobot_focal.bench.verdict import (
+    SIGNIFICANCE,
+    comparison_table,
+    curve_rival,
+    pool_replicates,
+    rival_pairings,
+    rollout_curve_table,
+)
+from lerobot_focal.constants import TASK_IDS
 
 
 def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str]) -> list[str]:
@@ -141,115 +102,308 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str]) -> 
     return md
 
 
-def severity_table(curves: list[dict], task: str) -> str:
-    """One row per (contender, scene): the last phase's rate [95% interval] at each severity."""
-    final = phase_names(task)[-1]
-    severities = sorted({p["severity"] for c in curves for p in c["points"]})
-    lines = [
-        "| policy | scene | " + " | ".join(f"{final} % at {s:g}" for s in severities) + " |",
-        "|" + "---|" * (2 + len(severities)),
+def rollout_curve_section(
+    curves: dict[str, dict[str, list[dict]]], preset: BenchPreset, out: Path
+) -> list[str]:
+    """results.md's budget section from `read_rollout_curves`: the curve contender's curve and budget,
+    each compared or replicate curve with Fisher p against its `curve_rival`, the curves pooled over
+    training seeds (`pool_replicates`), and rollout_curve.png."""
+    compared = dict(curves)
+    curve = compared.pop(preset.rollout_curve_contender, {})
+    md = [
+        "## The rollout curve (a diagnostic)",
+        "",
+        f"The budget is the preset's, declared before its runs: every contender trains for {preset.steps} "
+        f"steps and is evaluated there. The curve is a diagnostic of learning speed, not a budget rule: "
+        f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
+        f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000); the "
+        f"table names the smallest step at which it transfers in at least "
+        f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does.",
+        "",
+        rollout_curve_table(curve, preset),
     ]
-    for curve in curves:
-        by_severity = {p["severity"]: p["phases"].get(final) for p in curve["points"]}
-        cells = [_rate(by_severity.get(s)) for s in severities]
-        lines.append(f"| {curve['contender']} | {curve['scene']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def plot_severity(curves: list[dict], task: str, path: Path) -> None:
-    """The last phase against severity, one panel per scene, one colour per contender, 95% whiskers."""
-    from lerobot_focal.bench.results import _save_figure, pyplot
-
-    plt = pyplot()
-    final = phase_names(task)[-1]
-    scenes = list(dict.fromkeys(c["scene"] for c in curves))
-    contenders = list(dict.fromkeys(c["contender"] for c in curves))
-    colours = plt.get_cmap("tab10")
-    fig, axes = plt.subplots(1, len(scenes), figsize=(3.6 * len(scenes) + 2.5, 3.4), squeeze=False)
-    for ax, scene in zip(axes[0], scenes, strict=True):
-        for i, contender in enumerate(contenders):
-            curve = next((c for c in curves if c["scene"] == scene and c["contender"] == contender), None)
-            if curve is None:
-                continue
-            points = [(p["severity"], p["phases"][final]) for p in curve["points"] if final in p["phases"]]
-            ax.errorbar(
-                [s + (i - 1) * 0.015 for s, _ in points],
-                [r["percent"] for _, r in points],
-                yerr=_whiskers([r for _, r in points]),
-                fmt="o-",
-                capsize=2,
-                color=colours(i % 10),
-                label=contender,
-            )
-        ax.set_xlim(-0.08, 1.08)
-        ax.set_ylim(-2, 102)
-        ax.set_xlabel("severity")
-        ax.set_ylabel(f"{final} (%)")
-        ax.set_title(scene, fontsize=9)
-    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    fig.suptitle("normal-trained runs: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
-    _save_figure(fig, path)
-
-
-def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
-    """Bars of every phase per cell (one panel per rolled-out scene), contenders side by side in distinct
-    colours, 95% whiskers; a zero rate is drawn as a marker on the axis so that it is seen."""
-    from lerobot_focal.bench.results import _save_figure, pyplot
-
-    plt = pyplot()
-    phases = phase_names(task)
-    scenes = list(dict.fromkeys(c["scene"] for c in cells))
-    names = list(dict.fromkeys(_cell_name(c) for c in cells))
-    colours = plt.get_cmap("tab10")
-    fig, axes = plt.subplots(1, len(scenes), figsize=(4.5 * len(scenes) + 2.5, 3.6), squeeze=False)
-    width = 0.8 / max(1, len(names))
-    for ax, scene in zip(axes[0], scenes, strict=True):
-        for i, name in enumerate(names):
-            cell = next((c for c in cells if c["scene"] == scene and _cell_name(c) == name), None)
-            if cell is None:
-                continue
-            xs = [j + (i - (len(names) - 1) / 2) * width for j in range(len(phases))]
-            rates = [cell["phases"].get(p) for p in phases]
-            ys = [r["percent"] if r else 0.0 for r in rates]
-            colour = colours(i % 10)
-            ax.bar(xs, ys, width, yerr=_whiskers(rates), capsize=2, color=colour, label=name)
-            zeros = [x for x, y in zip(xs, ys, strict=True) if y == 0]
-            ax.plot(zeros, [0.8] * len(zeros), "v", color=colour, markersize=5, clip_on=False)
-        ax.set_xticks(range(len(phases)), phases)
-        ax.set_ylim(0, 100)
-        ax.set_ylabel("success (%)")
-        ax.set_title(f"rolled out in {scene}", fontsize=9)
-    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    fig.suptitle(f"{title}: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
-    _save_figure(fig, path)
-
-
-def plot_robustness(cells: list[dict], task: str, path: Path) -> None:
-    """The last phase of each normal-trained contender in each scene it was rolled out in, 95% whiskers,
-    one colour per contender (scenes are categories: no line joins them)."""
-    from lerobot_focal.bench.results import _save_figure, pyplot
-
-    plt = pyplot()
-    final = phase_names(task)[-1]
-    scenes = list(dict.fromkeys(c["scene"] for c in cells))
-    fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    colours = plt.get_cmap("tab10")
-    for i, name in enumerate(dict.fromkeys(_cell_name(c) for c in cells)):
-        points = [(scenes.index(c["scene"]), c["phases"].get(final)) for c in cells if _cell_name(c) == name]
-        points = [(x, r) for x, r in points if r is not None]
-        offset = (i - 1.5) * 0.06
-        ax.errorbar(
-            [x + offset for x, _ in points],
-            [r["percent"] for _, r in points],
-            yerr=_whiskers([r for _, r in points]),
-            fmt="o",
-            capsize=2,
-            color=colours(i % 10),
-            label=name,
+    for other, points in compared.items():
+        rival = curve_rival(other, curves, preset)
+        against = f"; Fisher p against `{rival}`" if rival in curves else f" (`{rival}` has no curve here)"
+        md += [
+            f"`{other}` ({get_contender(other).paper_row}) trained on the same demos, its checkpoints at "
+            f"the same steps up to the budget, the same episodes{against}:",
+            "",
+            rollout_curve_table(points, preset, other, against=curves.get(rival), against_label=rival),
+        ]
+    pooled = pool_replicates(curves)
+    for policy, points in pooled.items():
+        rival = curve_rival(policy, curves, preset)
+        against = pooled.get(rival) if rival != policy else None
+        seeds = next(iter(points.values()))[0]["seeds"]
+        md += [
+            f"`{policy}` pooled over its {seeds} training seeds (the episodes of every seed added up at "
+            "the steps all of them reached; a rate over seeds and episodes alike)"
+            + (f", Fisher p against `{rival}` pooled likewise:" if against else ":"),
+            "",
+            rollout_curve_table(
+                points, preset, f"{policy}, pooled", against=against, against_label=f"{rival}, pooled"
+            ),
+        ]
+    if curve:
+        plot_rollout_curve(
+            curve,
+            preset.rollout_curve_target,
+            out / "rollout_curve.png",
+            policy=preset.rollout_curve_contender,
+            compared={c: p for c, p in compared.items() if p.keys() <= curve.keys()},
         )
-    ax.set_xticks(range(len(scenes)), scenes, rotation=15)
-    ax.set_ylim(-2, 102)
-    ax.set_ylabel(f"{final} (%)")
-    ax.set_title("normal-trained runs in each scene: mean over seeds, 95% hierarchical bootstrap", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    _save_figure(fig, path)
+        md += ["![rollout curve](rollout_curve.png)", ""]
+    return md
+
+
+def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> list[str]:
+    """The report's provenance lines: the demos and preset the work dir's runs share, or what differs."""
+    known = [r for r in provenance.values() if r is not None]
+    if not known:
+        return []
+    if notes:
+        return [f"- **mixed provenance**, marked as asked: {note}" for note in notes]
+    commits = sorted({r["commit"] or "unknown" for r in known})
+    first = known[0]
+    return [
+        f"- provenance of the {len(known)} trained run(s): demo fingerprint `{first['demo_fingerprint']}`, "
+        f"preset hash `{first['preset_hash']}`, commit(s) {', '.join(f'`{c}`' for c in commits)}, "
+        f"lerobot {first['versions'].get('lerobot')}, torch {first['versions'].get('torch')}, "
+        f"mujoco {first['versions'].get('mujoco')}"
+    ]
+
+
+def results_markdown(
+    preset: BenchPreset, results: Collected, analysis: Analysis, out: Path, *, command: str
+) -> str:
+    """results.md's text; its plots are written to `out`."""
+    md = _header(preset, results, analysis, command)
+    md += protocol_section(analysis.protocol, out, TASK_LABELS)
+    md += _per_run_sections(preset, results, analysis, out)
+    md += _heldout_section(preset, results, out)
+    md += _attention_section(results.measurements.get("attention", []), out)
+    md += _unfinished_section(results)
+    return "\n".join(md)
+
+
+def _header(preset: BenchPreset, results: Collected, analysis: Analysis, command: str) -> list[str]:
+    """The title, the command, the machine, provenance, stage time, what came from included reports and
+    the preset's data and budget."""
+    wall_s = stage_seconds(results.status)
+    return [
+        f"# Benchmark `{preset.name}`",
+        "",
+        f"{preset.description}.",
+        "",
+        f"- command: `{command}`",
+        f"- machine: {machine_description()}",
+        *_provenance_lines(results.provenance, analysis.provenance_differences),
+        f"- stage time (sum of all stages, across invocations): {wall_s / 60:.1f} min",
+        *(
+            f"- {n} finished stage(s) taken from `{path}` (an earlier run of this preset in another work dir)"
+            for path, n in results.from_reports.items()
+        ),
+        *(
+            f"- run(s) taken whole from `{path}`: {', '.join(f'`{label}`' for label in sorted(labels))}"
+            + ("; their episodes " + RECONSTRUCTED if "episodes" not in report else "")
+            for report in results.included
+            if (labels := results.taken_from.get(path := report["path"]))
+        ),
+        f"- data: {preset.num_demos} scripted demos per task and training scene, {preset.height}x{preset.width} top "
+        f"camera RGB-D; {preset.steps} training steps at batch {preset.batch_size} for every contender; "
+        f"{preset.eval_episodes} evaluation episodes per cell (seeds from 100000), episodes of "
+        f"{preset.episode_length} steps",
+        "",
+    ]
+
+
+def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysis, out: Path) -> list[str]:
+    """One row per run and scene (paper Tables 2-4), the exploratory per-run comparisons, the rollout
+    curve, the ablations (Tables 5-6), efficiency (Table 7) and phase_success.png."""
+    rows = results.rows
+    md = [
+        "## Phase success per run and scene (paper Tables 2-4)",
+        "",
+        "One row per run (a contender trained with one seed): `contender` (trained on normal-scene demos) "
+        "or `contender@scene` (trained on that scene's demos, as in the paper's Table 3), `~seed<N>` for a "
+        "seed other than the first; its evaluated checkpoints pooled. Cells: success % [95% Wilson "
+        "interval over that run's episodes].",
+        "",
+        to_markdown(rows) if rows else "_No evaluation finished._\n",
+    ]
+    if cells := analysis.run_comparisons:
+        md += [
+            "## Per run, cell by cell (exploratory)",
+            "",
+            "Uncorrected tests of one training run against one other, so not verdicts (those are the "
+            "pre-registered comparisons above, over seeds). Each run against the rivals its contender "
+            "names ("
+            + "; ".join(
+                f"`{name}`: " + ", ".join(f"`{r}`" for r in rivals)
+                for name, rivals in rival_pairings().items()
+            )
+            + ").",
+            "",
+            "Same training demonstrations (`x` against `act`, `x@scene` against `act@scene`), same "
+            "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "
+            f"at p < {SIGNIFICANCE}.",
+            "",
+            comparison_table(cells),
+        ]
+    if preset.rollout_curve_steps:
+        md += rollout_curve_section(results.rollout_curves, preset, out)
+    ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
+    if len({contender_of(r["policy"]) for r in ablation_rows}) > 1:
+        md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
+    md += [
+        "## Efficiency (paper Table 7)",
+        "",
+        "Measured in this run on the trained checkpoints, CPU, at the benchmark's image size.",
+        "",
+        efficiency_table(results.measurements.get("cost", {})),
+    ]
+    if rows:
+        plot_phase_success(rows, out / "phase_success.png")
+        md += ["![phase success](phase_success.png)", ""]
+    return md
+
+
+def _heldout_section(preset: BenchPreset, results: Collected, out: Path) -> list[str]:
+    """The held-out action error of every run, in its training scene, in the other scenes and pooled over
+    training seeds, per task; learning_curves.png."""
+    offline = results.offline
+    md = [
+        "## Held-out action error (learning curves)",
+        "",
+        f"Normalised action L1 (training stats; mean over non-padded chunk entries, z = 0) of every saved "
+        f"checkpoint on {preset.heldout_demos} held-out demos per task and training scene (seeds from "
+        f"{preset.heldout_seed}, never trained on), every {FRAME_STRIDE}th frame"
+        + (f" ({preset.offline_frames} of them, spread evenly)" if preset.offline_frames else "")
+        + ". Depth blanked: every depth pixel set to no measurement; a ratio above 1 means the actions "
+        "depend on depth. RGB blanked: every colour frame black; a ratio near 1 means the policy does "
+        "not read its colour camera (its L1 can still be low: the proprioception continues a "
+        "demonstration, but cannot find the object; rollouts show it).",
+        "",
+    ]
+    for task in offline if len(preset.tasks) > 1 else list(offline)[:1]:
+        if len(preset.tasks) > 1:
+            md += [f"### {task}", ""]
+        md.append(offline_table(offline[task]))
+        if shifted := shift_table(offline[task], results.offline_shift.get(task, {})):
+            md += [
+                "In other scenes: the same held-out demonstrations re-recorded in each evaluation scene "
+                "(same seeds, so the same trajectories and depth; only the light and colours change), "
+                "scored at checkpoints every "
+                f"{preset.shifted_heldout_every} steps; in brackets the ratio to the training scene's "
+                "error at that step. A cheap signal of robustness to perception deficiency, to be "
+                "confirmed by the rollouts.",
+                "",
+                shifted,
+            ]
+        if seeds := seed_table(offline[task]):
+            md += [
+                "Runs repeated with other training seeds (`<contender>_seed<k>`), pooled: mean [min, max] "
+                "over seeds, and against LeRobot ACT the ratio of the means [range over every pairing of "
+                "one seed of each]. A single-seed ratio inside that range says nothing the seeds do not.",
+                "",
+                seeds,
+            ]
+    if not offline:
+        md.append(offline_table({}))
+    else:
+        plot_learning_curves(offline, out / "learning_curves.png")
+        md += ["![learning curves](learning_curves.png)", ""]
+    return md
+
+
+def _attention_section(episodes: list[dict], out: Path) -> list[str]:
+    """The modality attention episodes (paper Fig. 5) and attention_share.png; nothing without episodes."""
+    if not episodes:
+        return []
+    plot_attention(episodes, out / "attention_share.png")
+    return [
+        "## Modality attention over an episode (paper Fig. 5)",
+        "",
+        "focal_cvae trained on normal-scene demos, queried every step, in a successful and a failed "
+        "episode per scene (the first of each among the evaluation seeds; a scene where every seed "
+        "tried ended one way shows that one); share of the decoder's "
+        "cross-attention on depth vs RGB tokens, averaged over heads, layers and action queries. "
+        "Inactive saliency rows are exactly uniform, so the share over active rows is also given, "
+        "and the uniform share (depth tokens / visual tokens) is the level that means no preference.",
+        "",
+        attention_table(episodes),
+        "![attention share](attention_share.png)",
+        "",
+    ]
+
+
+def _unfinished_section(results: Collected) -> list[str]:
+    """The stages still pending, and those that failed or were skipped."""
+    md = []
+    failed = {n: s for n, s in results.status.items() if s.get("status") in ("failed", "skipped")}
+    if pending := results.pending:
+        md += [
+            "## Not finished yet",
+            "",
+            f"{len(pending)} stage(s) have not run yet; started again, the command continues with them:",
+            "",
+        ]
+        md += [f"- {name}" for name in pending]
+        md.append("")
+    if failed:
+        md += ["## Failed or skipped stages", "", "| stage | status | log / reason |", "|---|---|---|"]
+        md += [f"| {n} | {s['status']} | {s.get('log') or s.get('reason', '')} |" for n, s in failed.items()]
+        md.append("")
+    return md
+
+
+def results_json(preset: BenchPreset, results: Collected, analysis: Analysis, *, command: str) -> dict:
+    """results.json's object (docs/benchmarks/README.md describes every key)."""
+    rollout_curves = results.rollout_curves
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "preset": preset.name,
+        "command": command,
+        "machine": machine_description(),
+        "stage_seconds": stage_seconds(results.status),
+        "protocol": analysis.protocol,
+        "phase_success": results.rows,
+        "comparisons": analysis.run_comparisons,
+        "rollout_curve_contender": preset.rollout_curve_contender,
+        "rollout_curve": rollout_curves.get(preset.rollout_curve_contender, {}),
+        "rollout_curve_compared": {
+            p: c for p, c in rollout_curves.items() if p != preset.rollout_curve_contender
+        },
+        "rollout_curve_pooled": analysis.rollout_curve_pooled,
+        "budget": preset.steps,  # declared by the preset; the curve below only describes
+        "curve_target_step": analysis.curve_target_step,
+        "measurements": results.measurements,
+        "offline": {TASK_IDS[task]: curves for task, curves in results.offline.items()},
+        "offline_shift": {TASK_IDS[task]: curves for task, curves in results.offline_shift.items()},
+        "offline_seeds": {TASK_IDS[task]: pooled for task, pooled in analysis.offline_seeds.items()},
+        "status": results.status,
+        "pending": list(results.pending),
+        "included_reports": [r["path"] for r in results.included],
+        "provenance": results.provenance,
+        "provenance_differences": analysis.provenance_differences,
+        "episodes": episodes_record(results.rewards, results.budget_rewards, results.by_severity),
+    }
+
+
+def stage_seconds(status: dict) -> float:
+    """The time of every stage, summed across invocations (and included reports)."""
+    return sum(s.get("seconds", 0) for s in status.values())
+
+
+def write_report(
+    preset: BenchPreset, results: Collected, analysis: Analysis, out: Path, *, command: str
+) -> Path:
+    """Write results.md, its plots and results.json to `out` (created if missing); returns the Markdown path."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.md"
+    path.write_text(results_markdown(preset, results, analysis, out, command=command))
+    (out / "results.json").write_text(
+        json.dumps(results_json(preset, results, analysis, command=command), indent=2)
+    )
+    return path

@@ -23,6 +23,7 @@ Input mistakes (no eval_info.json, invalid JSON, a folder outside the layout, la
 import json
 import os
 from collections import defaultdict
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -33,6 +34,7 @@ from lerobot_focal.errors import UserError
 EVAL_INFO = "eval_info.json"
 EVAL_ENV = "eval_env.json"  # what an evaluation ran on, written beside eval_info.json by the bench
 TASK_LABELS = {"AlohaTransferCube-v0": "Cube transfer", "AlohaInsertion-v0": "Insertion"}
+Rewards = Mapping[tuple[str, str, str], Sequence[float]]  # (policy or run label, task, scene) -> max rewards
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,168 @@
+"""A benchmark's work dir read into one typed object (`collect` -> `Collected`), before any analysis.
+
+What it reads: the finished evaluation folders (`eval/<label>/<task>/<scene>`, every checkpoint under
+`eval-checkpoints/<step>/...`, each robustness severity under `eval-severity/<severity>/...`), the rollout
+curves (`curve/<step>/...`), each trained run's `provenance.json`, and what the bench CLI read from the
+work dir's status.json, measurements.json, offline.json and offline_shift.json. Reports of earlier runs
+of the preset (`--include-report`) fill in the runs the work dir lacks (`bench.included.merge_included`).
+Nothing here writes a file; the phase rows and rollout-curve points come as `lerobot-focal-report` reads
+them, each phase with its 95% Wilson interval.
+"""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from lerobot_focal.bench.included import curve_contender_of, merge_included, run_label_of
+from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.provenance import read_provenance
+from lerobot_focal.bench.report import Rewards, build_report, collect_rewards
+from lerobot_focal.bench.verdict import read_rollout_curves
+from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.errors import UserError
+
+
+@dataclass
+class Collected:
+    """Everything a report is made of, the work dir's and the included reports' together.
+
+    Task keys: `offline`, `offline_shift` and `provenance` by short task name ("transfer_cube", as
+    offline.json and the stage names), every other task key by gym id ("AlohaTransferCube-v0", as the
+    eval folders).
+    """
+
+    finished: list[Path]  # the work dir's finished evaluation folders (<...>/<label>/<task>/<scene>)
+    rows: list[dict]  # phase rows, one per run and scene (`report.build_report`), sorted
+    rewards: Rewards  # (run label, task, scene) -> highest reward per episode, all evaluated checkpoints
+    budget_rewards: Rewards  # the same at each run's budget checkpoint alone
+    by_severity: dict[float, Rewards]  # the same per robustness severity
+    rollout_curves: dict[str, dict[str, list[dict]]]  # {policy: {task: points}} (`read_rollout_curves`)
+    offline: dict[str, dict[str, dict]]  # {task: {run label: held-out curve}}
+    offline_shift: dict[str, dict[str, dict[str, dict]]]  # {task: {run label: {scene: curve}}}
+    measurements: dict  # {"cost": {contender: cost}, "attention": [episodes], ...}
+    provenance: dict[str, dict | None]  # "<run label>/<task>" -> provenance.json (None: none written)
+    status: dict[str, dict]  # stage name -> its status (stages taken from a report carry "from")
+    pending: list[str]  # stages not run yet
+    included: list[dict]  # the included reports (`load_included_reports`)
+    taken_from: dict[str, set[str]]  # included report path -> the runs taken whole from it
+
+    @property
+    def from_reports(self) -> dict[str, int]:
+        """Included report path -> how many finished stages the status takes from it."""
+        return {
+            r["path"]: sum(s.get("from") == r["path"] for s in self.status.values()) for r in self.included
+        }
+
+
+def finished_evaluations(work: Path) -> list[Path]:
+    """Finished evaluation folders only: <label>/<task>/<scene>/eval_info.json (not .partial or .failed-*
+    folders), those of the budget checkpoint (eval/) then of every other evaluated checkpoint
+    (eval-checkpoints/<step>/<label>/<task>/<scene>)."""
+    return [
+        p.parent
+        for p in sorted((work / "eval").glob("*/*/*/eval_info.json"))
+        + sorted((work / "eval-checkpoints").glob("*/*/*/*/eval_info.json"))
+        if p.parent.name in SCENES
+    ]
+
+
+def collect(
+    preset: BenchPreset,
+    work: Path,
+    *,
+    status: dict,
+    measurements: dict,
+    offline: dict | None = None,
+    offline_shift: dict | None = None,
+    pending: list[str] | None = None,
+    included: list[dict] | None = None,
+) -> Collected:
+    """The work dir `work` of `preset` and the `included` reports (`load_included_reports`) as one object.
+
+    `status` is the work dir's stage status (`merged_status` with the included reports), `measurements`,
+    `offline` ({task: {run label: curve}}) and `offline_shift` ({task: {run label: {scene: curve}}}) the
+    contents of measurements.json, offline.json and offline_shift.json; the arguments are not modified.
+    """
+    included = included or []
+    offline = {task: dict(curves) for task, curves in (offline or {}).items() if curves}
+    offline_shift = {task: dict(curves) for task, curves in (offline_shift or {}).items()}
+    measurements = {**measurements, "cost": dict(measurements.get("cost", {}))}
+    measurements["attention"] = list(measurements.get("attention", []))
+    finished = finished_evaluations(work)
+    # Every evaluated checkpoint of a run pools into its row and into "rewards".
+    rows = build_report(finished) if finished else []
+    rewards = collect_rewards(finished) if finished else {}
+    # The robustness curve reads each run's budget checkpoint alone, at every severity.
+    at_budget = [p for p in finished if (work / "eval") in p.parents]
+    budget_rewards = collect_rewards(at_budget) if at_budget else {}
+    by_severity = {}
+    for severity in preset.robustness_severities:
+        folders = sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
+        by_severity[severity] = collect_rewards([f.parent for f in folders]) if folders else {}
+    rollout_curves = read_rollout_curves(work, preset)
+    # A run is the work dir's if any of its stages ran here (a stage taken from a report carries "from").
+    own_runs = {
+        label for name, stage in status.items() if "from" not in stage and (label := run_label_of(name))
+    }
+    own_runs |= {r["policy"] for r in rows} | set(rollout_curves) | set(measurements["cost"])
+    own_runs |= {label for by_label in (*offline.values(), *offline_shift.values()) for label in by_label}
+    # Every run trained in this work dir: its provenance.
+    provenance = {
+        f"{label}/{task}": read_provenance(train_dir)
+        for task, gym_id in TASK_IDS.items()
+        for label in sorted(own_runs)
+        if (train_dir := work / "train" / label / gym_id).is_dir()
+    }
+    taken_from = merge_included(
+        preset,
+        included,
+        own_runs,
+        rows=rows,
+        rollout_curves=rollout_curves,
+        measurements=measurements,
+        offline=offline,
+        offline_shift=offline_shift,
+        episodes=(rewards, budget_rewards, by_severity),
+        provenance=provenance,
+    )
+    return Collected(
+        finished=finished,
+        rows=rows,
+        rewards=rewards,
+        budget_rewards=budget_rewards,
+        by_severity=by_severity,
+        rollout_curves=rollout_curves,
+        offline=offline,
+        offline_shift=offline_shift,
+        measurements=measurements,
+        provenance=provenance,
+        status=status,
+        pending=list(pending or []),
+        included=included,
+        taken_from=taken_from,
+    )
+
+
+def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
+    """{policy: {task: points}} of the rollout curves in several results.json files (`rollout_curve` and
+    `rollout_curve_compared`), e.g. a second-seed pair trained in another work dir beside the first. A
+    policy may have its curve in one report only, so that no curve is silently replaced by another's."""
+    curves: dict[str, dict[str, list[dict]]] = {}
+    origin: dict[str, Path] = {}
+    for report in reports:
+        results = json.loads(report.read_text())
+        found = {
+            curve_contender_of(results): results.get("rollout_curve") or {},
+            **results.get("rollout_curve_compared", {}),
+        }
+        for policy, curve in found.items():
+            if not curve:
+                continue
+            if policy in curves:
+                raise UserError(
+                    f"Policy {policy!r} has a rollout curve in both {origin[policy]} and {report}: expected "
+                    "each policy's curve in one report only (give the reports of disjoint runs)."
+                )
+            curves[policy], origin[policy] = curve, report
+    return curves

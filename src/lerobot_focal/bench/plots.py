@@ -1,0 +1,263 @@
+"""The benchmark report's plots (matplotlib, file-only Agg backend), each written to a PNG.
+
+Per-run rows and curves: phase success per scene (`plot_phase_success`), the rollout curve
+(`plot_rollout_curve`), the held-out learning curves (`plot_learning_curves`), the modality attention
+over an episode (`plot_attention`). Protocol v2 over training seeds: the primary cells
+(`plot_cells`), the secondary cells (`plot_robustness`) and success against severity (`plot_severity`).
+Nothing here reads a work dir or computes a statistic.
+"""
+
+import functools
+from pathlib import Path
+
+from lerobot_focal.bench.report import TASK_LABELS
+from lerobot_focal.bench.tables import cell_name
+from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.envs.phases import TASKS, phase_names
+from lerobot_focal.errors import UserError
+
+
+@functools.cache
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend; matplotlib comes with the `bench` extra.
+
+    The bench calls this before its first stage, so a missing extra is reported before hours of work.
+    """
+    try:
+        import matplotlib
+    except ModuleNotFoundError as error:
+        raise UserError(
+            "lerobot-focal-bench draws its plots with matplotlib, which is not installed. Install the "
+            "bench extra: pip install 'lerobot_policy_focal_cvae[bench]' (or `pip install matplotlib`)."
+        ) from error
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save_figure(fig, path: Path) -> None:
+    """Write `fig` to `path` (PNG, 120 dpi) and free it."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)
+
+
+def _whiskers(rates: list[dict | None]) -> list[list[float]]:
+    """matplotlib's `yerr` of rates (percent with its interval): [distances down, distances up]; 0 where
+    a rate is missing."""
+    return [
+        [r["percent"] - r["ci_low"] if r else 0.0 for r in rates],
+        [r["ci_high"] - r["percent"] if r else 0.0 for r in rates],
+    ]
+
+
+def plot_phase_success(rows: list[dict], path: Path) -> None:
+    """Grouped bars: final-phase success (with 95% interval) per scene and policy, one panel per task."""
+    tasks = [t for t in TASKS if any(r["tasks"].get(t) for r in rows)]
+    fig, axes = pyplot().subplots(1, len(tasks), figsize=(6 * len(tasks), 3.6), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        final = phase_names(task)[-1]
+        task_rows = [r for r in rows if r["tasks"].get(task)]
+        scenes = list(dict.fromkeys(r["scene"] for r in task_rows))
+        policies = list(dict.fromkeys(r["policy"] for r in task_rows))
+        width = 0.8 / max(1, len(policies))
+        for i, policy in enumerate(policies):
+            xs, ys, errs = [], [], [[], []]
+            for j, scene in enumerate(scenes):
+                row = next((r for r in task_rows if r["policy"] == policy and r["scene"] == scene), None)
+                if row is None:
+                    continue
+                rate = row["tasks"][task][final]
+                xs.append(j + (i - (len(policies) - 1) / 2) * width)
+                ys.append(rate["percent"])
+                errs[0].append(rate["percent"] - rate["ci_low"])
+                errs[1].append(rate["ci_high"] - rate["percent"])
+            ax.bar(xs, ys, width, yerr=errs, capsize=2, label=policy)
+        ax.set_xticks(range(len(scenes)), scenes, rotation=15)
+        ax.set_ylim(0, 100)
+        ax.set_ylabel(f"{final} (%)")
+        ax.set_title(f"{TASK_LABELS[task]}: {final}, 95% Wilson interval")
+        ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
+def plot_rollout_curve(
+    curve: dict[str, list[dict]],
+    target: float,
+    path: Path,
+    *,
+    policy: str,
+    compared: dict[str, dict[str, list[dict]]] | None = None,
+) -> None:
+    """Each phase's success (95% interval) of the curve contender `policy` vs training step; dashed: the
+    last phase of each `compared` policy's curve; dotted: the target."""
+    fig, axes = pyplot().subplots(1, len(curve), figsize=(6 * len(curve), 3.6), squeeze=False)
+    for ax, (task, points) in zip(axes[0], curve.items(), strict=True):
+        names = phase_names(task)
+        series = [(f"{policy}: {name}", points, name, "o-") for name in names]
+        series += [
+            (f"{other}: {names[-1]}", c[task], names[-1], "s--") for other, c in (compared or {}).items()
+        ]
+        for label, pts, name, style in series:
+            rates = [p["rates"][name] for p in pts]
+            ys = [r["percent"] for r in rates]
+            errs = [
+                [y - r["ci_low"] for y, r in zip(ys, rates, strict=True)],
+                [r["ci_high"] - y for y, r in zip(ys, rates, strict=True)],
+            ]
+            ax.errorbar([p["step"] for p in pts], ys, yerr=errs, fmt=style, capsize=2, label=label)
+        ax.axhline(100 * target, color="grey", linestyle=":", label=f"target {100 * target:.0f}%")
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("training step")
+        ax.set_ylabel("success (%), normal scene")
+        ax.set_title(f"{TASK_LABELS[task]}: rollouts per checkpoint")
+        ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
+def plot_learning_curves(offline: dict[str, dict[str, dict]], path: Path) -> None:
+    """Held-out normalised action L1 vs training step, one panel per task; dashed: depth blanked."""
+    tasks = [t for t, curves in offline.items() if curves]
+    fig, axes = pyplot().subplots(1, len(tasks), figsize=(6 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for i, (label, c) in enumerate(offline[task].items()):
+            color = f"C{i % 10}"
+            ax.plot(c["steps"], c["action_l1"], "o-", color=color, label=label)
+            blanked = [
+                (s, v) for s, v in zip(c["steps"], c["action_l1_depth_blanked"], strict=True) if v is not None
+            ]
+            if blanked:
+                xs, ys = zip(*blanked, strict=True)
+                ax.plot(xs, ys, "o--", color=color, alpha=0.7, label=f"{label}, depth blanked")
+        ax.set_xlabel("training step")
+        ax.set_ylabel("held-out action L1 (normalised)")
+        # Each run is scored on held-out demos of its own training scene ("x@scene": that scene's).
+        ax.set_title(f"{TASK_LABELS.get(TASK_IDS.get(task, task), task)}: held-out demonstrations")
+        ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
+def plot_attention(episodes: list[dict], path: Path) -> None:
+    """Fig. 5: depth vs RGB share of the decoder's cross-attention over an episode, one row per scene
+    and one column per outcome (a successful and a failed episode where both were found)."""
+    scenes = list(dict.fromkeys(ep["scene"] for ep in episodes))
+    outcomes = list(dict.fromkeys(ep.get("outcome", "episode") for ep in episodes))
+    fig, axes = pyplot().subplots(
+        len(scenes), len(outcomes), figsize=(5 * len(outcomes), 3.2 * len(scenes)), squeeze=False
+    )
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for ep in episodes:
+        ax = axes[scenes.index(ep["scene"])][outcomes.index(ep.get("outcome", "episode"))]
+        ax.set_visible(True)
+        depth = ep["depth_share"]
+        steps = range(len(depth))
+        ax.plot(steps, [100 * d for d in depth], label="depth")
+        ax.plot(steps, [100 * (1 - d) for d in depth], label="RGB")
+        if ep.get("depth_share_active"):
+            ax.plot(steps, [100 * d for d in ep["depth_share_active"]], label="depth, active rows")
+        if ep.get("uniform_depth_share") is not None:
+            ax.axhline(100 * ep["uniform_depth_share"], color="grey", linestyle=":", label="depth, uniform")
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("step")
+        ax.set_ylabel("attention share (%)")
+        outcome = ep.get("outcome", "episode")
+        ax.set_title(
+            f"{ep['scene']}: {outcome} (seed {ep.get('seed', '?')}, max reward {ep['max_reward']:.0f})"
+        )
+        ax.legend(fontsize=7)
+    _save_figure(fig, path)
+
+
+def plot_severity(curves: list[dict], task: str, path: Path) -> None:
+    """The last phase against severity, one panel per scene, one colour per contender, 95% whiskers."""
+    plt = pyplot()
+    final = phase_names(task)[-1]
+    scenes = list(dict.fromkeys(c["scene"] for c in curves))
+    contenders = list(dict.fromkeys(c["contender"] for c in curves))
+    colours = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(1, len(scenes), figsize=(3.6 * len(scenes) + 2.5, 3.4), squeeze=False)
+    for ax, scene in zip(axes[0], scenes, strict=True):
+        for i, contender in enumerate(contenders):
+            curve = next((c for c in curves if c["scene"] == scene and c["contender"] == contender), None)
+            if curve is None:
+                continue
+            points = [(p["severity"], p["phases"][final]) for p in curve["points"] if final in p["phases"]]
+            ax.errorbar(
+                [s + (i - 1) * 0.015 for s, _ in points],
+                [r["percent"] for _, r in points],
+                yerr=_whiskers([r for _, r in points]),
+                fmt="o-",
+                capsize=2,
+                color=colours(i % 10),
+                label=contender,
+            )
+        ax.set_xlim(-0.08, 1.08)
+        ax.set_ylim(-2, 102)
+        ax.set_xlabel("severity")
+        ax.set_ylabel(f"{final} (%)")
+        ax.set_title(scene, fontsize=9)
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle("normal-trained runs: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
+    _save_figure(fig, path)
+
+
+def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
+    """Bars of every phase per cell (one panel per rolled-out scene), contenders side by side in distinct
+    colours, 95% whiskers; a zero rate is drawn as a marker on the axis so that it is seen."""
+    plt = pyplot()
+    phases = phase_names(task)
+    scenes = list(dict.fromkeys(c["scene"] for c in cells))
+    names = list(dict.fromkeys(cell_name(c) for c in cells))
+    colours = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(1, len(scenes), figsize=(4.5 * len(scenes) + 2.5, 3.6), squeeze=False)
+    width = 0.8 / max(1, len(names))
+    for ax, scene in zip(axes[0], scenes, strict=True):
+        for i, name in enumerate(names):
+            cell = next((c for c in cells if c["scene"] == scene and cell_name(c) == name), None)
+            if cell is None:
+                continue
+            xs = [j + (i - (len(names) - 1) / 2) * width for j in range(len(phases))]
+            rates = [cell["phases"].get(p) for p in phases]
+            ys = [r["percent"] if r else 0.0 for r in rates]
+            colour = colours(i % 10)
+            ax.bar(xs, ys, width, yerr=_whiskers(rates), capsize=2, color=colour, label=name)
+            zeros = [x for x, y in zip(xs, ys, strict=True) if y == 0]
+            ax.plot(zeros, [0.8] * len(zeros), "v", color=colour, markersize=5, clip_on=False)
+        ax.set_xticks(range(len(phases)), phases)
+        ax.set_ylim(0, 100)
+        ax.set_ylabel("success (%)")
+        ax.set_title(f"rolled out in {scene}", fontsize=9)
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(f"{title}: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
+    _save_figure(fig, path)
+
+
+def plot_robustness(cells: list[dict], task: str, path: Path) -> None:
+    """The last phase of each normal-trained contender in each scene it was rolled out in, 95% whiskers,
+    one colour per contender (scenes are categories: no line joins them)."""
+    plt = pyplot()
+    final = phase_names(task)[-1]
+    scenes = list(dict.fromkeys(c["scene"] for c in cells))
+    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    colours = plt.get_cmap("tab10")
+    for i, name in enumerate(dict.fromkeys(cell_name(c) for c in cells)):
+        points = [(scenes.index(c["scene"]), c["phases"].get(final)) for c in cells if cell_name(c) == name]
+        points = [(x, r) for x, r in points if r is not None]
+        offset = (i - 1.5) * 0.06
+        ax.errorbar(
+            [x + offset for x, _ in points],
+            [r["percent"] for _, r in points],
+            yerr=_whiskers([r for _, r in points]),
+            fmt="o",
+            capsize=2,
+            color=colours(i % 10),
+            label=name,
+        )
+    ax.set_xticks(range(len(scenes)), scenes, rotation=15)
+    ax.set_ylim(-2, 102)
+    ax.set_ylabel(f"{final} (%)")
+    ax.set_title("normal-trained runs in each scene: mean over seeds, 95% hierarchical bootstrap", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    _save_figure(fig, path)
