@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Second README command: set everything up, lint (ruff, import contracts), then run the whole test suite.
+# Second README command: set everything up, lint (ruff, import contracts), then run the whole test suite,
+# one test process per core.
 # Stops at the first failing step.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -8,4 +9,6 @@ cd "$ROOT"
 ruff check src tests benchmarks scripts
 ruff format --check src tests benchmarks scripts
 lint-imports
-python -m pytest -q --durations=15 "$@"
+# One test process per core (pytest-xdist); a module's tests stay in one process, so a module-scoped
+# fixture (the smoke benchmark) runs once.
+python -m pytest -q -n auto --dist loadscope --durations=15 "$@"

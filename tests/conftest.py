@@ -7,12 +7,21 @@ from lerobot_focal.video_backend import encoder_threads_at_normal_priority
 # Tests record videos in this process: as root the encoder would make it real-time (see the function).
 encoder_threads_at_normal_priority()
 
+# Under pytest-xdist (`-n`), one test process per core: each, and the CLIs it starts, computes on its
+# share of the cores instead of every process using all of them.
+if workers := int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0")):
+    share = max(1, len(os.sched_getaffinity(0)) // workers)
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, str(share))
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 
 
 def pytest_collection_modifyitems(config, items):
-    """Fast tests first: a broken unit shows in seconds, before the minutes of real CLI runs (`slow`).
-    The sort is stable, so each group keeps pytest's order."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is not None)
+    """In one process, fast tests first: a broken unit shows in seconds, before the minutes of real CLI
+    runs (`slow`). Under pytest-xdist, slow tests first: the longest modules start at once and the
+    fast ones fill the other processes meanwhile. The sort is stable, so each group keeps pytest's order."""
+    slow_first = workers > 0
+    items.sort(key=lambda item: (item.get_closest_marker("slow") is not None) != slow_first)

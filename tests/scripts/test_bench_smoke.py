@@ -1,9 +1,11 @@
-"""`lerobot-focal-bench --preset smoke` end to end through the real CLIs, then resumed; and killed with
-SIGKILL at three stages and restarted, to the same tables."""
+"""`lerobot-focal-bench --preset smoke` end to end through the real CLIs: killed with SIGKILL while
+recording, training and evaluating and restarted each time with the same command, it finishes every stage
+once; started again it redoes nothing; the stages that were killed give what an uninterrupted run gives."""
 
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -31,15 +33,48 @@ def smoke_cmd(work: Path, out: Path) -> list[str]:
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
-    """One uninterrupted smoke benchmark: (work dir, output dir, command, its stderr)."""
+    """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) once
+    each stage's log has content, i.e. its command has started: mid-recording, mid-training (ACT + depth,
+    after ACT has finished) and mid-evaluation (focal_cvae's second seed); each time restarted with the
+    same command, the last time to the end. Returns (work dir, output dir, command, the stderr of all
+    four processes)."""
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
     cmd = smoke_cmd(work, out)
     # A user's shell: tests that import `lerobot-focal-record-sim`'s module set its variables in this process.
     env = {k: v for k, v in os.environ.items() if k not in ("SVT_LOG", "HF_DATASETS_DISABLE_PROGRESS_BARS")}
+    logs = work / "logs"
+    stderrs = []
+    for marker in KILL_POINTS:
+        stderr_file = root / f"stderr-{marker}.txt"
+        with stderr_file.open("w") as stderr:
+            proc = subprocess.Popen(
+                cmd, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True, env=env
+            )
+            deadline = time.time() + 900
+            log = logs / f"{marker}.log"
+            while not (log.exists() and log.stat().st_size > 0):
+                assert proc.poll() is None, f"the bench ended before {log.name} began"
+                assert time.time() < deadline, f"no {log.name} after 900 s"
+                time.sleep(0.2)
+            time.sleep(1.0)  # let the stage's command get going
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        assert proc.returncode == -signal.SIGKILL
+        stderrs.append(stderr_file.read_text())
+        status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
+        assert marker not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500, env=env)
     assert proc.returncode == 0, proc.stderr[-4000:]
-    return work, out, cmd, proc.stderr
+    return work, out, cmd, "\n".join([*stderrs, proc.stderr])
+
+
+# The stages the fixture kills, by their log's name.
+KILL_POINTS = (
+    "record_transfer_cube_normal",
+    "train_act_depth_trainable_norm_transfer_cube",
+    "eval_focal_cvae~seed2000_transfer_cube_normal",
+)
 
 
 @pytest.mark.slow
@@ -198,7 +233,8 @@ def test_smoke_benchmark_console_is_quiet(smoke_run):
     encoder per video written, per-episode `datasets` Map bars, or a torchcodec loading traceback."""
     _, out, _, stderr = smoke_run
     stages = json.loads((out / "results.json").read_text())["status"]
-    assert sorted(_done_stages(stderr)) == sorted(stages)  # every stage reported once, on stderr
+    # Every stage reported finished once over the four processes: none was completed twice.
+    assert sorted(_done_stages(stderr)) == sorted(stages)
     assert "view/transfer_cube/normal/depth_rgb" in stages  # the stage that writes depth-as-RGB videos
     for noise in ("Svt[info]", "Svt[warn]", "Map:", "Cannot enable progress bars", "Traceback"):
         assert noise not in stderr, f"{noise!r} in the bench's console output"
@@ -209,76 +245,45 @@ def _done_stages(stderr: str) -> list[str]:
     return [line.split()[1] for line in stderr.splitlines() if line.startswith("done: ")]
 
 
-def _tables(results: dict) -> dict:
-    """results.json without what a rerun may change: timings, costs and the status log."""
-    return {
-        k: v
-        for k, v in results.items()
-        if k not in ("measurements", "status", "machine", "command", "stage_seconds", "provenance")
-    }
-
-
 @pytest.mark.slow
-def test_smoke_benchmark_killed_at_three_stages_ends_with_the_same_tables(smoke_run, tmp_path):
-    """SIGKILL (the bench and every child: recorder, lerobot-train, lerobot-eval) while recording, while
-    training and while evaluating; each restart with the same command resumes, no stage is completed
-    twice, and the final tables equal the uninterrupted run's."""
-    _, reference_out, _, reference_stderr = smoke_run
-    work, out = tmp_path / "work", tmp_path / "out"
-    cmd = smoke_cmd(work, out)
-    logs = work / "logs"
-    # Kill once the stage's log has content, i.e. its command has started: mid-recording, mid-training
-    # (ACT + depth, after ACT has finished) and mid-evaluation (focal_cvae's second seed).
-    kill_points = [
-        logs / "record_transfer_cube_normal.log",
-        logs / "train_act_depth_trainable_norm_transfer_cube.log",
-        logs / "eval_focal_cvae~seed2000_transfer_cube_normal.log",
-    ]
-    done: list[str] = []
-    for marker in kill_points:
-        stderr_file = tmp_path / f"stderr-{marker.stem}.txt"
-        with stderr_file.open("w") as stderr:
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
-            deadline = time.time() + 900
-            while not (marker.exists() and marker.stat().st_size > 0):
-                assert proc.poll() is None, f"the bench ended before {marker.name} began"
-                assert time.time() < deadline, f"no {marker.name} after 900 s"
-                time.sleep(0.2)
-            time.sleep(1.0)  # let the stage's command get going
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        assert proc.returncode == -signal.SIGKILL
-        done += _done_stages(stderr_file.read_text())
-        status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
-        assert marker.stem not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
+def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run, tmp_path):
+    """The training and the evaluation that were killed, run again uninterrupted in another work dir
+    from the same demos (and, for the evaluation, the same checkpoints): the same weights, held-out
+    errors and episode rewards."""
+    from safetensors.torch import load_file
 
-    final = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
-    assert final.returncode == 0, final.stderr[-4000:]
-    done += _done_stages(final.stderr)
-
-    # Every stage finished exactly once over the four processes, and the same stages as without kills.
-    assert sorted(done) == sorted(set(done)), f"stages completed twice: {sorted(done)}"
-    assert sorted(done) == sorted(_done_stages(reference_stderr))
-    results = json.loads((out / "results.json").read_text())
-    assert all(s["status"] == "done" for s in results["status"].values())
-    reference = json.loads((reference_out / "results.json").read_text())
-    held_out = ("offline", "offline_shift")
-    assert {k: v for k, v in _tables(results).items() if k not in held_out} == {
-        k: v for k, v in _tables(reference).items() if k not in held_out
-    }
-    # Held-out errors of retrained checkpoints agree to float noise (measured: 1e-9 relative).
-    assert results["offline"].keys() == reference["offline"].keys()
-    for label, curve in reference["offline"].items():
-        got = results["offline"][label]
-        assert got["steps"] == curve["steps"]
-        for key in ("action_l1", "action_l1_depth_blanked", "action_l1_rgb_blanked"):
-            expected = [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]]
-            assert got[key] == expected, (label, key)
-    for label, by_scene in reference["offline_shift"].items():
-        for scene, curve in by_scene.items():
-            got = results["offline_shift"][label][scene]
-            assert got["steps"] == curve["steps"]
-            assert got["action_l1"] == [pytest.approx(v, rel=1e-6) for v in curve["action_l1"]], (
-                label,
-                scene,
+    work, out, _, _ = smoke_run
+    fresh, fresh_out = tmp_path / "work", tmp_path / "out"
+    shutil.copytree(work / "datasets", fresh / "datasets")
+    label, evaluated = "act_depth_trainable_norm", "focal_cvae~seed2000"
+    task = "AlohaTransferCube-v0"
+    shutil.copytree(work / "train" / evaluated, fresh / "train" / evaluated)
+    for only in (f"train/{label}/*", f"offline/{label}/*", f"eval/{evaluated}/transfer_cube/normal*"):
+        done = subprocess.run(
+            [*smoke_cmd(fresh, fresh_out), "--only", only], capture_output=True, text=True, timeout=600
+        )
+        assert done.returncode == 0, done.stderr[-4000:]
+        assert f"done: {only.rstrip('*').rstrip('/')}" in done.stderr, (only, done.stderr[-2000:])
+    for step in ("000002", "000004"):
+        resumed, uninterrupted = (
+            load_file(
+                w / "train" / label / task / "checkpoints" / step / "pretrained_model" / "model.safetensors"
             )
+            for w in (work, fresh)
+        )
+        assert resumed.keys() == uninterrupted.keys()
+        assert all(torch.equal(resumed[k], uninterrupted[k]) for k in resumed), step
+    # Held-out errors of the two trainings agree to float noise (measured: 1e-9 relative).
+    curve = json.loads((out / "results.json").read_text())["offline"][label]
+    again = json.loads((fresh / "offline.json").read_text())["transfer_cube"][label]
+    assert again["steps"] == curve["steps"]
+    for key in ("action_l1", "action_l1_depth_blanked", "action_l1_rgb_blanked"):
+        assert again[key] == [None if v is None else pytest.approx(v, rel=1e-6) for v in curve[key]], key
+    for folder in (Path("eval") / evaluated, Path("eval-checkpoints") / "000002" / evaluated):
+        rewards = [
+            json.loads((w / folder / task / "normal" / "eval_info.json").read_text())["per_task"][0][
+                "metrics"
+            ]["max_rewards"]
+            for w in (work, fresh)
+        ]
+        assert rewards[0] == rewards[1], folder
