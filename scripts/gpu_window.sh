@@ -3,10 +3,10 @@
 # on one GPU and evaluated in async envs, for a window of about 15 minutes (one H100, 16 CPU cores).
 #
 #   bash scripts/gpu_window.sh [--work-dir DIR] [--output DIR]
-#   bash scripts/gpu_window.sh --preset smoke --contenders act focal_cvae --scenes normal   # CPU dry run
+#   bash scripts/gpu_window.sh --preset smoke --contenders act focal_cvae --scenes normal --seeds 1000  # CPU dry run
 #
 # Options: --preset NAME (default gpu_window), --work-dir DIR (default outputs/bench/<preset>), --output DIR
-# (default: lerobot-focal-bench's), --contenders NAME..., --scenes NAME..., --skip-measurements.
+# (default: lerobot-focal-bench's), --contenders NAME..., --scenes NAME..., --seeds N..., --skip-measurements.
 # Phases, each a `lerobot-focal-bench` run on the same work dir (its status.json is shared safely):
 #   1. data: the demonstrations, the held-out ones and the dataset views (`--only '[rv]*'`).
 #   2. one process per contender, all started together: train -> evaluate -> held-out error
@@ -28,6 +28,7 @@ work=""
 output=()
 contenders=()
 scenes=()
+seeds=()
 measure=(--only 'measure/*')
 while [ "$#" -gt 0 ]; do
   case "$1" in
@@ -42,6 +43,10 @@ while [ "$#" -gt 0 ]; do
       shift
       while [ "$#" -gt 0 ] && [[ "$1" != --* ]]; do scenes+=("$1"); shift; done
       [ "${#scenes[@]}" -gt 0 ] || die "--scenes needs at least one name" ;;
+    --seeds)
+      shift
+      while [ "$#" -gt 0 ] && [[ "$1" != --* ]]; do seeds+=("$1"); shift; done
+      [ "${#seeds[@]}" -gt 0 ] || die "--seeds needs at least one seed" ;;
     --skip-measurements) measure=(--skip-measurements --report-only); shift ;;
     -h | --help) usage; exit 0 ;;
     *) die "unknown argument '$1' (see --help)" ;;
@@ -82,6 +87,7 @@ if [ "${#contenders[@]}" -eq 0 ]; then read -r -a contenders <<<"$info"; fi
 
 base=(--preset "$preset" --work-dir "$work")
 if [ "${#scenes[@]}" -gt 0 ]; then base+=(--scenes "${scenes[@]}"); fi
+if [ "${#seeds[@]}" -gt 0 ]; then base+=(--seeds "${seeds[@]}"); fi
 common=("${base[@]}" --contenders "${contenders[@]}")
 mkdir -p "$work/logs"
 echo "gpu_window: preset $preset, contenders ${contenders[*]}, $(getconf _NPROCESSORS_ONLN) CPU cores, work dir $work"

@@ -60,3 +60,13 @@ def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
     assert "checkpoints [3000, 3500, 4000] x 10 episodes" in out
     assert "| Table 6, cube, + depth | focal_cvae | act_depth_trainable_norm | background_color |" in out
     assert not (tmp_path / "status.json").exists()  # it ran nothing
+
+
+def test_a_seed_selection_keeps_the_preset_order_of_those_seeds():
+    from lerobot_focal.bench.presets import get_preset
+
+    preset = get_preset("cpu")
+    runs = preset.runs(seeds=(2000,))
+    assert {run.seed for run in runs} == {2000}
+    assert [r.label for r in runs] == [r.label for r in preset.runs() if r.seed == 2000]
+    assert "act" not in {r.contender for r in runs}  # the reference contender has its first seed only

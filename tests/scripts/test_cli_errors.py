@@ -18,6 +18,7 @@ BIN = Path(sys.executable).parent
         (["--contenders", "actt"], "--contenders must be among"),
         (["--scenes", "foggy"], "--scenes must be among"),
         (["--tasks", "cube"], "Valid choices: transfer_cube (AlohaTransferCube-v0)"),
+        (["--seeds", "1000", "7"], "--seeds [7] are not seeds of preset 'smoke'; choose from [1000, 2000]"),
     ],
 )
 def test_bench_selection_errors_are_argparse_errors(flags, message, tmp_path, capsys):

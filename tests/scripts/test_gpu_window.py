@@ -153,9 +153,10 @@ def test_script_refuses_the_gpu_preset_without_a_gpu(tmp_path):
 
 @pytest.mark.slow
 def test_script_end_to_end_on_the_cpu_with_tiny_sizes(tmp_path):
-    """The real script and CLIs with the smoke preset's sizes: two contenders side by side, one scene."""
+    """The real script and CLIs with the smoke preset's sizes: two contenders side by side, one scene, one
+    seed."""
     work, out = tmp_path / "work", tmp_path / "out"
-    args = ["--preset", "smoke", "--contenders", "act", "focal_cvae", "--scenes", "normal"]
+    args = ["--preset", "smoke", "--contenders", "act", "focal_cvae", "--scenes", "normal", "--seeds", "1000"]
     args += ["--work-dir", str(work), "--output", str(out)]
     proc = _run_script(args)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]

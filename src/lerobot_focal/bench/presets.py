@@ -252,8 +252,10 @@ class BenchPreset:
         tasks: tuple[str, ...] | None = None,
         contenders: tuple[str, ...] | None = None,
         scenes: tuple[str, ...] | None = None,
+        seeds: tuple[int, ...] | None = None,
     ) -> list[Run]:
-        """The preset's runs, optionally restricted to some tasks, contenders or evaluation scenes.
+        """The preset's runs, optionally restricted to some tasks, contenders, evaluation scenes or
+        training seeds.
 
         Seed-major: every contender's first seed comes before any second seed, so a campaign cut short
         holds whole replicates; the reference contenders (one seed) come last."""
@@ -263,6 +265,8 @@ class BenchPreset:
         runs = []
         for task in tasks:
             for index, seed in enumerate(self.seeds):
+                if seeds is not None and seed not in seeds:
+                    continue
                 for contender in contenders:
                     if contender in self.reference_contenders and index > 0:
                         continue

@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenes", nargs="+", default=None, help=f"evaluation scenes, subset of {list(SCENES)}"
     )
+    parser.add_argument(
+        "--seeds", nargs="+", type=int, default=None, help="training seeds, a subset of the preset's"
+    )
     parser.add_argument("--contenders", nargs="+", default=None, help=f"subset of {list(known_contenders())}")
     parser.add_argument(
         "--output",
@@ -168,8 +171,14 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     preset = get_preset(args.preset)
     tasks = _tasks(parser, args.tasks)
     scenes = _subset(parser, "--scenes", args.scenes, SCENES)
+    if args.seeds is not None and (unknown := sorted(set(args.seeds) - set(preset.seeds))):
+        parser.error(
+            f"--seeds {unknown} are not seeds of preset {preset.name!r}; choose from {list(preset.seeds)}."
+        )
     contenders = _subset(parser, "--contenders", args.contenders, tuple(known_contenders()))
-    runs = preset.runs(tasks=tasks, contenders=contenders, scenes=scenes)
+    runs = preset.runs(
+        tasks=tasks, contenders=contenders, scenes=scenes, seeds=tuple(args.seeds) if args.seeds else None
+    )
     if not runs:
         parser.error("nothing to run: the --tasks/--contenders/--scenes selection leaves no evaluation.")
     work = args.work_dir or Path("outputs/bench") / preset.name
