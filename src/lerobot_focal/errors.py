@@ -3,7 +3,7 @@
 Our command-line tools (`lerobot-focal-record-sim`, `lerobot-focal-report`, `lerobot-focal-bench`)
 catch `UserError`, print `<prog>: error: <message>` to stderr and exit with code 2, without a
 traceback; any other exception is a bug and keeps its traceback. This module imports only the standard
-library, so every package (policy, envs, demos, bench, scripts) may use it.
+library, so every package (policy, envs, demos, bench, cli) may use it.
 """
 
 import importlib.util

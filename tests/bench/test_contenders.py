@@ -1,5 +1,5 @@
 """Contender flags parse into the configs lerobot-train builds, with equal budgets for every contender; the
-pilot contenders are read from benchmarks/pilot_contenders.yaml."""
+pilot contenders are read from studies/pilot_contenders.yaml."""
 
 from pathlib import Path
 
@@ -138,7 +138,7 @@ def test_pilot_fields_read_from_the_file():
 
 def test_no_library_contender_is_a_pilot():
     names = yaml.safe_load(DEFAULT_PILOTS.read_text())
-    assert DEFAULT_PILOTS == REPO / "benchmarks/pilot_contenders.yaml"
+    assert DEFAULT_PILOTS == REPO / "studies/pilot_contenders.yaml"
     assert names and not set(names) & set(CONTENDERS)
     assert list(known_contenders()) == [*CONTENDERS, *names]
 

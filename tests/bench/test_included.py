@@ -39,7 +39,7 @@ def _work_dir(path: Path, labels: list[str]) -> Path:
 
 
 def _report(work: Path, out: Path, *extra: str) -> dict:
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
 
     args = ["--preset", "cpu", "--report-only", "--work-dir", str(work), "--output", str(out), *extra]
     assert main([*args, "--contenders", "focal_cvae", "act_trainable_norm"]) == 0

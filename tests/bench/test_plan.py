@@ -43,7 +43,7 @@ def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
         [
             sys.executable,
             "-m",
-            "lerobot_focal.scripts.bench",
+            "lerobot_focal.cli.bench",
             "--preset",
             "cpu",
             "--plan",

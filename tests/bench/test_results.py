@@ -151,7 +151,7 @@ def test_a_report_is_never_replaced_by_one_from_an_emptier_work_dir(tmp_path, ca
     """A committed report (its work dir gone) keeps its finished stages: writing it from another work dir
     that lacks them is refused before anything runs, naming them; the producing work dir and
     --overwrite-report still write."""
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
 
     def work_dir(name: str, stages: list[str]) -> str:
         work = tmp_path / name
@@ -186,7 +186,7 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
     """`--include-report`: a new work dir's stages join a committed report's in one results.json; the
     report's finished stages count as finished (not pending), its rows, curves and costs fill in what the
     new work dir lacks and are marked with where they come from; the new work dir's own results win."""
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
     from tests.scripts.test_report import write_eval_info
 
     def work_dir(name: str, runs: dict[str, list[float]], l1: dict[str, float], cost: dict) -> Path:
@@ -292,7 +292,7 @@ def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparison
     """Two seeds of focal_cvae and act_trainable_norm, each run evaluated at two checkpoints: the cells
     pool a run's checkpoints, average its seeds, and the Table 2 comparison pairs the seeds."""
     from lerobot_focal.bench.analysis import stratified_test
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
     from tests.scripts.test_report import write_eval_info
 
     work, out = tmp_path / "work", tmp_path / "report"

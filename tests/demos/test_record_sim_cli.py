@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_focal.cli.record_sim import main
 from lerobot_focal.demos.recorder import RecordingSpec
 from lerobot_focal.demos.rollout import DemoGenerator
 from lerobot_focal.demos.store import RecordingStore
-from lerobot_focal.scripts.record_sim import main
 from tests.demos.conftest import REPO_ID
 
 BIN = Path(sys.executable).parent
@@ -75,7 +75,7 @@ def test_a_second_recorder_on_a_busy_root_exits_2_without_a_traceback(tmp_path):
     spec = RecordingSpec(task="transfer_cube", scene="normal", cameras=("top",), height=48, width=64)
     with RecordingStore(root, spec).open():
         result = subprocess.run(
-            [sys.executable, "-m", "lerobot_focal.scripts.record_sim", *TINY_ARGS, "--root", str(root)],
+            [sys.executable, "-m", "lerobot_focal.cli.record_sim", *TINY_ARGS, "--root", str(root)],
             capture_output=True,
             text=True,
             timeout=300,
@@ -99,7 +99,7 @@ def _wait_for(predicate, timeout_s: float, what: str) -> None:
 def test_resume_after_sigkill_mid_episode(tmp_path):
     root = tmp_path / "rec"
     shards = root / ".record_sim" / "shards"
-    command = [sys.executable, "-m", "lerobot_focal.scripts.record_sim", *TINY_ARGS, "--num-episodes", "3"]
+    command = [sys.executable, "-m", "lerobot_focal.cli.record_sim", *TINY_ARGS, "--num-episodes", "3"]
     command += ["--root", str(root)]
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     first = subprocess.Popen(
@@ -151,7 +151,7 @@ def test_push_to_hub_goes_through_lerobot_after_recording(tiny_recording):
     args = [*TINY_ARGS, "--num-episodes", "2", "--root", str(tiny_recording.root)]
     args += ["--repo-id", "someone/tiny_transfer_cube", "--push-to-hub"]
     result = subprocess.run(
-        [sys.executable, "-m", "lerobot_focal.scripts.record_sim", *args],
+        [sys.executable, "-m", "lerobot_focal.cli.record_sim", *args],
         env={**os.environ, "HF_HUB_OFFLINE": "1"},
         capture_output=True,
         text=True,

@@ -40,7 +40,7 @@ def test_the_policy_trains_and_predicts_without_the_sim_extra():
 
 def test_the_sim_commands_name_the_extra_they_need():
     proc = _run(
-        "from lerobot_focal.scripts.record_sim import main\n"
+        "from lerobot_focal.cli.record_sim import main\n"
         "main(['--task', 'transfer_cube', '--root', '/nonexistent/never_written'])\n"
     )
     assert proc.returncode == 2

@@ -22,7 +22,7 @@ BIN = Path(sys.executable).parent
     ],
 )
 def test_bench_selection_errors_are_argparse_errors(flags, message, tmp_path, capsys):
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--preset", "smoke", "--work-dir", str(tmp_path), *flags])
@@ -41,7 +41,7 @@ def test_a_task_is_its_short_name_or_its_gym_id():
 
 
 def test_recorder_and_report_accept_both_task_spellings(tmp_path):
-    from lerobot_focal.scripts.record_sim import build_parser
+    from lerobot_focal.cli.record_sim import build_parser
 
     args = build_parser().parse_args(["--task", "AlohaInsertion-v0", "--root", str(tmp_path)])
     assert args.task == "insertion"

@@ -14,7 +14,7 @@
 
 The presets train these (`cpu_pilot` pilots too). Pilot variants (settings of `focal_cvae` chosen with
 the held-out signal, augmentations, second training seeds) are data, read by name after this table:
-`benchmarks/pilot_contenders.yaml` of the checkout, or the file `$LEROBOT_FOCAL_PILOTS` names (a wheel
+`studies/pilot_contenders.yaml` of the checkout, or the file `$LEROBOT_FOCAL_PILOTS` names (a wheel
 install has none).
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
@@ -71,7 +71,7 @@ class Contender:
 
     def policy_fields(self, preset: BenchPreset) -> dict[str, object]:
         """Config fields of this contender's policy: same widths, chunk, learning rate and device for
-        every contender (also what `benchmarks/efficiency.py --preset` builds)."""
+        every contender (also what `studies/efficiency.py --preset` builds)."""
         size = preset.size
         fields: dict[str, object] = {
             "device": preset.device,
@@ -171,7 +171,7 @@ CONTENDERS = {
 # The pilot file: this environment variable names one, else the checkout's (the package runs from
 # `<repo>/src` in an editable install; in a wheel install the default path does not exist).
 PILOTS_ENV = "LEROBOT_FOCAL_PILOTS"
-DEFAULT_PILOTS = Path(__file__).resolve().parents[3] / "benchmarks" / "pilot_contenders.yaml"
+DEFAULT_PILOTS = Path(__file__).resolve().parents[3] / "studies" / "pilot_contenders.yaml"
 # `extra_flags` tokens of the pilot file and the `lerobot-train` flags they stand for.
 FLAG_TOKENS = {"augmentation": AUGMENTATION, "photometric": PHOTOMETRIC_TRANSFORMS}
 _REQUIRED = ("paper_row", "policy_type", "view")
@@ -179,7 +179,7 @@ _SWITCHES = ("use_depth", "use_mfa", "use_saliency")
 
 
 def pilots_path() -> Path:
-    """The pilot file: `$LEROBOT_FOCAL_PILOTS` if set, else `<repo>/benchmarks/pilot_contenders.yaml`."""
+    """The pilot file: `$LEROBOT_FOCAL_PILOTS` if set, else `<repo>/studies/pilot_contenders.yaml`."""
     return Path(os.environ.get(PILOTS_ENV) or DEFAULT_PILOTS)
 
 

@@ -18,7 +18,7 @@ background_color scenes come close to): how much they depend on colour.
 With `batch_statistics` every batch norm normalises with the scored batch's own statistics instead of the
 running statistics of training (test-time adaptation, not how a policy is deployed): a gap between a
 scene's error with running and with batch statistics is the normalisation, not what the trunk learned
-(`benchmarks/batch_norm_statistics.py`).
+(`studies/batch_norm_statistics.py`).
 """
 
 import re

@@ -96,7 +96,7 @@ class ModelSize:
     depth_backbone_stages: int = 4
     backbone: str = "resnet18"
     # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
-    # MSE, saliency in every attention; pilot variants in benchmarks/pilot_contenders.yaml override them).
+    # MSE, saliency in every attention; pilot variants in studies/pilot_contenders.yaml override them).
     reconstruction_loss: str = "mse"
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 
@@ -358,7 +358,7 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    # The budget, declared by the rule of docs/benchmarks/budget_pilot (benchmarks/budget_pilot.py) before
+    # The budget, declared by the rule of docs/benchmarks/budget_pilot (studies/budget_pilot.py) before
     # the campaign, and trained by every contender.
     steps=4000,
     # bf16 autocast in training for every contender (docs/benchmarks/amp_parity/ for its parity with fp32).

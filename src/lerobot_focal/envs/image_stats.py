@@ -1,6 +1,6 @@
 """What a scene does to the image, measured: colour contrast between the objects and the table, mean
 luminance, and the share of depth pixels without a measurement. The scene tests and
-`benchmarks/scene_severity.py` (the severity table of docs/env.md) both measure with these.
+`studies/scene_severity.py` (the severity table of docs/env.md) both measure with these.
 """
 
 import mujoco

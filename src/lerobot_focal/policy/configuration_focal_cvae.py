@@ -176,7 +176,7 @@ class FocalCVAEConfig(PreTrainedConfig):
     n_encoder_layers_without_mfa: int = 4
     # Feed-forward width of that SCS encoder when MFA is on (its tokens have had two MFA blocks already);
     # without MFA the encoder is ACT's and uses `dim_feedforward`. 1024 keeps the whole policy at under
-    # half the FLOPs of ACT + depth (benchmarks/efficiency.py).
+    # half the FLOPs of ACT + depth (studies/efficiency.py).
     encoder_dim_feedforward: int = 1024
     # ACT's reference code only ever used its first decoder layer; we match it.
     n_decoder_layers: int = 1

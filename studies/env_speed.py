@@ -5,8 +5,8 @@ observation size; `aloha_rgbd` renders only its configured cameras at the config
 depth from one pass. Both step the same physics with the same actions (hold the start pose plus small
 noise, so the arms move).
 
-    MUJOCO_GL=egl python benchmarks/env_speed.py                      # 120x160, top, RGB-D
-    python benchmarks/env_speed.py --height 480 --width 640 --json outputs/env_speed.json
+    MUJOCO_GL=egl python studies/env_speed.py                      # 120x160, top, RGB-D
+    python studies/env_speed.py --height 480 --width 640 --json outputs/env_speed.json
 """
 
 import argparse

@@ -5,7 +5,7 @@ once with its batch norms on the running statistics of training (as deployed) an
 own statistics (test-time adaptation; the running statistics are not changed). A gap that closes with
 batch statistics is the normalisation, not what the trunk has learned.
 
-    python benchmarks/batch_norm_statistics.py <checkpoint>/pretrained_model <heldout dataset> [...]
+    python studies/batch_norm_statistics.py <checkpoint>/pretrained_model <heldout dataset> [...]
 """
 
 import argparse

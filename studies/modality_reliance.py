@@ -9,8 +9,8 @@ With `--by-segment` the same figures are given per segment of a transfer-cube de
 (`demos.scripted_policy.TRANSFER_CUBE_SEGMENTS`): only "reach" and "grasp" depend on where the cube lies,
 so a policy that cannot see it should lose there, however well its episode-wide L1 reads.
 
-    python benchmarks/modality_reliance.py <checkpoint>/pretrained_model [...] --heldout <dataset>
-    python benchmarks/modality_reliance.py <checkpoint>/pretrained_model [...] --heldout <dataset> --by-segment
+    python studies/modality_reliance.py <checkpoint>/pretrained_model [...] --heldout <dataset>
+    python studies/modality_reliance.py <checkpoint>/pretrained_model [...] --heldout <dataset> --by-segment
 """
 
 import argparse

@@ -7,8 +7,8 @@ smallest of these steps at which it transfers in at least half of them, or 10000
 stops training and rolling out once a step has decided it. focal_cvae's first seed is rolled out at the
 same steps by the campaign itself (the rule needs only ACT).
 
-    taskset -c 0 python benchmarks/budget_pilot.py --work-dir /work/budget        # resumable
-    python benchmarks/budget_pilot.py --work-dir /work/budget --report docs/benchmarks/budget_pilot.json
+    taskset -c 0 python studies/budget_pilot.py --work-dir /work/budget        # resumable
+    python studies/budget_pilot.py --work-dir /work/budget --report docs/benchmarks/budget_pilot.json
 
 `--work-dir` may share an earlier cpu-size work dir's `datasets` (linked with --datasets): the same 50
 demos, as the provenance fingerprint checks.

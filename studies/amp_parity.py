@@ -9,10 +9,10 @@ error is within 5% of its fp32 error.
 Both precisions share one recording: the bf16 work dir links the fp32 work dir's `datasets`.
 
     # record once (both cores), then one process per core and precision:
-    python benchmarks/amp_parity.py --work-dir /work/amp --only 'record*' 'view*'
-    taskset -c 0 python benchmarks/amp_parity.py --work-dir /work/amp --dtype fp32
-    taskset -c 1 python benchmarks/amp_parity.py --work-dir /work/amp --dtype bf16
-    python benchmarks/amp_parity.py --work-dir /work/amp --report docs/benchmarks/amp_parity.json
+    python studies/amp_parity.py --work-dir /work/amp --only 'record*' 'view*'
+    taskset -c 0 python studies/amp_parity.py --work-dir /work/amp --dtype fp32
+    taskset -c 1 python studies/amp_parity.py --work-dir /work/amp --dtype bf16
+    python studies/amp_parity.py --work-dir /work/amp --report docs/benchmarks/amp_parity.json
 """
 
 import argparse

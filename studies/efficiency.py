@@ -4,9 +4,9 @@ One run builds every contender on the same inputs and prints one table per camer
 against "ACT + depth" (LeRobot ACT fed depth as a second 3-channel stream per camera, the paper's
 "baseline + depth"):
 
-    python benchmarks/efficiency.py                          # 480x640, 1 and 3 RGB-D cameras
-    python benchmarks/efficiency.py --height 120 --width 160 --cameras 1 --repeats 5
-    python benchmarks/efficiency.py --preset cpu --train-step --cameras 1 --sizes 120x160 480x640
+    python studies/efficiency.py                          # 480x640, 1 and 3 RGB-D cameras
+    python studies/efficiency.py --height 120 --width 160 --cameras 1 --repeats 5
+    python studies/efficiency.py --preset cpu --train-step --cameras 1 --sizes 120x160 480x640
 
 `--preset` builds every contender with that benchmark preset's widths and focal_cvae settings (loss,
 saliency sites, depth path: `lerobot_focal.bench.contenders`), at its image size unless --sizes (or
@@ -18,7 +18,7 @@ interleaved with fp32, each with its ratio to fp32.
 Trained checkpoints instead, side by side in one run (the bench's Table 7 measurement for checkpoints
 that several benchmark runs left behind), with ratios against the one named `--reference`:
 
-    python benchmarks/efficiency.py --train-step --reference act_depth --checkpoints \
+    python studies/efficiency.py --train-step --reference act_depth --checkpoints \
         act=<work>/train/act@background_color/AlohaTransferCube-v0/checkpoints/008000/pretrained_model \
         act_depth=<...>/act_depth/... focal_cvae=<...>/focal_cvae@background_color/...
 

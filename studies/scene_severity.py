@@ -3,7 +3,7 @@
 the manipulated objects and the table, mean luminance, and for depth_noise the share of depth pixels
 without a measurement. Writes a JSON and a Markdown table (docs/env.md links it).
 
-    MUJOCO_GL=egl python benchmarks/scene_severity.py --output docs/benchmarks/scene_severity
+    MUJOCO_GL=egl python studies/scene_severity.py --output docs/benchmarks/scene_severity
 """
 
 import argparse
@@ -81,7 +81,7 @@ def main() -> None:
     header = (
         f"# The severity dial, measured on the image\n\n"
         f"Top camera, first frame after reset, {args.height}x{args.width}, transfer cube, seeds "
-        f"{seeds.start}-{seeds.stop - 1} (means over them). Made by `python benchmarks/scene_severity.py "
+        f"{seeds.start}-{seeds.stop - 1} (means over them). Made by `python studies/scene_severity.py "
         f"--output {args.output}`. RGB contrast: mean over the colour channels of |mean object colour - "
         "mean table colour| (segmentation render). Depth without a measurement includes what lies beyond "
         "the working range (in `normal` too: the share at severity 0).\n\n"

@@ -6,7 +6,7 @@ in its own results.json; this reads the curves of every report given (`rollout_c
 with Fisher p against its same-seed rival, and each policy pooled over its seeds against ACT pooled
 likewise (`lerobot_focal.bench.verdict.pool_replicates`), with the plot.
 
-    python benchmarks/pooled_rollout_curves.py docs/benchmarks/cpu/results.json \\
+    python studies/pooled_rollout_curves.py docs/benchmarks/cpu/results.json \\
         <work dir>/report-seed2/results.json --preset cpu --output docs/benchmarks/cpu/seeds
 """
 

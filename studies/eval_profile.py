@@ -6,7 +6,7 @@ evaluation also runs on another source tree of this project (a `git worktree` of
 two interleaved, so that a change to the eval path is measured before and after in one run:
 
     git worktree add /tmp/before <commit>
-    python benchmarks/eval_profile.py --checkpoint <run>/checkpoints/002000/pretrained_model \
+    python studies/eval_profile.py --checkpoint <run>/checkpoints/002000/pretrained_model \
         --before-src /tmp/before/src --rounds 2 --json docs/benchmarks/efficiency/eval_profile.json
 """
 
