@@ -18,10 +18,11 @@ BIN = Path(sys.executable).parent
         (["--contenders", "actt"], "--contenders must be among"),
         (["--scenes", "foggy"], "--scenes must be among"),
         (["--tasks", "cube"], "Valid choices: transfer_cube (AlohaTransferCube-v0)"),
+        (["--seeds", "1000", "7"], "--seeds [7] are not seeds of preset 'smoke'; choose from [1000, 2000]"),
     ],
 )
 def test_bench_selection_errors_are_argparse_errors(flags, message, tmp_path, capsys):
-    from lerobot_focal.scripts.bench import main
+    from lerobot_focal.cli.bench import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--preset", "smoke", "--work-dir", str(tmp_path), *flags])
@@ -40,7 +41,7 @@ def test_a_task_is_its_short_name_or_its_gym_id():
 
 
 def test_recorder_and_report_accept_both_task_spellings(tmp_path):
-    from lerobot_focal.scripts.record_sim import build_parser
+    from lerobot_focal.cli.record_sim import build_parser
 
     args = build_parser().parse_args(["--task", "AlohaInsertion-v0", "--root", str(tmp_path)])
     assert args.task == "insertion"

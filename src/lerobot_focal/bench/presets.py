@@ -96,7 +96,7 @@ class ModelSize:
     depth_backbone_stages: int = 4
     backbone: str = "resnet18"
     # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
-    # MSE, saliency in every attention; pilot variants in benchmarks/pilot_contenders.yaml override them).
+    # MSE, saliency in every attention; pilot variants in studies/pilot_contenders.yaml override them).
     reconstruction_loss: str = "mse"
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 
@@ -252,8 +252,10 @@ class BenchPreset:
         tasks: tuple[str, ...] | None = None,
         contenders: tuple[str, ...] | None = None,
         scenes: tuple[str, ...] | None = None,
+        seeds: tuple[int, ...] | None = None,
     ) -> list[Run]:
-        """The preset's runs, optionally restricted to some tasks, contenders or evaluation scenes.
+        """The preset's runs, optionally restricted to some tasks, contenders, evaluation scenes or
+        training seeds.
 
         Seed-major: every contender's first seed comes before any second seed, so a campaign cut short
         holds whole replicates; the reference contenders (one seed) come last."""
@@ -263,6 +265,8 @@ class BenchPreset:
         runs = []
         for task in tasks:
             for index, seed in enumerate(self.seeds):
+                if seeds is not None and seed not in seeds:
+                    continue
                 for contender in contenders:
                     if contender in self.reference_contenders and index > 0:
                         continue
@@ -354,7 +358,7 @@ CPU = BenchPreset(
     num_demos=50,
     height=120,
     width=160,
-    # The budget, declared by the rule of docs/benchmarks/budget_pilot (benchmarks/budget_pilot.py) before
+    # The budget, declared by the rule of docs/benchmarks/budget_pilot (studies/budget_pilot.py) before
     # the campaign, and trained by every contender.
     steps=4000,
     # bf16 autocast in training for every contender (docs/benchmarks/amp_parity/ for its parity with fp32).

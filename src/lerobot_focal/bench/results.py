@@ -5,7 +5,7 @@ A report is made in three steps: collect (`bench.collect`: the work dir and any 
 one `Collected` object), analyse (`bench.analysis.analyse`: protocol v2's rates, intervals, tests and
 verdicts, the exploratory per-run comparisons), render (`bench.render`, with `bench.tables` and
 `bench.plots`). The names below that come from those modules are re-exported for the CLI, the tests and
-the scripts in benchmarks/.
+the scripts in studies/.
 """
 
 import json
