@@ -52,6 +52,20 @@ def _whiskers(rates: list[dict | None]) -> list[list[float]]:
     ]
 
 
+def _rates_at(ax, points: list[tuple[float, dict]], *, offset: float, fmt: str, color, label: str) -> None:
+    """One series of (x, rate) points: percent with 95% whiskers, x shifted by `offset` so that series
+    side by side do not hide one another."""
+    ax.errorbar(
+        [x + offset for x, _ in points],
+        [r["percent"] for _, r in points],
+        yerr=_whiskers([r for _, r in points]),
+        fmt=fmt,
+        capsize=2,
+        color=color,
+        label=label,
+    )
+
+
 def plot_phase_success(rows: list[dict], path: Path) -> None:
     """Grouped bars: final-phase success (with 95% interval) per scene and policy, one panel per task."""
     tasks = [t for t in TASKS if any(r["tasks"].get(t) for r in rows)]
@@ -184,15 +198,7 @@ def plot_severity(curves: list[dict], task: str, path: Path) -> None:
             if curve is None:
                 continue
             points = [(p["severity"], p["phases"][final]) for p in curve["points"] if final in p["phases"]]
-            ax.errorbar(
-                [s + (i - 1) * 0.015 for s, _ in points],
-                [r["percent"] for _, r in points],
-                yerr=_whiskers([r for _, r in points]),
-                fmt="o-",
-                capsize=2,
-                color=colours(i % 10),
-                label=contender,
-            )
+            _rates_at(ax, points, offset=(i - 1) * 0.015, fmt="o-", color=colours(i % 10), label=contender)
         ax.set_xlim(-0.08, 1.08)
         ax.set_ylim(-2, 102)
         ax.set_xlabel("severity")
@@ -245,16 +251,7 @@ def plot_robustness(cells: list[dict], task: str, path: Path) -> None:
     for i, name in enumerate(dict.fromkeys(cell_name(c) for c in cells)):
         points = [(scenes.index(c["scene"]), c["phases"].get(final)) for c in cells if cell_name(c) == name]
         points = [(x, r) for x, r in points if r is not None]
-        offset = (i - 1.5) * 0.06
-        ax.errorbar(
-            [x + offset for x, _ in points],
-            [r["percent"] for _, r in points],
-            yerr=_whiskers([r for _, r in points]),
-            fmt="o",
-            capsize=2,
-            color=colours(i % 10),
-            label=name,
-        )
+        _rates_at(ax, points, offset=(i - 1.5) * 0.06, fmt="o", color=colours(i % 10), label=name)
     ax.set_xticks(range(len(scenes)), scenes, rotation=15)
     ax.set_ylim(-2, 102)
     ax.set_ylabel(f"{final} (%)")
