@@ -16,7 +16,7 @@ from pathlib import Path
 from lerobot_focal.bench.included import curve_contender_of, merge_included, run_label_of
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.provenance import read_provenance
-from lerobot_focal.bench.report import Rewards, build_report, collect_rewards
+from lerobot_focal.bench.report import Rewards, collect_rewards, phase_rows
 from lerobot_focal.bench.verdict import read_rollout_curves
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -91,8 +91,8 @@ def collect(
     measurements["attention"] = list(measurements.get("attention", []))
     finished = finished_evaluations(work)
     # Every evaluated checkpoint of a run pools into its row and into "rewards".
-    rows = build_report(finished) if finished else []
     rewards = collect_rewards(finished) if finished else {}
+    rows = phase_rows(rewards)
     # The robustness curve reads each run's budget checkpoint alone, at every severity.
     at_budget = [p for p in finished if (work / "eval") in p.parents]
     budget_rewards = collect_rewards(at_budget) if at_budget else {}

@@ -109,21 +109,20 @@ def continued_runs(bench: Benchmark, included: list[dict]) -> set[str]:
     report, and the work dir has neither a stage status nor a training folder of it. These runs are not
     run again; their held-out scoring (offline stages) needs their checkpoints, so a report that lacks
     it goes without."""
+    if not included:
+        return set()
     own = {label for name in bench.status if (label := run_label_of(name)) is not None}
     own |= {run.label for run in bench.runs if bench.train_dir(run).exists()}
     planned: dict[str, set[str]] = {}
     for stage in bench.plan():
         if stage.name.partition("/")[0] in ROLLOUT_STAGE_KINDS and (label := run_label_of(stage.name)):
             planned.setdefault(label, set()).add(stage.name)
-    continued = set()
-    for label, names in planned.items():
-        if label in own:
-            continue
-        for report in included:
-            if names <= {n for n, s in report.get("status", {}).items() if s.get("status") == "done"}:
-                continued.add(label)
-                break
-    return continued
+    finished = [{n for n, s in r.get("status", {}).items() if s.get("status") == "done"} for r in included]
+    return {
+        label
+        for label, names in planned.items()
+        if label not in own and any(names <= done for done in finished)
+    }
 
 
 def episodes_record(pooled: Rewards, budget: Rewards, by_severity: Mapping[float, Rewards]) -> dict:

@@ -182,7 +182,11 @@ def build_report(
         raise UserError(f"`task` must be one of {list(TASKS)}. Got {task!r}.")
     if scene is not None and scene not in SCENES:
         raise UserError(f"`scene` must be one of {list(SCENES)}. Got {scene!r}.")
-    rewards = collect_rewards(paths, task=task, scene=scene, policy=policy)
+    return phase_rows(collect_rewards(paths, task=task, scene=scene, policy=policy))
+
+
+def phase_rows(rewards: Rewards) -> list[dict]:
+    """`build_report`'s rows from rewards already read (`collect_rewards`)."""
     rows = []
     for policy, scene in sorted({(p, s) for p, _, s in rewards}, key=lambda k: (k[0], SCENES.index(k[1]))):
         row = {"policy": policy, "scene": scene, "tasks": {}}

@@ -191,28 +191,24 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         logger.info(
             "%d run(s) taken whole from the included report(s): %s", len(continued), sorted(continued)
         )
+    measurements_file = work / "measurements.json"
+    offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
+
+    def every_stage(bench: Benchmark) -> list:
+        stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
+        return stages if args.skip_measurements else stages + measurement_stages(bench, measurements_file)
+
+    bench = Benchmark(preset, runs, work)
+    stages = every_stage(bench)
     if args.plan:
-        bench = Benchmark(preset, runs, work)
-        stages = bench.plan() + offline_stages(bench, work / "offline.json", work / "offline_shift.json")
-        if not args.skip_measurements:
-            stages += measurement_stages(bench, work / "measurements.json")
         # Rates also from the stages of continued runs, as the included reports timed them.
-        timed = every_run.plan() + offline_stages(
-            every_run, work / "offline.json", work / "offline_shift.json"
-        )
         statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
-        rates = measured_rates(timed, statuses)
+        rates = measured_rates(every_stage(every_run) if continued else stages, statuses)
         sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
-    bench = Benchmark(preset, runs, work)
     # Now, not after hours of stages.
     check_report_target(out, merged_status(bench.status, included), overwrite=args.overwrite_report)
-    measurements_file = work / "measurements.json"
-    offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
-    stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
-    if not args.skip_measurements:
-        stages += measurement_stages(bench, measurements_file)
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
