@@ -79,6 +79,13 @@ def test_a_continued_report_gives_the_protocol_of_one_work_dir(tmp_path):
     from_counts = _report(new, tmp_path / "from-counts", "--include-report", str(committed))
     assert from_counts["protocol"] == whole["protocol"]
     assert RECONSTRUCTED in (tmp_path / "from-counts" / "results.md").read_text()
+    assert from_counts["episodes"]["reconstructed_runs"] == sorted(seed1000)
+    # Continued once more, the rebuilt runs are still said to be rebuilt; runs of real episodes are not.
+    again = _report(new, tmp_path / "again", "--include-report", str(tmp_path / "from-counts"))
+    assert again["protocol"] == whole["protocol"]
+    assert again["episodes"]["reconstructed_runs"] == sorted(seed1000)
+    assert RECONSTRUCTED in (tmp_path / "again" / "results.md").read_text()
+    assert "reconstructed_runs" not in continued["episodes"]
 
 
 def test_rebuilt_episodes_reach_the_same_phases():

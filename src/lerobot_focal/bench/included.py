@@ -125,10 +125,13 @@ def continued_runs(bench: Benchmark, included: list[dict]) -> set[str]:
     }
 
 
-def episodes_record(pooled: Rewards, budget: Rewards, by_severity: Mapping[float, Rewards]) -> dict:
+def episodes_record(
+    pooled: Rewards, budget: Rewards, by_severity: Mapping[float, Rewards], reconstructed: set[str]
+) -> dict:
     """results.json's "episodes": every evaluated episode's highest reward, as lists of
     {"run", "task", "scene", "max_rewards"}: over all evaluated checkpoints of each run ("checkpoints"),
-    its budget checkpoint alone ("budget") and at each robustness severity ("severity": {"0.5": [...]})."""
+    its budget checkpoint alone ("budget") and at each robustness severity ("severity": {"0.5": [...]});
+    "reconstructed_runs" names the runs whose episodes were rebuilt from phase counts, if any."""
 
     def rows(rewards: Rewards) -> list[dict]:
         return [
@@ -140,7 +143,16 @@ def episodes_record(pooled: Rewards, budget: Rewards, by_severity: Mapping[float
         "checkpoints": rows(pooled),
         "budget": rows(budget),
         "severity": {f"{severity:g}": rows(rewards) for severity, rewards in sorted(by_severity.items())},
+        **({"reconstructed_runs": sorted(reconstructed)} if reconstructed else {}),
     }
+
+
+def reconstructed_runs(report: dict) -> set[str]:
+    """The runs of a report whose episodes are rebuilt from phase counts: every run of a report written
+    before it held episodes, else those its "episodes" name (taken from such a report in turn)."""
+    if "episodes" not in report:
+        return {e["run"] for e in episodes_from_phase_counts(report)["checkpoints"]}
+    return set(report["episodes"].get("reconstructed_runs", []))
 
 
 def read_episodes(report: dict) -> dict:

@@ -14,7 +14,7 @@ from pathlib import Path
 from lerobot_focal.bench.analysis import ALPHA, Analysis
 from lerobot_focal.bench.collect import Collected
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.included import RECONSTRUCTED, SCHEMA_VERSION, episodes_record
+from lerobot_focal.bench.included import RECONSTRUCTED, SCHEMA_VERSION, episodes_record, reconstructed_runs
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.plots import (
     plot_attention,
@@ -206,7 +206,11 @@ def _header(preset: BenchPreset, results: Collected, analysis: Analysis, command
         ),
         *(
             f"- run(s) taken whole from `{path}`: {', '.join(f'`{label}`' for label in sorted(labels))}"
-            + ("; their episodes " + RECONSTRUCTED if "episodes" not in report else "")
+            + (
+                f"; episodes of {', '.join(f'`{label}`' for label in sorted(rebuilt))} {RECONSTRUCTED}"
+                if (rebuilt := labels & reconstructed_runs(report))
+                else ""
+            )
             for report in results.included
             if (labels := results.taken_from.get(path := report["path"]))
         ),
@@ -387,7 +391,16 @@ def results_json(preset: BenchPreset, results: Collected, analysis: Analysis, *,
         "included_reports": [r["path"] for r in results.included],
         "provenance": results.provenance,
         "provenance_differences": analysis.provenance_differences,
-        "episodes": episodes_record(results.rewards, results.budget_rewards, results.by_severity),
+        "episodes": episodes_record(
+            results.rewards,
+            results.budget_rewards,
+            results.by_severity,
+            {
+                label
+                for report in results.included
+                for label in reconstructed_runs(report) & results.taken_from.get(report["path"], set())
+            },
+        ),
     }
 
 
