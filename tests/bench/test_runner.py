@@ -303,27 +303,39 @@ def test_two_processes_on_one_work_dir_run_every_stage_once(tmp_path):
 
 
 def test_a_claim_left_by_a_dead_process_is_taken_over(tmp_path):
-    import os
     import subprocess
     import sys
 
-    dead = subprocess.run(
-        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
-    )
     bench = Benchmark(SMALL, SMALL.runs(), tmp_path / "work")
     claim = bench.claim_file("train/a")
     claim.parent.mkdir(parents=True)
-    claim.write_text(dead.stdout.strip() + " 0")  # a killed benchmark's claim
+    claim.write_text("12345\n")  # a killed benchmark's claim file: no process holds its lock
     stages = _shared_stages(tmp_path)[:1]
     bench.execute(stages, poll_s=0.1)
     assert stages[0].done()
     assert not claim.exists()
-    # A live process's claim is respected; one whose pid now belongs to another process (other start
-    # time) is not.
-    claim.write_text(runner._process_id(os.getppid()))
-    assert not bench._claim("train/a")
-    claim.write_text(f"{os.getppid()} 0")
-    assert bench._claim("train/a")
+    # A live process's claim is respected while it holds it, and free once that process is gone.
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import fcntl, sys, time; f = open(sys.argv[1], 'a'); fcntl.flock(f, fcntl.LOCK_EX); "
+            "print('held', flush=True); time.sleep(60)",
+            str(claim),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        assert runner._held(claim) and not bench._claim("train/a")
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not runner._held(claim) and bench._claim("train/a")
+    assert not bench._held_elsewhere(["train/a"])  # this process's own claim
+    bench._release("train/a")
+    assert not claim.exists()
 
 
 def test_robustness_points_roll_the_budget_checkpoint_out_at_each_severity(tmp_path, monkeypatch):

@@ -13,7 +13,7 @@ stage that was cut. A stage that fails is recorded with its log and the benchmar
 that do not depend on it.
 """
 
-import contextlib
+import fcntl
 import fnmatch
 import json
 import logging
@@ -85,6 +85,7 @@ class Benchmark:
         self.status: dict[str, dict] = (
             json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
         )
+        self._claims: dict[str, int] = {}  # stage -> the locked claim file's descriptor
 
     # Paths -------------------------------------------------------------------------------------------
     def recording(self, task: str, scene: str) -> Path:
@@ -420,20 +421,32 @@ class Benchmark:
         return self.work / "claims" / f"{name.replace('/', '_')}.pid"
 
     def _claim(self, name: str) -> bool:
-        """Take stage `name` for this process; False when a live process holds it. A claim whose process
-        died (a killed benchmark) is taken over."""
+        """Take stage `name` for this process; False when a live process holds it.
+
+        A claim is an exclusive `flock` on the stage's claim file, held while the stage runs: the kernel
+        drops it when its process ends, however it ends, so a killed benchmark's claim is free at once,
+        and taking a claim is one atomic step (a file's content, e.g. a pid, can be read half-written)."""
         path = self.claim_file(name)
         path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
+        while True:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
-                with path.open("x") as file:  # O_EXCL: one process wins
-                    file.write(_process_id(os.getpid()))
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                return False
+            try:
+                # The holder before us may have released and removed the file between our open and our
+                # lock: then we locked a file nobody else can see, and try again on the path's new one.
+                same = os.path.samestat(os.fstat(fd), os.stat(path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())  # for a person looking; the lock decides
+                self._claims[name] = fd
                 return True
-            except FileExistsError:
-                if _alive(path):
-                    return False
-                path.unlink(missing_ok=True)
-        return False
+            os.close(fd)
 
     def _tell(self, name: str, line: str) -> None:
         if name not in self._told:
@@ -441,10 +454,12 @@ class Benchmark:
             tqdm.write(line, file=sys.stderr)
 
     def _release(self, name: str) -> None:
-        self.claim_file(name).unlink(missing_ok=True)
+        fd = self._claims.pop(name)
+        self.claim_file(name).unlink(missing_ok=True)  # removed while still locked, then unlocked
+        os.close(fd)
 
     def _held_elsewhere(self, names: list[str]) -> bool:
-        return any(self.claim_file(n).exists() and _alive(self.claim_file(n)) for n in names)
+        return any(_held(self.claim_file(n)) for n in names if n not in self._claims)
 
     def execute(self, stages: list[Stage], only: str | None = None, poll_s: float = 30.0) -> None:
         """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
@@ -550,25 +565,16 @@ class Benchmark:
         self.status = update_json(self.status_file, lambda on_disk: on_disk.__setitem__(name, fields))
 
 
-def _process_id(pid: int) -> str:
-    """`pid` with its start time (Linux's /proc/<pid>/stat), so a claim outlives no reuse of its pid."""
+def _held(claim: Path) -> bool:
+    """Whether a live process holds the claim `claim` (its flock; see `Benchmark._claim`)."""
     try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        return f"{pid} {stat.rpartition(')')[2].split()[19]}"
-    except OSError:
-        return str(pid)
-
-
-def _alive(claim: Path) -> bool:
-    """Whether the process that wrote `claim` (pid and start time) is still running on this machine."""
-    try:
-        held = claim.read_text().strip()
-        pid = int(held.split()[0])
-    except (OSError, ValueError, IndexError):
+        fd = os.open(claim, os.O_RDONLY)
+    except FileNotFoundError:
         return False
     try:
-        with contextlib.suppress(PermissionError):  # it exists, but is another user's
-            os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return _process_id(pid) == held or " " not in held
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
