@@ -10,5 +10,6 @@ ruff check src tests studies scripts
 ruff format --check src tests studies scripts
 lint-imports
 # One test process per core (pytest-xdist); a module's tests stay in one process, so a module-scoped
-# fixture (the smoke benchmark) runs once.
-python -m pytest -q -n auto --dist loadscope --durations=15 "$@"
+# fixture (the smoke benchmark) runs once. Modules go out in the order tests/conftest.py sorts them
+# (heavy ones first), not xdist's default of the most tests first.
+python -m pytest -q -n auto --dist loadscope --no-loadscope-reorder --durations=15 "$@"

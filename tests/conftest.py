@@ -21,7 +21,12 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 
 def pytest_collection_modifyitems(config, items):
     """In one process, fast tests first: a broken unit shows in seconds, before the minutes of real CLI
-    runs (`slow`). Under pytest-xdist, slow tests first: the longest modules start at once and the
-    fast ones fill the other processes meanwhile. The sort is stable, so each group keeps pytest's order."""
-    slow_first = workers > 0
-    items.sort(key=lambda item: (item.get_closest_marker("slow") is not None) != slow_first)
+    runs (`slow`), and the benchmark runs (`heavy`) last. Under pytest-xdist, the other way round: the
+    heavy modules start at once, one per process, and the other tests fill the processes meanwhile
+    (scripts/test.sh keeps this order: --no-loadscope-reorder). The sort is stable, so each group keeps
+    pytest's order."""
+
+    def rank(item) -> int:
+        return 2 if item.get_closest_marker("heavy") else 1 if item.get_closest_marker("slow") else 0
+
+    items.sort(key=(lambda item: -rank(item)) if workers > 0 else rank)

@@ -20,6 +20,8 @@ from lerobot_focal.constants import TRANSFER_CUBE
 
 BIN = Path(sys.executable).parent
 
+pytestmark = pytest.mark.heavy
+
 
 def smoke_cmd(work: Path, out: Path) -> list[str]:
     return [
