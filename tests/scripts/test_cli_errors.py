@@ -1,15 +1,9 @@
 """The CLIs' shared conventions: wrong input prints `<prog>: error: ...` and exits 2, and every CLI takes a
 task as its short name or its gym id."""
 
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
 from lerobot_focal.constants import TASK_IDS, task_name
-
-BIN = Path(sys.executable).parent
 
 
 @pytest.mark.parametrize(
@@ -40,8 +34,9 @@ def test_a_task_is_its_short_name_or_its_gym_id():
         task_name("AlohaTransferCube-v1")
 
 
-def test_recorder_and_report_accept_both_task_spellings(tmp_path):
+def test_recorder_and_report_accept_both_task_spellings(tmp_path, capsys):
     from lerobot_focal.cli.record_sim import build_parser
+    from lerobot_focal.cli.report import main as report
 
     args = build_parser().parse_args(["--task", "AlohaInsertion-v0", "--root", str(tmp_path)])
     assert args.task == "insertion"
@@ -49,13 +44,17 @@ def test_recorder_and_report_accept_both_task_spellings(tmp_path):
     empty = tmp_path / "eval"
     empty.mkdir()
     for task in ("transfer_cube", "AlohaTransferCube-v0"):
-        cmd = [str(BIN / "lerobot-focal-report"), str(empty), "--task", task, "--scene", "normal"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        assert proc.returncode == 2 and "--task" not in proc.stderr  # refused for the empty folder only
-        assert proc.stderr.startswith("lerobot-focal-report: error: ")
+        with pytest.raises(SystemExit) as exit_info:
+            report([str(empty), "--task", task, "--scene", "normal"])
+        stderr = capsys.readouterr().err
+        assert exit_info.value.code == 2 and "--task" not in stderr  # refused for the empty folder only
+        assert stderr.startswith("lerobot-focal-report: error: ")
 
 
-def test_report_help_keeps_its_example_commands_on_their_lines():
-    proc = subprocess.run([str(BIN / "lerobot-focal-report"), "--help"], capture_output=True, text=True)
-    assert proc.returncode == 0
-    assert "12-00-00_aloha_rgbd_focal_cvae \\\n" in proc.stdout
+def test_report_help_keeps_its_example_commands_on_their_lines(capsys):
+    from lerobot_focal.cli.report import main as report
+
+    with pytest.raises(SystemExit) as exit_info:
+        report(["--help"])
+    assert exit_info.value.code == 0
+    assert "12-00-00_aloha_rgbd_focal_cvae \\\n" in capsys.readouterr().out

@@ -195,22 +195,27 @@ def test_eval_stage_records_what_it_evaluated(tmp_path, monkeypatch):
     ],
     ids=["report-no-eval-info", "report-invalid-json", "bench-report-invalid-json"],
 )
-def test_user_errors_exit_2_without_a_traceback(tmp_path, command, message):
+def test_user_errors_exit_2_without_a_traceback(tmp_path, command, message, capsys):
     (tmp_path / "empty").mkdir()
     bad = tmp_path / "bad" / "eval" / "act" / "AlohaTransferCube-v0" / "dim"
     write_eval_info(bad, [4])
     (bad / "eval_info.json").write_text("{")
     (tmp_path / "bad" / "act" / "AlohaTransferCube-v0" / "dim").mkdir(parents=True)
     (tmp_path / "bad" / "act" / "AlohaTransferCube-v0" / "dim" / "eval_info.json").write_text("{")
-    exe = Path(sys.executable).parent / command[0]
     args = [a.format(tmp=tmp_path) for a in command[1:]]
-    if command[0] == "lerobot-focal-bench":
+    if command[0] == "lerobot-focal-report":
+        # The console script calls main(): in this process, an error other than SystemExit would escape.
+        with pytest.raises(SystemExit) as exit_info:
+            main(args)
+        code, stderr, output = exit_info.value.code, capsys.readouterr().err, ""
+    else:
+        exe = Path(sys.executable).parent / command[0]
         args += ["--output", str(tmp_path / "results")]
-    proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    output = proc.stdout + proc.stderr
-    assert proc.returncode == 2, output[-3000:]
-    assert f"{command[0]}: error: " in proc.stderr and message in proc.stderr, output[-3000:]
-    assert "Traceback" not in output
+        proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+        code, stderr, output = proc.returncode, proc.stderr, proc.stdout
+    assert code == 2, (output + stderr)[-3000:]
+    assert f"{command[0]}: error: " in stderr and message in stderr, stderr[-3000:]
+    assert "Traceback" not in output + stderr
 
 
 def test_main_writes_markdown_and_json(tmp_path):
