@@ -257,32 +257,40 @@ def test_a_report_from_a_lost_work_dir_is_continued_from_a_new_one(tmp_path, cap
     assert "is a report of preset 'smoke'; expected one of 'cpu'" in capsys.readouterr().err
 
 
+def _update_500_times(who: str, path: Path) -> None:
+    """A child's loop of test_two_processes_...: 500 locked read-modify-writes, started with the other's."""
+    import time
+
+    from lerobot_focal.bench.measure import update_json
+
+    (path.parent / f"ready-{who}").touch()
+    while not (path.parent / "go").exists():
+        time.sleep(0.001)
+    for i in range(500):
+        update_json(path, lambda d, i=i: d.setdefault("runs", {}).__setitem__(f"{who}-{i}", i))
+
+
 def test_two_processes_updating_one_results_file_keep_every_entry(tmp_path):
     # The offline, measurement and status files are each written by every bench process that scores;
     # without the lock, a read-modify-write of one process overwrites what the other added in between
     # (unlocked, this loop kept about half of the 1000 entries).
-    import subprocess
-    import sys
+    import multiprocessing
     import time
 
     target = tmp_path / "offline.json"
-    code = (
-        "import sys, time\n"
-        "from pathlib import Path\n"
-        "from lerobot_focal.bench.measure import update_json\n"
-        "who, path = sys.argv[1], Path(sys.argv[2])\n"
-        "(path.parent / f'ready-{who}').touch()\n"
-        "while not (path.parent / 'go').exists():\n"
-        "    time.sleep(0.001)\n"
-        "for i in range(500):\n"
-        "    update_json(path, lambda d: d.setdefault('runs', {}).__setitem__(f'{who}-{i}', i))\n"
-    )
-    procs = [subprocess.Popen([sys.executable, "-c", code, who, str(target)]) for who in ("a", "b")]
+    # Forked: the children start at once with this process's imports (a fresh interpreter each would
+    # import torch and LeRobot first); they only read and write files.
+    context = multiprocessing.get_context("fork")
+    procs = [context.Process(target=_update_500_times, args=(who, target)) for who in ("a", "b")]
+    for proc in procs:
+        proc.start()
     deadline = time.time() + 300
     while not all((tmp_path / f"ready-{who}").exists() for who in ("a", "b")) and time.time() < deadline:
         time.sleep(0.05)
     (tmp_path / "go").touch()  # both write at once
-    assert all(p.wait(timeout=300) == 0 for p in procs)
+    for proc in procs:
+        proc.join(timeout=300)
+    assert [proc.exitcode for proc in procs] == [0, 0]
     runs = json.loads(target.read_text())["runs"]
     assert len(runs) == 1000 and runs["a-499"] == 499 and runs["b-0"] == 0
     assert not list(tmp_path.glob("*.tmp"))  # every temporary file was renamed into place

@@ -282,7 +282,8 @@ def _execute_in_child(tmp_path):
 def test_two_processes_on_one_work_dir_run_every_stage_once(tmp_path):
     import multiprocessing
 
-    context = multiprocessing.get_context("spawn")
+    # Forked: the children start at once with this process's imports instead of importing them again.
+    context = multiprocessing.get_context("fork")
     workers = [context.Process(target=_execute_in_child, args=(tmp_path,)) for _ in range(2)]
     for worker in workers:
         worker.start()
