@@ -166,7 +166,7 @@ def _parse_size(text: str) -> tuple[int, int]:
     return int(height), int(width)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -222,7 +222,7 @@ def main() -> None:
     parser.add_argument(
         "--reference", default=None, help="with --checkpoints: the NAME the ratios are taken against"
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     overrides = {}

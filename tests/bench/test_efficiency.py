@@ -10,6 +10,18 @@ from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 from tests.policy.tiny import make_config
 
 
+def _efficiency_main():
+    """studies/efficiency.py's main(), for argument errors checked in this process."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "studies" / "efficiency.py"
+    spec = importlib.util.spec_from_file_location("efficiency_study", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
 def _flops(fn, mapping=None) -> int:
     counter = FlopCounterMode(display=False, custom_mapping=mapping)
     with counter, torch.no_grad():
@@ -59,12 +71,12 @@ def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
     assert all(large[name]["gflops"] > small[name]["gflops"] for name in small)
     assert "train step vs ACT + depth" in proc.stdout and "64x96" in proc.stdout
     assert "bf16 vs fp32" in proc.stdout
-    bad = subprocess.run([sys.executable, str(script), "--sizes", "120by160"], capture_output=True, text=True)
-    assert bad.returncode != 0 and "HEIGHTxWIDTH" in bad.stderr
+    with pytest.raises(SystemExit, match="HEIGHTxWIDTH"):
+        _efficiency_main()(["--sizes", "120by160"])
 
 
 @pytest.mark.slow
-def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path):
+def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path, capsys):
     """`--checkpoints NAME=PATH`: saved policies loaded as lerobot-eval loads them, measured in one run,
     with ratios against `--reference`; an RGB-D checkpoint costs more than the same model without depth."""
     import json
@@ -94,11 +106,14 @@ def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path):
         rows["rgbd"]["gflops"] > rows["rgb"]["gflops"] and rows["rgbd"]["params_m"] > rows["rgb"]["params_m"]
     )
     assert "latency vs rgb" in proc.stdout and "| rgb | " in proc.stdout
-    bad = subprocess.run([*cmd[:2], "--checkpoints", f"x={tmp_path}"], capture_output=True, text=True)
-    assert bad.returncode != 0 and "NAME=PATH items" in bad.stderr
-    wrong = subprocess.run([*cmd[:4], "--reference", "act"], capture_output=True, text=True)
-    assert (
-        wrong.returncode != 0 and "--reference must be one of the checkpoint names ['rgbd']" in wrong.stderr
+    main = _efficiency_main()
+    with pytest.raises(SystemExit) as bad:
+        main(["--checkpoints", f"x={tmp_path}"])
+    assert "NAME=PATH items" in str(bad.value.code) + capsys.readouterr().err
+    with pytest.raises(SystemExit) as wrong:
+        main([*cmd[2:4], "--reference", "act"])
+    assert "--reference must be one of the checkpoint names ['rgbd']" in str(wrong.value.code) + (
+        capsys.readouterr().err
     )
 
 
