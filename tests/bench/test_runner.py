@@ -1,6 +1,7 @@
 """Stage bookkeeping of the benchmark: resume from what is done, report failures, skip dependants."""
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -176,6 +177,44 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
     assert f"--eval.n_episodes={SMALL.rollout_curve_episodes}" in cmd and "--seed=100000" in cmd
     assert out == tmp_path / "curve" / "000002" / "act" / "AlohaTransferCube-v0" / "normal"
     assert stage.done() and json.loads((out / "eval_env.json").read_text())["scene"] == "normal"
+
+
+def test_rollouts_asked_for_twice_run_once(tmp_path, monkeypatch):
+    """The rollout curve's point at the budget and the primary cell's budget checkpoint are the same
+    rollouts here (one checkpoint, scene, episode count and seed): lerobot-eval runs once, and again
+    once the checkpoint is saved anew."""
+    bench = Benchmark(SMALL, SMALL.runs(contenders=("act",)), tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    act = bench.runs[0]
+    model = bench.train_dir(act) / "checkpoints" / "000004" / "pretrained_model"
+    model.mkdir(parents=True)
+    (model / "config.json").write_text("{}")
+    (model / "model.safetensors").write_bytes(b"weights")
+    commands = []
+
+    def fake_eval(cmd, log):
+        commands.append(cmd)
+        partial = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        partial.mkdir(parents=True)
+        (partial / "eval_info.json").write_text(json.dumps({"run": len(commands)}))
+
+    monkeypatch.setattr(runner, "run_logged", fake_eval)
+    curve, primary = stages["curve/act/transfer_cube/4"], stages["eval/act/transfer_cube/normal"]
+    curve.run(bench.log(curve.name))
+    primary.run(bench.log(primary.name))
+    assert len(commands) == 1 and primary.done()
+    out = bench.eval_dir(act, "normal")
+    assert json.loads((out / "eval_info.json").read_text()) == {"run": 1}
+    assert json.loads((out / "eval_env.json").read_text())["scene"] == "normal"
+    # Another scene is other rollouts.
+    secondary = stages["eval/act/transfer_cube/background_color"]
+    secondary.run(bench.log(secondary.name))
+    assert len(commands) == 2
+    # Retrained: the saved weights changed, so the rollouts run again.
+    shutil.rmtree(out)
+    (model / "model.safetensors").write_bytes(b"other weights")
+    primary.run(bench.log(primary.name))
+    assert len(commands) == 3 and json.loads((out / "eval_info.json").read_text()) == {"run": 3}
 
 
 def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monkeypatch):

@@ -18,6 +18,7 @@ import fnmatch
 import json
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -58,6 +59,10 @@ class Stage:
 
 class StageError(RuntimeError):
     """A stage ended without producing what it should (its message names the log)."""
+
+
+# {lerobot-eval arguments but the output folder: the finished folder of those rollouts}.
+EVAL_INDEX_FILE = "eval-index.json"
 
 
 def run_logged(cmd: list[str], log: Path) -> None:
@@ -391,7 +396,7 @@ class Benchmark:
             partial.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
         cmd = [
             str(BIN / "lerobot-eval"),
-            f"--policy.path={checkpoint}",
+            f"--policy.path={checkpoint.resolve()}",
             f"--policy.device={p.device}",
             # Rollouts run in full precision whatever the training used: at batch 1 autocast only adds
             # casts (docs/benchmarks/efficiency).
@@ -410,11 +415,28 @@ class Benchmark:
             f"--output_dir={partial}",
             "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
         ]
-        run_logged(cmd, log)
+        # A rollout-curve point and a primary cell can ask for the same rollouts (one checkpoint, scene,
+        # episode count and seed): the second takes a copy of the first's instead of running them again.
+        # The weights file's size and time tell a checkpoint saved again (a run retrained) from the one
+        # the earlier rollouts used.
+        weights = checkpoint / "model.safetensors"
+        stamp = f"{weights.stat().st_size}@{weights.stat().st_mtime_ns}" if weights.exists() else None
+        rollouts = " ".join(arg for arg in cmd[1:] if not arg.startswith("--output_dir="))
+        rollouts += f" weights={stamp}"
+        index = self.work / EVAL_INDEX_FILE
+        done = json.loads(index.read_text()).get(rollouts) if stamp and index.exists() else None
+        if done is not None and (Path(done) / "eval_info.json").exists():
+            shutil.copytree(done, partial)
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with log.open("a") as file:
+                file.write(f"\nthe same rollouts as {done}: copied\n")
+        else:
+            run_logged(cmd, log)
         if not (partial / "eval_info.json").exists():
             raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
         write_eval_env(partial, TASK_IDS[run.task], scene)  # lets the report check the folder labels
         partial.rename(out)
+        update_json(index, lambda known: known.__setitem__(rollouts, str(out)))
 
     # Execution ---------------------------------------------------------------------------------------
     def claim_file(self, name: str) -> Path:
