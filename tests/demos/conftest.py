@@ -1,5 +1,10 @@
 """A tiny real recording shared by the recorder tests: 2 transfer-cube episodes at 48x64, top RGB-D."""
 
+import dataclasses
+import fcntl
+import json
+import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -17,8 +22,24 @@ def make_spec(**overrides) -> RecordingSpec:
 
 @pytest.fixture(scope="session")
 def tiny_recording(tmp_path_factory) -> RecordingResult:
+    """Recorded once for the whole run, whichever pytest-xdist process asks first (under a lock in the
+    processes' shared temporary folder); each process gets its own copy, so no test's recorder lock or
+    write meets another process's."""
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # gw0, gw1, ...: their folders share a parent
+        shared = shared.parent
+    with (shared / "tiny_recording.lock").open("a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        recorded = shared / "tiny_recording.json"
+        if not recorded.exists():
+            result = record_dataset(
+                make_spec(), root=shared / "tiny_recording", num_episodes=2, repo_id=REPO_ID
+            )
+            recorded.write_text(json.dumps({**dataclasses.asdict(result), "root": str(result.root)}))
+    fields = json.loads(recorded.read_text())
     root = tmp_path_factory.mktemp("recording") / "tiny"
-    return record_dataset(make_spec(), root=root, num_episodes=2, repo_id=REPO_ID)
+    shutil.copytree(fields.pop("root"), root)
+    return RecordingResult(root=root, **fields)
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, int]]:
