@@ -64,8 +64,7 @@ def run(work: Path, dtype: str, only: list[str] | None) -> None:
     bench = bench_for(work, dtype)
     stages = [s for s in bench.plan() if s.kind != "eval"]
     stages += offline_stages(bench, bench.work / "offline.json", bench.work / "offline_shift.json")
-    for pattern in only or [None]:
-        bench.execute(stages, only=pattern)
+    bench.execute(stages, only=only)
 
 
 def step_times(log_dir: Path, label: str) -> list[float]:

@@ -72,11 +72,15 @@ def test_a_selected_stage_waits_for_unselected_needs(tmp_path):
         _stage(tmp_path, "view/a", calls=calls),
         _stage(tmp_path, "train/x", needs=["view/a"], calls=calls),
     ]
-    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="train/*")
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only=["train/*"])
     assert calls == [] and not (tmp_path / "work" / "status.json").exists()
-    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="view/*")
-    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only="train/*")
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only=["view/*"])
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, only=["train/*"])
     assert calls == ["view/a", "train/x"]
+    # Several globs select the stages matching any of them, in the plan's order.
+    more = [_stage(tmp_path, name, calls=calls) for name in ("view/b", "train/y", "eval/y")]
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(more, only=["eval/*", "view/*"])
+    assert calls[2:] == ["view/b", "eval/y"]
 
 
 def test_plan_orders_recordings_before_their_runs(tmp_path):

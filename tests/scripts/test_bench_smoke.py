@@ -262,11 +262,12 @@ def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run,
     label, evaluated = "act_depth_trainable_norm", "focal_cvae~seed2000"
     task = "AlohaTransferCube-v0"
     shutil.copytree(work / "train" / evaluated, fresh / "train" / evaluated)
-    for only in (f"train/{label}/*", f"offline/{label}/*", f"eval/{evaluated}/transfer_cube/normal*"):
-        done = subprocess.run(
-            [*smoke_cmd(fresh, fresh_out), "--only", only], capture_output=True, text=True, timeout=600
-        )
-        assert done.returncode == 0, done.stderr[-4000:]
+    selected = (f"train/{label}/*", f"offline/{label}/*", f"eval/{evaluated}/transfer_cube/normal*")
+    done = subprocess.run(
+        [*smoke_cmd(fresh, fresh_out), "--only", *selected], capture_output=True, text=True, timeout=900
+    )
+    assert done.returncode == 0, done.stderr[-4000:]
+    for only in selected:
         assert f"done: {only.rstrip('*').rstrip('/')}" in done.stderr, (only, done.stderr[-2000:])
     for step in ("000002", "000004"):
         resumed, uninterrupted = (

@@ -483,10 +483,10 @@ class Benchmark:
     def _held_elsewhere(self, names: list[str]) -> bool:
         return any(_held(self.claim_file(n)) for n in names if n not in self._claims)
 
-    def execute(self, stages: list[Stage], only: str | None = None, poll_s: float = 30.0) -> None:
+    def execute(self, stages: list[Stage], only: list[str] | None = None, poll_s: float = 30.0) -> None:
         """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
 
-        `only` (a glob) selects the stages to run; the others in `stages` are still consulted, so a
+        `only` (globs) selects the stages to run, those matching any of them; the others in `stages` are still consulted, so a
         selected stage whose inputs are neither done nor selected stays pending instead of failing.
 
         Several processes may execute one work dir at once (e.g. one pinned to each core): each stage is
@@ -495,7 +495,7 @@ class Benchmark:
         run."""
         by_name = {s.name: s for s in stages}
         if only is not None:
-            stages = [s for s in stages if fnmatch.fnmatch(s.name, only)]
+            stages = [s for s in stages if any(fnmatch.fnmatch(s.name, glob) for glob in only)]
         for s in stages:
             if s.done() and self.status.get(s.name, {}).get("status") != "done":
                 self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})

@@ -100,9 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--only",
+        nargs="+",
         default=None,
         metavar="GLOB",
-        help="run only the stages whose name matches, e.g. 'measure/*' or 'train/act/*' (others stay pending)",
+        help="run only the stages whose name matches one of these, e.g. 'measure/*' or 'train/act/*' "
+        "'eval/act/*' (others stay pending)",
     )
     parser.add_argument(
         "--report-only",
