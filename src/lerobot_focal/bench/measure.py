@@ -19,11 +19,13 @@ import torch
 from lerobot_focal.bench.cost import inference_cost, train_step_time
 
 
-def load_checkpoint(path: Path, **config_overrides):
-    """(policy, preprocessor, postprocessor) from a `pretrained_model` folder, on the CPU.
+def load_checkpoint(path: Path, device: str = "cpu", **config_overrides):
+    """(policy, preprocessor, postprocessor) from a `pretrained_model` folder, on `device` (the CPU unless
+    told otherwise: the measurements here time the CPU).
 
     Args:
         path: the `pretrained_model` folder.
+        device: where the policy and the preprocessor's tensors go ("cpu", "cuda").
         **config_overrides: fields of the saved config to replace before the policy is built (checked
             by the config as any other value), e.g. `n_action_steps=1`: the policy's `reset()` sizes its
             action queue from it.
@@ -35,10 +37,10 @@ def load_checkpoint(path: Path, **config_overrides):
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
     config = PreTrainedConfig.from_pretrained(path)
-    config = dataclasses.replace(config, device="cpu", **config_overrides)
+    config = dataclasses.replace(config, device=device, **config_overrides)
     policy = get_policy_class(config.type).from_pretrained(path, config=config)
     pre, post = make_pre_post_processors(
-        config, pretrained_path=str(path), preprocessor_overrides={"device_processor": {"device": "cpu"}}
+        config, pretrained_path=str(path), preprocessor_overrides={"device_processor": {"device": device}}
     )
     return policy, pre, post
 

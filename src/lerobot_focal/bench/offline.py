@@ -214,8 +214,8 @@ def _frame_errors(
                 f"Predicted chunk {tuple(predicted.shape)} does not match the target {tuple(target.shape)}."
             )
         err = (predicted - target).abs().double() * valid.unsqueeze(-1)  # (b, chunk, action_dim), pads 0
-        sums.append(err.sum(dim=(1, 2)).numpy())
-        counts.append((valid.sum(dim=1) * target.shape[-1]).numpy())
+        sums.append(err.sum(dim=(1, 2)).cpu().numpy())
+        counts.append((valid.sum(dim=1) * target.shape[-1]).cpu().numpy())
     return np.concatenate(indices), np.concatenate(sums), np.concatenate(counts)
 
 
@@ -227,9 +227,11 @@ def heldout_action_l1(
     blank_rgb: bool = False,
     max_frames: int | None = None,
     batch_size: int = 32,
+    device: str = "cpu",
 ) -> float:
-    """Normalised action L1 of a `pretrained_model` checkpoint on a held-out LeRobotDataset (see module)."""
-    policy, preprocessor, _ = load_checkpoint(Path(checkpoint))
+    """Normalised action L1 of a `pretrained_model` checkpoint on a held-out LeRobotDataset (see module),
+    computed on `device`."""
+    policy, preprocessor, _ = load_checkpoint(Path(checkpoint), device)
     frames = load_heldout_frames(dataset_root, policy.config, max_frames=max_frames, batch_size=batch_size)
     return action_l1(policy, preprocessor, frames, blank_depth=blank_depth, blank_rgb=blank_rgb)
 
@@ -244,6 +246,7 @@ def offline_curve(
     batch_size: int = 32,
     scored: dict | None = None,
     every: int | None = None,
+    device: str = "cpu",
 ) -> dict:
     """The held-out action L1 at every saved checkpoint of `train_dir` (`last` is a link to one of them).
 
@@ -254,7 +257,7 @@ def offline_curve(
     read once and scored by every checkpoint. `scored`, a curve this function returned earlier for the
     same run, keeps its steps' values: lerobot-train writes a checkpoint step once, so a resumed run
     scores only the checkpoints, or the figures (a curve from before `rgb_blanked`), added since. With
-    `every`, only the checkpoints at multiples of it are scored.
+    `every`, only the checkpoints at multiples of it are scored. The checkpoints run on `device`.
     """
     checkpoints = checkpoint_steps(train_dir, every)
     if not checkpoints:
@@ -277,7 +280,7 @@ def offline_curve(
         values = known.get(step, {})
         missing = [key for key in figures if values.get(key) is None]
         if missing:
-            policy, preprocessor, _ = load_checkpoint(path)
+            policy, preprocessor, _ = load_checkpoint(path, device)
             if frames is None or policy.config.chunk_size != chunk_size:
                 chunk_size = policy.config.chunk_size
                 frames = load_heldout_frames(

@@ -470,10 +470,11 @@ CPU_PILOT = replace(
     rollout_curve_steps=(),
 )
 
-# One GPU window of about 15 minutes in all (one H100, 16 CPU cores, start-up included), run by
-# `scripts/gpu_window.sh`: data on the cores, both contenders trained side by side on the one GPU, then
-# 50 evaluation episodes per scene in async envs. The cpu preset's demos, image size and widths (ModelSize),
-# so its rows compare with the cpu preset's; only the batch, the steps and the evaluation grow.
+# One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
+# run by `scripts/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders trained
+# side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's demos,
+# image size and widths (ModelSize), so its rows compare with the cpu preset's; only the batch, the steps and
+# the evaluation grow. The rates its plan assumes, and their basis, are in scripts/gpu_window_rates.toml.
 GPU_WINDOW = replace(
     CPU_ONE_SEED,
     name="gpu_window",
@@ -481,27 +482,22 @@ GPU_WINDOW = replace(
     contenders=("act", "focal_cvae"),
     eval_scenes=("normal", "background_color"),
     extra_train_scenes={},
-    # An estimate, not a measurement (no GPU was available to this project): LeRobot documents ACT at
-    # about 100k steps in 1.5 h on an A100 (18 steps/s; batch 8, 480x640, width 512), and focal_cvae
-    # took 2.0x ACT's time per step on the CPU (1.21 vs 0.60 s). At 120x160 and these widths a step of
-    # batch 32 is launch- and loader-bound rather than compute-bound, so assume ACT's rate for ACT and
-    # about 8 steps/s for focal_cvae sharing the GPU with it: 3000 steps in about 6.5 min (ACT about 3),
-    # 96k samples, 4.8 epochs of the 20k demo frames (the cpu preset: 32k). Steps are a multiple of
-    # curve_points: checkpoints every 500 steps, as in the cpu preset.
-    steps=3000,
+    # Sized by the window's plan (`scripts/gpu_window.sh --dry-run`) to fit its 15 minutes; a multiple of
+    # curve_points, so checkpoints fall every 400 steps.
+    steps=2400,
     batch_size=32,
     lr=1e-4,
     eval_episodes=50,
-    # 5 rounds of 10 worker processes per scene; ACT's evaluation overlaps focal_cvae's training, so
-    # 10 env workers + 6 loader workers leave the 16 cores about full.
+    # 5 rounds of 10 worker processes per scene and contender, both contenders side by side on the 16 cores.
     eval_batch_size=10,
     eval_async_envs=True,
     num_workers=6,
     device="cuda",
-    # 642 s of CPU time for 50 demos at 120x160 (docs/env.md) over 14 recorders: about a minute.
     record_workers=14,
     curve_points=6,
     rollout_curve_steps=(),
+    # No held-out recording of the other scenes: its recording and scoring do not fit the window.
+    shifted_heldout_every=None,
 )
 
 PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU, GPU_WINDOW)}

@@ -18,6 +18,7 @@ import fnmatch
 import json
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -38,6 +39,26 @@ from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)
 BIN = Path(sys.executable).parent
+
+
+def console_script(name: str) -> str:
+    """The path of the console script `name`: the one beside this interpreter (its virtualenv), else the
+    one on PATH (a wheel set installed with `pip install --target` puts its scripts in a folder of their
+    own, which `scripts/gpu_window.sh` puts on PATH).
+
+    Raises:
+        StageError: neither place has it.
+    """
+    beside = BIN / name
+    if beside.exists():
+        return str(beside)
+    found = shutil.which(name)
+    if found is None:
+        raise StageError(
+            f"No `{name}` beside {sys.executable} nor on PATH: install the project with its bench extra "
+            "(`pip install -e '.[bench]'`), or put an installed wheel set's bin folders on PATH."
+        )
+    return found
 
 
 @dataclass
@@ -169,7 +190,7 @@ class Benchmark:
         def run(log: Path) -> None:
             run_logged(
                 [
-                    str(BIN / "lerobot-focal-record-sim"),
+                    console_script("lerobot-focal-record-sim"),
                     "--task",
                     task,
                     "--scene",
@@ -248,7 +269,7 @@ class Benchmark:
                 # --steps lets a preset with a larger budget extend a finished run; --output_dir keeps
                 # a moved or renamed work dir writing its checkpoints where they are now.
                 cmd = [
-                    str(BIN / "lerobot-train"),
+                    console_script("lerobot-train"),
                     f"--config_path={config}",
                     "--resume=true",
                     f"--steps={steps}",
@@ -259,7 +280,7 @@ class Benchmark:
                 if out.exists():  # an attempt that died before its first checkpoint: keep it for its log
                     out.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
                 cmd = [
-                    str(BIN / "lerobot-train"),
+                    console_script("lerobot-train"),
                     f"--dataset.repo_id={repo_id_for(dataset)}",
                     f"--dataset.root={dataset}",
                     video_backend_flag(),
@@ -389,7 +410,7 @@ class Benchmark:
         if partial.exists():
             partial.rename(out.with_name(f"{out.name}.failed-{int(time.time())}"))
         cmd = [
-            str(BIN / "lerobot-eval"),
+            console_script("lerobot-eval"),
             f"--policy.path={checkpoint}",
             f"--policy.device={p.device}",
             # Rollouts run in full precision whatever the training used: at batch 1 autocast only adds

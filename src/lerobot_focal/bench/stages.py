@@ -139,6 +139,9 @@ def offline_stages(bench: Benchmark, offline_file: Path, shift_file: Path) -> li
                 max_frames=bench.preset.offline_frames,
                 scored=scored(),  # checkpoints scored in an earlier invocation
                 every=step_every,
+                # Where the preset trains: a GPU preset scores on its GPU, not on the cores its
+                # evaluations use.
+                device=bench.preset.device,
             )
             log.parent.mkdir(parents=True, exist_ok=True)
             with log.open("a") as out:
