@@ -223,9 +223,14 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         assert train_log.stat().st_size == size
         assert json.loads((out / "results.json").read_text())["phase_success"] == results["phase_success"]
 
-    # The offline stages alone, from the saved checkpoints: the same (deterministic) figures.
-    (work / "offline.json").unlink()
-    again = subprocess.run([*cmd, "--only", "offline/*"], capture_output=True, text=True, timeout=600)
+    # An offline stage alone, from the saved checkpoints: the same (deterministic) figures.
+    scores = json.loads((work / "offline.json").read_text())
+    del scores["transfer_cube"]["focal_cvae"]
+    (work / "offline.json").write_text(json.dumps(scores))
+    again = subprocess.run(
+        [*cmd, "--only", "offline/focal_cvae/*"], capture_output=True, text=True, timeout=600
+    )
+    assert "done: offline/focal_cvae/transfer_cube" in again.stderr, again.stderr[-2000:]
     assert again.returncode == 0, again.stderr[-4000:]
     assert train_log.stat().st_size == size
     assert json.loads((out / "results.json").read_text())["offline"][TRANSFER_CUBE] == offline

@@ -255,9 +255,13 @@ def test_the_site_goes_on_the_paths_after_the_trees_code_without_setup_sh(tmp_pa
         str(site / "carry-2"),
         "/the/callers",
     ]
-    assert call["path"].split(":")[:2] == [str(site / "carry-2" / "bin"), str(site / "carry-1" / "bin")]
+    # The site's script folders before the PATH the script was given (_run_script's), and nothing else:
+    # scripts/setup.sh, which puts the repository's .venv/bin first, was not sourced.
+    given = f"{Path(sys.executable).parent}:{os.environ['PATH']}"
+    assert call["path"].split(":") == [str(site / "carry-2" / "bin"), str(site / "carry-1" / "bin")] + (
+        given.split(":")
+    )
     assert str(site / "carry-1") in call["sys_path"]
-    assert str(ROOT / ".venv" / "bin") not in call["path"]  # scripts/setup.sh was not sourced
 
 
 def test_a_phase_past_the_limit_stops_with_call_again_and_the_next_call_resumes_it(tmp_path):
