@@ -28,8 +28,9 @@
 # starts only if its estimate fits what is left of --phase-limit, unless it is the call's first. A phase
 # cut at the limit resumes in the next call: finished stages are skipped, lerobot-train continues from its
 # last checkpoint. Exit 0: done; 1: a stage failed; 2: bad arguments; 3: not finished, call again.
-# Where the site exists or a wheel set is here, the site's folders go on PYTHONPATH and PATH (after this
-# tree's src) and `python3` runs: no scripts/setup.sh, no network. Elsewhere scripts/setup.sh makes .venv.
+# Where the site exists, or a wheel set is here and no .venv, the site's folders go on PYTHONPATH and PATH
+# (after this tree's src) and `python3` runs: no scripts/setup.sh, no network. Elsewhere
+# scripts/setup.sh makes (or reuses) .venv.
 # LEROBOT_FOCAL_BENCH names the bench command (default lerobot-focal-bench; the tests put a stand-in there).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -111,7 +112,9 @@ site_env() {
   export PYTHONPATH PATH
   if [ -z "${MUJOCO_GL:-}" ] && [ -z "${DISPLAY:-}" ]; then export MUJOCO_GL=egl; fi
 }
-if [ -d "$site" ] || compgen -G "$wheels/carry-*" >/dev/null; then
+# The lent machine's copy of the tree has no .venv (it is ignored, so it does not travel): there a wheel
+# set alone means "install and run from the site". Here, after `gpu_wheels.py prepare`, .venv serves.
+if [ -d "$site" ] || { [ ! -d "$ROOT/.venv" ] && compgen -G "$wheels/carry-*" >/dev/null; }; then
   site_env
   python() { python3 "$@"; }
 else
