@@ -70,3 +70,34 @@ def test_a_seed_selection_keeps_the_preset_order_of_those_seeds():
     assert {run.seed for run in runs} == {2000}
     assert [r.label for r in runs] == [r.label for r in preset.runs() if r.seed == 2000]
     assert "act" not in {r.contender for r in runs}  # the reference contender has its first seed only
+
+
+def test_the_insertion_pilot_trains_both_to_12000_and_rolls_each_out_at_three_steps(tmp_path):
+    from lerobot_focal.bench.presets import get_preset
+
+    preset = get_preset("insertion_pilot")
+    runs = preset.runs()
+    assert [(r.task, r.contender, r.train_scene, r.seed) for r in runs] == [
+        ("insertion", "act_trainable_norm", "normal", 1000),
+        ("insertion", "focal_cvae", "normal", 1000),
+    ]
+    bench = Benchmark(preset, runs, tmp_path)
+    stages = {s.name: s for s in bench.plan()}
+    assert {n for n in stages if n.startswith("train/")} == {
+        "train/act_trainable_norm/insertion",
+        "train/focal_cvae/insertion",
+    }
+    assert all(stages[f"train/{c}/insertion"].units == 12_000 for c in ("act_trainable_norm", "focal_cvae"))
+    assert sorted(n for n in stages if n.startswith("curve/")) == sorted(
+        f"curve/{c}/insertion/{step}"
+        for c in ("act_trainable_norm", "focal_cvae")
+        for step in (4000, 8000, 12000)
+    )
+    # The primary cell is the budget checkpoint's 20 normal episodes: the curve's last point again, so the
+    # bench runs those rollouts once (Benchmark._lerobot_eval).
+    assert [n for n in stages if n.startswith(("eval/", "eval-severity/"))] == [
+        "eval/act_trainable_norm/insertion/normal",
+        "eval/focal_cvae/insertion/normal",
+    ]
+    assert preset.eval_episodes == preset.rollout_curve_episodes == 20
+    assert not [n for n in stages if n.startswith("offline-shift/")]

@@ -470,6 +470,31 @@ CPU_PILOT = replace(
     rollout_curve_steps=(),
 )
 
+# Campaign 1's insertion pilot, no verdict: whether insertion is learnable at the cpu preset's size and
+# budget, and what campaign 2 (insertion, Tables 2-3 and 5-6) would cost. ACT with the trainable trunk norm
+# and focal_cvae, one seed each, trained to 12000 steps on 50 insertion demos and rolled out in 20 normal
+# episodes at 4000, 8000 and 12000 steps (the rollout curves); the primary cell at 12000 is the curves' last
+# point, the same rollouts, run once.
+INSERTION_PILOT = replace(
+    CPU_ONE_SEED,
+    name="insertion_pilot",
+    description="campaign 1's insertion pilot: ACT (trainable norm) and focal_cvae, one seed, to 12000 steps",
+    tasks=("insertion",),
+    contenders=("act_trainable_norm", "focal_cvae"),
+    eval_scenes=("normal",),
+    extra_train_scenes={},
+    steps=12_000,
+    curve_points=12,
+    eval_episodes=20,
+    rollout_curve_contender="act_trainable_norm",
+    rollout_curve_steps=(4000, 8000, 12_000),
+    rollout_curve_compared=("focal_cvae",),
+    rollout_curve_episodes=20,
+    shifted_heldout_every=None,
+    robustness_severities=(),
+    attention_scenes=("normal",),
+)
+
 # One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
 # run by `scripts/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders trained
 # side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's demos,
@@ -500,7 +525,7 @@ GPU_WINDOW = replace(
     shifted_heldout_every=None,
 )
 
-PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, GPU, GPU_WINDOW)}
+PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, INSERTION_PILOT, GPU, GPU_WINDOW)}
 
 
 def get_preset(name: str) -> BenchPreset:
