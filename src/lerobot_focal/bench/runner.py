@@ -440,7 +440,7 @@ class Benchmark:
         # The weights file's size and time tell a checkpoint saved again (a run retrained) from the one
         # the earlier rollouts used.
         weights = checkpoint / "model.safetensors"
-        stamp = f"{weights.stat().st_size}@{weights.stat().st_mtime_ns}" if weights.exists() else None
+        stamp = f"{(st := weights.stat()).st_size}@{st.st_mtime_ns}" if weights.exists() else None
         rollouts = " ".join(arg for arg in cmd[1:] if not arg.startswith("--output_dir="))
         rollouts += f" weights={stamp}"
         index = self.work / EVAL_INDEX_FILE
@@ -506,8 +506,9 @@ class Benchmark:
     def execute(self, stages: list[Stage], only: list[str] | None = None, poll_s: float = 30.0) -> None:
         """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
 
-        `only` (globs) selects the stages to run, those matching any of them; the others in `stages` are still consulted, so a
-        selected stage whose inputs are neither done nor selected stays pending instead of failing.
+        `only` (globs) selects the stages to run, those matching any of them; the others in `stages` are
+        still consulted, so a selected stage whose inputs are neither done nor selected stays pending
+        instead of failing.
 
         Several processes may execute one work dir at once (e.g. one pinned to each core): each stage is
         claimed before it runs, so each runs once, and a process whose remaining stages wait on stages
