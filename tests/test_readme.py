@@ -4,6 +4,8 @@ import json
 import re
 from pathlib import Path
 
+from lerobot_focal.bench.tables import comparisons_table
+
 REPO = Path(__file__).resolve().parents[1]
 PHASES = ("touched", "lifted", "transferred")
 TASK = "AlohaTransferCube-v0"
@@ -53,24 +55,30 @@ def test_the_table_3_cell_matches_its_report():
         assert found == counts[(label, "background_color")], (label, cells)
 
 
-def test_the_campaign_table_matches_its_report():
-    """Campaign 1's cells in the README: each row's seeds x episodes and phase rates [95% interval] are
-    the committed report's (docs/benchmarks/cpu/results.json, protocol v2)."""
+def test_the_campaign_headline_is_the_reports_comparisons():
+    """Campaign 1's headline in the README is the committed report's pre-registered comparisons (the
+    paper's rows of docs/benchmarks/cpu/results.json, protocol v2), row for row and value for value, in
+    the report's own format."""
     readme = (REPO / "README.md").read_text()
     results = json.loads((REPO / "docs/benchmarks/cpu/results.json").read_text())
-    cells = {}
-    for cell in results["protocol"][TASK]["cells"]:
-        trained = "" if cell["train_scene"] == "normal" else f"@{cell['train_scene']}"
-        cells[(cell["contender"] + trained, cell["scene"])] = cell
+    comparisons = results["protocol"][TASK]["comparisons"]
+    assert [c["row"] for c in comparisons] == [
+        "Table 2, cube",
+        "Table 3, cube",
+        "Table 5, cube, + depth",
+        "Table 6, cube, + depth",
+    ]
+    expected = [
+        [cell.strip() for cell in line.strip("|").split("|")]
+        for line in comparisons_table(comparisons).splitlines()[2:]
+    ]
     table = _table_after(readme, "### Campaign 1")
-    assert table, "no campaign table in the README"
-    for policy, scene, design, *rates in table:
-        cell = cells[(policy.strip("`"), scene)]
-        first = cell["phases"][PHASES[0]]
-        assert design == f"{len(first['seeds'])} x {first['episodes_per_seed'][0]}", (policy, scene)
-        for phase, text in zip(PHASES, rates, strict=True):
-            rate = cell["phases"][phase]
-            assert text == f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]", (
-                policy,
-                phase,
-            )
+    assert table == expected
+
+
+def test_the_campaign_figure_is_the_reports():
+    readme = (REPO / "README.md").read_text()
+    section = readme[readme.index("### Campaign 1") : readme.index("### Protocol v1")]
+    for figure in re.findall(r"\]\((docs/benchmarks/cpu/[^)]+\.png)\)", section):
+        assert (REPO / figure).is_file(), figure
+    assert "docs/benchmarks/cpu/severity_AlohaTransferCube-v0.png" in section
