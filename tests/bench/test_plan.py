@@ -36,6 +36,9 @@ def test_rates_are_seconds_per_unit_of_finished_stages_and_fill_in_by_kind(tmp_p
     assert f"| train | {len(trainings)} | {len(trainings)} |" in text
     assert f"- {int(sum(s.units for s in evaluations))} evaluation episodes in all." in text
     assert "| record | 1 | 1 | 0.00 + ? |" in text  # no record time measured: not hidden as zero
+    assert f"At least {hours / 2:.1f} h of wall time still to run" in text  # a floor, not an estimate
+    known = {**rates, **{s.rate_key: (0.0, 1) for s in stages if s.rate_key and s.rate_key not in rates}}
+    assert "About " in describe_plan(preset, runs, stages, known, processes=2)
 
 
 def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):

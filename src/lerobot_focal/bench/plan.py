@@ -147,7 +147,8 @@ def _cost_table(stages: list[Stage], rates: dict, processes: int) -> list[str]:
         f"| **total** | {sum(r['stages'] for r in rows.values())} | {sum(r['todo'] for r in rows.values())} | "
         f"**{total:.1f}** | **{todo:.1f}** |",
         "",
-        f"About {todo / processes:.1f} h of wall time still to run with {processes} processes, one core each.",
+        f"{'At least' if unknown else 'About'} {todo / processes:.1f} h of wall time still to run with "
+        f"{processes} processes, one core each{' (stages of unknown rate not counted)' if unknown else ''}.",
         "",
         "Rates (seconds per step, episode or checkpoint):",
         "",
