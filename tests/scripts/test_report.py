@@ -75,7 +75,18 @@ def test_rows_ordered_by_policy_then_scene_and_missing_task(tmp_path):
         ("focal", "shadow"),
     ]
     assert rows[0]["tasks"]["AlohaInsertion-v0"] is None
-    assert "| - | - | - | - |" in to_markdown(rows)
+    table = to_markdown(rows)
+    assert "Insertion" not in table  # no row was evaluated on it: no columns
+    assert table.splitlines()[0] == (
+        "| policy | scene | Cube transfer: touched % | Cube transfer: lifted % | Cube transfer: transferred % "
+        "| Cube transfer: n |"
+    )
+    write_eval_info(tmp_path / "act" / "AlohaInsertion-v0" / "normal", [4])
+    rows = build_report([tmp_path])
+    assert rows[1]["tasks"]["AlohaInsertion-v0"] is None  # act in shadow: no insertion episodes
+    assert "| act | shadow | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 2 | - | - | - | - |" in (
+        to_markdown(rows)
+    )
 
 
 def test_bad_layout_and_missing_files_are_explained(tmp_path):
@@ -225,7 +236,7 @@ def test_main_writes_markdown_and_json(tmp_path):
     assert payload["interval"] == "wilson"
     assert payload["rows"][0]["tasks"]["AlohaInsertion-v0"]["contact"]["percent"] == 100.0
     assert (
-        "| focal_cvae | background_color | - | - | - | - | 100.0 [34.2, 100.0] |"
+        "| focal_cvae | background_color | 100.0 [34.2, 100.0] | 100.0 [34.2, 100.0] | 50.0 [9.5, 90.5] | 2 |"
         in (tmp_path / "r.md").read_text()
     )
 

@@ -210,16 +210,18 @@ def format_rate(rate: dict) -> str:
 
 
 def to_markdown(rows: list[dict]) -> str:
-    """The paper's layout: per task its three phases as `rate [95% CI]`, then the episode count."""
+    """The paper's layout: per task its three phases as `rate [95% CI]`, then the episode count. A task
+    that no row was evaluated on has no columns; a row without a task some other row has shows "-"."""
+    tasks = [task for task in TASKS if any(row["tasks"][task] is not None for row in rows)] or list(TASKS)
     header = ["policy", "scene"]
-    for task in TASKS:
+    for task in tasks:
         header += [f"{TASK_LABELS[task]}: {name} %" for name in phase_names(task)] + [
             f"{TASK_LABELS[task]}: n"
         ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
         cells = [row["policy"], row["scene"]]
-        for task in TASKS:
+        for task in tasks:
             rates = row["tasks"][task]
             if rates is None:
                 cells += ["-"] * (len(phase_names(task)) + 1)
