@@ -84,8 +84,9 @@ def test_rows_ordered_by_policy_then_scene_and_missing_task(tmp_path):
     write_eval_info(tmp_path / "act" / "AlohaInsertion-v0" / "normal", [4])
     rows = build_report([tmp_path])
     assert rows[1]["tasks"]["AlohaInsertion-v0"] is None  # act in shadow: no insertion episodes
-    assert "| act | shadow | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 2 | - | - | - | - |" in (
-        to_markdown(rows)
+    assert (
+        "| act | shadow | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 2 | - | - | - | - |"
+        in (to_markdown(rows))
     )
 
 
