@@ -80,11 +80,32 @@ def _version(package: str) -> str | None:
         return None
 
 
+# CPU features that decide how fast bf16 training runs (`use_amp`): AMX tiles, or AVX-512 bf16 dot products.
+BF16_FEATURES = ("amx_bf16", "avx512_bf16")
+
+
+def cpu_description(cpuinfo: str | None = None) -> str:
+    """The CPU model and its bf16 features, e.g. "AMD EPYC (avx512_bf16)", from /proc/cpuinfo (Linux);
+    elsewhere the platform's processor name."""
+    if cpuinfo is None:
+        path = Path("/proc/cpuinfo")
+        cpuinfo = path.read_text() if path.is_file() else ""
+    fields = {
+        key.strip(): value.strip()
+        for key, _, value in (line.partition(":") for line in cpuinfo.splitlines())
+        if key.strip() in ("model name", "flags")
+    }
+    model = fields.get("model name") or platform.processor() or platform.machine()
+    flags = set(fields.get("flags", "").split())
+    features = [f for f in BF16_FEATURES if f in flags]
+    return f"{model} ({', '.join(features) or 'no bf16 matrix features'})" if "flags" in fields else model
+
+
 def machine_description() -> str:
     import torch
 
     return (
-        f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch CPU threads, "
+        f"{platform.machine()}, {cpu_description()}, {torch.get_num_threads()} torch CPU threads, "
         f"{platform.system()} {platform.release()}, Python {platform.python_version()}, torch {torch.__version__}"
     )
 

@@ -9,6 +9,7 @@ from `bench.plots`; nothing here reads a work dir.
 """
 
 import json
+from collections import Counter
 from pathlib import Path
 
 from lerobot_focal.bench.analysis import ALPHA, Analysis
@@ -166,11 +167,14 @@ def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> l
         return [f"- **mixed provenance**, marked as asked: {note}" for note in notes]
     commits = sorted({r["commit"] or "unknown" for r in known})
     first = known[0]
+    machines = Counter(r.get("machine") or "not recorded" for r in known)
     return [
         f"- provenance of the {len(known)} trained run(s): demo fingerprint `{first['demo_fingerprint']}`, "
         f"preset hash `{first['preset_hash']}`, commit(s) {', '.join(f'`{c}`' for c in commits)}, "
         f"lerobot {first['versions'].get('lerobot')}, torch {first['versions'].get('torch')}, "
-        f"mujoco {first['versions'].get('mujoco')}"
+        f"mujoco {first['versions'].get('mujoco')}",
+        # Stage times (and so `--plan`'s rates) depend on the machine a run trained on.
+        "- trained on: " + "; ".join(f"{machine} ({n} run(s))" for machine, n in sorted(machines.items())),
     ]
 
 
