@@ -231,13 +231,39 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
     commands = []
     monkeypatch.setattr(runner, "run_logged", lambda cmd, log: commands.append(cmd))
     stage = {s.name: s for s in bench.plan()}["train/act/transfer_cube"]
-    assert not stage.done()
+    assert not stage.done() and stage.progress() == 2  # the steps it resumes from
     with pytest.raises(runner.StageError, match="stopped at step 2 of 4"):
         stage.run(tmp_path / "log")
     (cmd,) = commands
     assert "--resume=true" in cmd and f"--steps={SMALL.steps}" in cmd
     assert f"--output_dir={bench.train_dir(act)}" in cmd
     assert f"--config_path={last / 'pretrained_model' / 'train_config.json'}" in cmd
+
+
+def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read_them(tmp_path):
+    from lerobot_focal.bench.plan import measured_rates
+
+    trained = {"steps": 1500}  # saved by an invocation that was stopped
+
+    def run(log):
+        trained["steps"] = 4000
+
+    stage = Stage(
+        "train/x",
+        "train",
+        lambda: trained["steps"] >= 4000,
+        run,
+        rate_key="train:x",
+        units=4000,
+        progress=lambda: trained["steps"],
+    )
+    Benchmark(SMALL, SMALL.runs(), tmp_path).execute([stage])
+    entry = json.loads((tmp_path / "status.json").read_text())["train/x"]
+    assert entry["status"] == "done" and entry["units"] == 2500
+    entry["seconds"] = 1000.0
+    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.4, 1)}  # 1000 s / 2500 steps
+    del entry["units"]  # a status written before units were recorded: the stage's full units
+    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.25, 1)}
 
 
 def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):

@@ -32,8 +32,12 @@ def measured_rates(stages: list[Stage], statuses: list[dict]) -> dict[str, tuple
                 or not entry.get("seconds")
             ):
                 continue
+            # A resumed stage records the units of its last invocation, the one its seconds measured.
+            done_units = entry.get("units", stage.units)
+            if not done_units:
+                continue
             seconds[stage.rate_key] += entry["seconds"]
-            units[stage.rate_key] += stage.units
+            units[stage.rate_key] += done_units
             count[stage.rate_key] += 1
     return {key: (seconds[key] / units[key], count[key]) for key in seconds}
 

@@ -75,6 +75,9 @@ class Stage:
     # units of work (steps, episodes, checkpoints) it holds.
     rate_key: str = ""
     units: float = 1.0
+    # The units it has done so far (a training's saved steps), for a stage that resumes: its status then
+    # records the units of this invocation beside its seconds, so a resumed stage's rate stays true.
+    progress: Callable[[], float] | None = None
 
 
 class StageError(RuntimeError):
@@ -314,6 +317,7 @@ class Benchmark:
             needs,
             rate_key=f"train:{run.contender}",
             units=steps,
+            progress=trained_steps,
         )
 
     def curve_dir(self, run: Run, step: int) -> Path:
@@ -581,6 +585,7 @@ class Benchmark:
             bar.set_postfix_str(stage.name)
             log = self.log(stage.name)
             start = time.time()
+            done_before = stage.progress() if stage.progress else None
             try:
                 stage.run(log)
             except Exception as err:  # a failed contender is reported, not silently dropped
@@ -593,7 +598,8 @@ class Benchmark:
                     seconds=round(time.time() - start, 1),
                 )
                 return "failed"
-            self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1))
+            units = {} if done_before is None else {"units": stage.progress() - done_before}
+            self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1), **units)
             tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
             return "done"
         finally:
