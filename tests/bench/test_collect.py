@@ -94,3 +94,22 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
     assert collected.from_reports == {"old/results.json": 1}  # focal_cvae's training is the work dir's
     assert collected.status["train/act/transfer_cube"]["from"] == "old/results.json"
     assert collected.pending == ["eval/focal_cvae/transfer_cube/shadow"]
+
+
+def test_stages_a_report_took_from_an_earlier_one_count_for_the_report_included():
+    from lerobot_focal.bench.collect import Collected
+    from lerobot_focal.bench.included import merged_status
+
+    # The committed report continued an older one: its stages say where they first came from.
+    report = {
+        "path": "/elsewhere/docs/benchmarks/cpu/results.json",
+        "status": {
+            "train/act/transfer_cube": {"status": "done", "from": "docs/benchmarks/cpu/results.json"},
+            "eval/act/transfer_cube/normal": {"status": "done"},
+            "eval/act/transfer_cube/dim": {"status": "failed"},
+        },
+    }
+    status = merged_status({"train/focal_cvae/transfer_cube": {"status": "done"}}, [report])
+    collected = Collected(*[None] * 10, status=status, pending=[], included=[report], taken_from={})
+    assert collected.from_reports == {report["path"]: 2}
+    assert status["train/act/transfer_cube"]["from"] == "docs/benchmarks/cpu/results.json"  # its origin kept
