@@ -104,7 +104,11 @@ def test_stages_a_report_took_from_an_earlier_one_count_for_the_report_included(
     report = {
         "path": "/elsewhere/docs/benchmarks/cpu/results.json",
         "status": {
-            "train/act/transfer_cube": {"status": "done", "from": "docs/benchmarks/cpu/results.json"},
+            "train/act/transfer_cube": {
+                "status": "done",
+                "from": "docs/benchmarks/cpu/results.json",
+                "given_by": "docs/benchmarks/cpu/results.json",
+            },
             "eval/act/transfer_cube/normal": {"status": "done"},
             "eval/act/transfer_cube/dim": {"status": "failed"},
         },
@@ -113,3 +117,5 @@ def test_stages_a_report_took_from_an_earlier_one_count_for_the_report_included(
     collected = Collected(*[None] * 10, status=status, pending=[], included=[report], taken_from={})
     assert collected.from_reports == {report["path"]: 2}
     assert status["train/act/transfer_cube"]["from"] == "docs/benchmarks/cpu/results.json"  # its origin kept
+    assert status["train/act/transfer_cube"]["given_by"] == report["path"]  # the report included here
+    assert "given_by" not in status["train/focal_cvae/transfer_cube"]

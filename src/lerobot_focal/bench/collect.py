@@ -49,22 +49,11 @@ class Collected:
 
     @property
     def from_reports(self) -> dict[str, int]:
-        """Included report path -> how many finished stages the status takes from it (the first report
-        that has a stage done gives it, as in `merged_status`; the stage's "from" may name the report an
-        earlier report took it from)."""
+        """Included report path -> how many finished stages the status takes from it ("given_by", set by
+        `merged_status`; a stage's "from" may name the older report an included report took it from)."""
         counts = {r["path"]: 0 for r in self.included}
-        for name, stage in self.status.items():
-            if "from" not in stage:
-                continue
-            giver = next(
-                (
-                    r["path"]
-                    for r in self.included
-                    if r.get("status", {}).get(name, {}).get("status") == "done"
-                ),
-                None,
-            )
-            if giver is not None:
+        for stage in self.status.values():
+            if (giver := stage.get("given_by")) in counts:
                 counts[giver] += 1
         return counts
 

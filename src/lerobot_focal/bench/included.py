@@ -87,12 +87,13 @@ def load_included_reports(paths: list[Path], preset: BenchPreset) -> list[dict]:
 
 def merged_status(status: dict, included: list[dict]) -> dict:
     """The work dir's stage status with the stages finished in `included` reports that it has not finished,
-    each marked with the report it comes from ("from"); earlier reports first, the work dir wins."""
+    each marked with the report it first came from ("from", kept when that report had it from an older one)
+    and the included report that gives it here ("given_by"); earlier reports first, the work dir wins."""
     merged = dict(status)
     for report in included:
         for name, stage in report.get("status", {}).items():
             if stage.get("status") == "done" and merged.get(name, {}).get("status") != "done":
-                merged[name] = {**stage, "from": stage.get("from", report["path"])}
+                merged[name] = {**stage, "from": stage.get("from", report["path"]), "given_by": report["path"]}
     return merged
 
 
