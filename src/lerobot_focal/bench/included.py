@@ -93,7 +93,11 @@ def merged_status(status: dict, included: list[dict]) -> dict:
     for report in included:
         for name, stage in report.get("status", {}).items():
             if stage.get("status") == "done" and merged.get(name, {}).get("status") != "done":
-                merged[name] = {**stage, "from": stage.get("from", report["path"]), "given_by": report["path"]}
+                merged[name] = {
+                    **stage,
+                    "from": stage.get("from", report["path"]),
+                    "given_by": report["path"],
+                }
     return merged
 
 
