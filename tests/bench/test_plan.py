@@ -25,7 +25,7 @@ def test_rates_are_seconds_per_unit_of_finished_stages_and_fill_in_by_kind(tmp_p
         "train/not_in_this_plan/transfer_cube": {"status": "done", "seconds": 1.0},
     }
     rates = measured_rates(stages, [status])
-    assert rates == {"train:act": ((40 + 56) / 8, 2), "eval:act": (9.0, 1)}
+    assert rates == {"train:act": ((40 + 56) / 8, 2, False), "eval:act": (9.0, 1, False)}
     assert stage_rate("train:focal_cvae", rates) == (12.0, "assumed: the slowest measured of its kind")
     assert stage_rate("record", rates)[0] is None
     text = describe_plan(preset, runs, stages, rates, processes=2)
@@ -37,8 +37,32 @@ def test_rates_are_seconds_per_unit_of_finished_stages_and_fill_in_by_kind(tmp_p
     assert f"- {int(sum(s.units for s in evaluations))} evaluation episodes in all." in text
     assert "| record | 1 | 1 | 0.00 + ? |" in text  # no record time measured: not hidden as zero
     assert f"At least {hours / 2:.1f} h of wall time still to run" in text  # a floor, not an estimate
-    known = {**rates, **{s.rate_key: (0.0, 1) for s in stages if s.rate_key and s.rate_key not in rates}}
+    known = {
+        **rates,
+        **{s.rate_key: (0.0, 1, True) for s in stages if s.rate_key and s.rate_key not in rates},
+    }
     assert "About " in describe_plan(preset, runs, stages, known, processes=2)
+
+
+def test_a_rate_timed_on_this_cpu_leaves_out_the_stages_timed_on_another(tmp_path):
+    preset, runs, stages = _smoke_stages(tmp_path)
+    here, there = "AMD EPYC (avx512_bf16)", "Intel Xeon (amx_bf16, avx512_bf16)"
+    status = {
+        "train/act/transfer_cube": {"status": "done", "seconds": 8.0, "cpu": there},  # 4 steps
+        "train/act~seed2000/transfer_cube": {"status": "done", "seconds": 20.0, "cpu": here},
+        "train/focal_cvae/transfer_cube": {"status": "done", "seconds": 12.0},  # CPU not recorded
+        "eval/act/transfer_cube/normal": {"status": "done", "seconds": 9.0, "cpu": there},  # 1 episode
+    }
+    rates = measured_rates(stages, [status], cpu=here)
+    assert rates == {
+        "train:act": (5.0, 1, True),
+        "train:focal_cvae": (3.0, 1, False),
+        "eval:act": (9.0, 1, False),
+    }
+    assert stage_rate("train:act", rates) == (5.0, "measured on 1 stage(s) on this CPU")
+    assert stage_rate("eval:act", rates) == (9.0, "measured on 1 stage(s) on other or unrecorded CPUs")
+    # Without a CPU to prefer, every timed stage counts.
+    assert measured_rates(stages, [status])["train:act"] == (28.0 / 8, 2, False)
 
 
 def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):

@@ -242,6 +242,7 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
 
 def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read_them(tmp_path):
     from lerobot_focal.bench.plan import measured_rates
+    from lerobot_focal.bench.provenance import cpu_description
 
     trained = {"steps": 1500}  # saved by an invocation that was stopped
 
@@ -260,10 +261,14 @@ def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read
     Benchmark(SMALL, SMALL.runs(), tmp_path).execute([stage])
     entry = json.loads((tmp_path / "status.json").read_text())["train/x"]
     assert entry["status"] == "done" and entry["units"] == 2500
+    assert entry["cpu"] == cpu_description()  # the CPU its seconds were timed on
     entry["seconds"] = 1000.0
-    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.4, 1)}  # 1000 s / 2500 steps
+    assert measured_rates([stage], [{"train/x": entry}]) == {
+        "train:x": (0.4, 1, False)
+    }  # 1000 s / 2500 steps
+    assert measured_rates([stage], [{"train/x": entry}], cpu_description()) == {"train:x": (0.4, 1, True)}
     del entry["units"]  # a status written before units were recorded: the stage's full units
-    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.25, 1)}
+    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.25, 1, False)}
 
 
 def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):

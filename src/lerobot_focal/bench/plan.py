@@ -15,13 +15,15 @@ from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.runner import Stage
 
 
-def measured_rates(stages: list[Stage], statuses: list[dict]) -> dict[str, tuple[float, int]]:
-    """rate key -> (seconds per unit, stages measured) from the finished stages of `statuses` that are
-    among `stages` (by name) and recorded their seconds."""
+def measured_rates(
+    stages: list[Stage], statuses: list[dict], cpu: str | None = None
+) -> dict[str, tuple[float, int, bool]]:
+    """rate key -> (seconds per unit, stages measured, whether all were timed on `cpu`) from the finished
+    stages of `statuses` that are among `stages` (by name) and recorded their seconds. A key with stages
+    timed on `cpu` takes those alone: a campaign that moved machines is planned at today's speed."""
     by_name = {s.name: s for s in stages}
-    seconds: dict[str, float] = defaultdict(float)
-    units: dict[str, float] = defaultdict(float)
-    count: dict[str, int] = defaultdict(int)
+    # rate key -> timed on `cpu` -> [seconds, units, stages]
+    sums: dict[str, dict[bool, list[float]]] = defaultdict(lambda: defaultdict(lambda: [0.0, 0.0, 0]))
     for status in statuses:
         for name, entry in status.items():
             stage = by_name.get(name)
@@ -36,18 +38,26 @@ def measured_rates(stages: list[Stage], statuses: list[dict]) -> dict[str, tuple
             done_units = entry.get("units", stage.units)
             if not done_units:
                 continue
-            seconds[stage.rate_key] += entry["seconds"]
-            units[stage.rate_key] += done_units
-            count[stage.rate_key] += 1
-    return {key: (seconds[key] / units[key], count[key]) for key in seconds}
+            total = sums[stage.rate_key][cpu is not None and entry.get("cpu") == cpu]
+            total[0] += entry["seconds"]
+            total[1] += done_units
+            total[2] += 1
+    rates = {}
+    for key, by_cpu in sums.items():
+        here = True in by_cpu
+        seconds, units, count = by_cpu[True] if here else by_cpu[False]
+        rates[key] = (seconds / units, int(count), here)
+    return rates
 
 
-def stage_rate(key: str, rates: dict[str, tuple[float, int]]) -> tuple[float | None, str]:
+def stage_rate(key: str, rates: dict[str, tuple[float, int, bool]]) -> tuple[float | None, str]:
     """(seconds per unit, how it was known) for `key`: measured, else the slowest of its kind."""
     if key in rates:
-        return rates[key][0], f"measured on {rates[key][1]} stage(s)"
+        rate, count, here = rates[key]
+        where = "on this CPU" if here else "on other or unrecorded CPUs"
+        return rate, f"measured on {count} stage(s) {where}"
     kind = key.partition(":")[0]
-    same_kind = [rate for k, (rate, _) in rates.items() if k.partition(":")[0] == kind]
+    same_kind = [rate for k, (rate, *_) in rates.items() if k.partition(":")[0] == kind]
     if same_kind:
         return max(same_kind), "assumed: the slowest measured of its kind"
     return None, "unknown: no finished stage of its kind"

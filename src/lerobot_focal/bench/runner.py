@@ -32,7 +32,7 @@ from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
-from lerobot_focal.bench.provenance import run_provenance, write_provenance
+from lerobot_focal.bench.provenance import cpu_description, run_provenance, write_provenance
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.video_backend import video_backend_flag
@@ -599,7 +599,15 @@ class Benchmark:
                 )
                 return "failed"
             units = {} if done_before is None else {"units": stage.progress() - done_before}
-            self._set(stage.name, status="done", log=str(log), seconds=round(time.time() - start, 1), **units)
+            # The CPU its seconds were measured on: `--plan` takes a rate from stages timed on its own CPU.
+            self._set(
+                stage.name,
+                status="done",
+                log=str(log),
+                seconds=round(time.time() - start, 1),
+                cpu=cpu_description(),
+                **units,
+            )
             tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
             return "done"
         finally:

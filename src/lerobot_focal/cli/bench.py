@@ -36,6 +36,7 @@ from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
+from lerobot_focal.bench.provenance import cpu_description  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
 from lerobot_focal.bench.runner import Benchmark  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
@@ -205,7 +206,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     if args.plan:
         # Rates also from the stages of continued runs, as the included reports timed them.
         statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
-        rates = measured_rates(every_stage(every_run) if continued else stages, statuses)
+        rates = measured_rates(every_stage(every_run) if continued else stages, statuses, cpu_description())
         sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
