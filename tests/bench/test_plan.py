@@ -61,6 +61,8 @@ def test_a_rate_timed_on_this_cpu_leaves_out_the_stages_timed_on_another(tmp_pat
     }
     assert stage_rate("train:act", rates) == (5.0, "measured on 1 stage(s) on this CPU")
     assert stage_rate("eval:act", rates) == (9.0, "measured on 1 stage(s) on other or unrecorded CPUs")
+    # The report written from a work dir holds the same timings: they count once.
+    assert measured_rates(stages, [status, dict(status)], cpu=here) == rates
     # Without a CPU to prefer, every timed stage counts.
     assert measured_rates(stages, [status])["train:act"] == (28.0 / 8, 2, False)
 

@@ -20,8 +20,11 @@ def measured_rates(
 ) -> dict[str, tuple[float, int, bool]]:
     """rate key -> (seconds per unit, stages measured, whether all were timed on `cpu`) from the finished
     stages of `statuses` that are among `stages` (by name) and recorded their seconds. A key with stages
-    timed on `cpu` takes those alone: a campaign that moved machines is planned at today's speed."""
+    timed on `cpu` takes those alone: a campaign that moved machines is planned at today's speed. A stage
+    that several statuses hold with the same seconds (a work dir and the report written from it) counts
+    once."""
     by_name = {s.name: s for s in stages}
+    seen: set[tuple[str, float]] = set()
     # rate key -> timed on `cpu` -> [seconds, units, stages]
     sums: dict[str, dict[bool, list[float]]] = defaultdict(lambda: defaultdict(lambda: [0.0, 0.0, 0]))
     for status in statuses:
@@ -36,8 +39,9 @@ def measured_rates(
                 continue
             # A resumed stage records the units of its last invocation, the one its seconds measured.
             done_units = entry.get("units", stage.units)
-            if not done_units:
+            if not done_units or (name, entry["seconds"]) in seen:
                 continue
+            seen.add((name, entry["seconds"]))
             total = sums[stage.rate_key][cpu is not None and entry.get("cpu") == cpu]
             total[0] += entry["seconds"]
             total[1] += done_units
