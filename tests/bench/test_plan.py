@@ -67,6 +67,16 @@ def test_a_rate_timed_on_this_cpu_leaves_out_the_stages_timed_on_another(tmp_pat
     assert measured_rates(stages, [status])["train:act"] == (28.0 / 8, 2, False)
 
 
+def test_stages_of_another_task_give_rates_when_they_recorded_their_units(tmp_path):
+    preset, runs, stages = _smoke_stages(tmp_path)  # transfer cube
+    pilot = {
+        "train/act/insertion": {"status": "done", "seconds": 24.0, "units": 12},
+        "eval/act/insertion/normal": {"status": "done", "seconds": 40.0, "units": 20},
+        "train/focal_cvae/insertion": {"status": "done", "seconds": 30.0},  # units not recorded
+    }
+    assert measured_rates(stages, [pilot]) == {"train:act": (2.0, 1, False), "eval:act": (2.0, 1, False)}
+
+
 def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
     result = subprocess.run(
         [

@@ -271,6 +271,20 @@ def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read
     assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.25, 1, False)}
 
 
+def test_a_stage_run_whole_records_its_units_so_another_presets_plan_reads_its_rate(tmp_path):
+    from lerobot_focal.bench.plan import measured_rates
+
+    def stage(units):
+        return Stage("eval/x", "eval", lambda: False, lambda log: None, rate_key="eval:x", units=units)
+
+    Benchmark(SMALL, SMALL.runs(), tmp_path).execute([stage(20)])  # a pilot's 20 episodes
+    entry = json.loads((tmp_path / "status.json").read_text())["eval/x"]
+    assert entry["units"] == 20
+    entry["seconds"] = 300.0
+    # Planned where the stage holds 10 episodes: 15 s per episode, not 30.
+    assert measured_rates([stage(10)], [{"eval/x": entry}]) == {"eval:x": (15.0, 1, False)}
+
+
 def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):
     bench = Benchmark(SMALL, SMALL.runs(), tmp_path)
     act = next(r for r in bench.runs if r.contender == "act")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.runner import Stage
+from lerobot_focal.constants import TASK_IDS
 
 
 def measured_rates(
@@ -22,14 +23,18 @@ def measured_rates(
     stages of `statuses` that are among `stages` (by name) and recorded their seconds. A key with stages
     timed on `cpu` takes those alone: a campaign that moved machines is planned at today's speed. A stage
     that several statuses hold with the same seconds (a work dir and the report written from it) counts
-    once."""
+    once. A stage of another task counts for the same stage of this plan's task when it recorded its units
+    (the rate keys name no task: a contender's step or episode costs the same at a preset's sizes)."""
     by_name = {s.name: s for s in stages}
+    by_pattern = {_task_free(s.name): s for s in stages}
     seen: set[tuple[str, float]] = set()
     # rate key -> timed on `cpu` -> [seconds, units, stages]
     sums: dict[str, dict[bool, list[float]]] = defaultdict(lambda: defaultdict(lambda: [0.0, 0.0, 0]))
     for status in statuses:
         for name, entry in status.items():
             stage = by_name.get(name)
+            if stage is None and "units" in entry:
+                stage = by_pattern.get(_task_free(name))
             if (
                 stage is None
                 or not stage.rate_key
@@ -37,7 +42,8 @@ def measured_rates(
                 or not entry.get("seconds")
             ):
                 continue
-            # A resumed stage records the units of its last invocation, the one its seconds measured.
+            # A stage records the units its seconds measured (a resumed one: its last invocation's; another
+            # preset's: its own steps or episodes); a status written before that, the stage's here.
             done_units = entry.get("units", stage.units)
             if not done_units or (name, entry["seconds"]) in seen:
                 continue
@@ -52,6 +58,11 @@ def measured_rates(
         seconds, units, count = by_cpu[True] if here else by_cpu[False]
         rates[key] = (seconds / units, int(count), here)
     return rates
+
+
+def _task_free(stage_name: str) -> str:
+    """A stage name with its task masked ("train/act/insertion" -> "train/act/*")."""
+    return "/".join("*" if part in TASK_IDS else part for part in stage_name.split("/"))
 
 
 def stage_rate(key: str, rates: dict[str, tuple[float, int, bool]]) -> tuple[float | None, str]:

@@ -76,7 +76,7 @@ class Stage:
     rate_key: str = ""
     units: float = 1.0
     # The units it has done so far (a training's saved steps), for a stage that resumes: its status then
-    # records the units of this invocation beside its seconds, so a resumed stage's rate stays true.
+    # records the units of this invocation beside its seconds (else `units`), so its rate stays true.
     progress: Callable[[], float] | None = None
 
 
@@ -598,15 +598,15 @@ class Benchmark:
                     seconds=round(time.time() - start, 1),
                 )
                 return "failed"
-            units = {} if done_before is None else {"units": stage.progress() - done_before}
-            # The CPU its seconds were measured on: `--plan` takes a rate from stages timed on its own CPU.
+            # The units its seconds cover (a resumed stage's: those of this invocation) and the CPU they
+            # were timed on, so `--plan` can read a rate from any work dir, of any preset's sizes.
             self._set(
                 stage.name,
                 status="done",
                 log=str(log),
                 seconds=round(time.time() - start, 1),
+                units=stage.units if done_before is None else stage.progress() - done_before,
                 cpu=cpu_description(),
-                **units,
             )
             tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
             return "done"
