@@ -263,9 +263,8 @@ def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read
     assert entry["status"] == "done" and entry["units"] == 2500
     assert entry["cpu"] == cpu_description()  # the CPU its seconds were timed on
     entry["seconds"] = 1000.0
-    assert measured_rates([stage], [{"train/x": entry}]) == {
-        "train:x": (0.4, 1, False)
-    }  # 1000 s / 2500 steps
+    # 1000 s / 2500 steps
+    assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.4, 1, False)}
     assert measured_rates([stage], [{"train/x": entry}], cpu_description()) == {"train:x": (0.4, 1, True)}
     del entry["units"]  # a status written before units were recorded: the stage's full units
     assert measured_rates([stage], [{"train/x": entry}]) == {"train:x": (0.25, 1, False)}

@@ -28,8 +28,8 @@ def measured_rates(
     by_name = {s.name: s for s in stages}
     by_pattern = {_task_free(s.name): s for s in stages}
     seen: set[tuple[str, float]] = set()
-    # rate key -> timed on `cpu` -> [seconds, units, stages]
-    sums: dict[str, dict[bool, list[float]]] = defaultdict(lambda: defaultdict(lambda: [0.0, 0.0, 0]))
+    # (rate key, timed on `cpu`) -> (seconds, units) of each stage
+    timed: dict[tuple[str, bool], list[tuple[float, float]]] = defaultdict(list)
     for status in statuses:
         for name, entry in status.items():
             stage = by_name.get(name)
@@ -48,15 +48,13 @@ def measured_rates(
             if not done_units or (name, entry["seconds"]) in seen:
                 continue
             seen.add((name, entry["seconds"]))
-            total = sums[stage.rate_key][cpu is not None and entry.get("cpu") == cpu]
-            total[0] += entry["seconds"]
-            total[1] += done_units
-            total[2] += 1
+            here = cpu is not None and entry.get("cpu") == cpu
+            timed[stage.rate_key, here].append((entry["seconds"], done_units))
     rates = {}
-    for key, by_cpu in sums.items():
-        here = True in by_cpu
-        seconds, units, count = by_cpu[True] if here else by_cpu[False]
-        rates[key] = (seconds / units, int(count), here)
+    for key in {key for key, _ in timed}:
+        here = (key, True) in timed
+        pairs = timed[key, here]
+        rates[key] = (sum(s for s, _ in pairs) / sum(u for _, u in pairs), len(pairs), here)
     return rates
 
 
