@@ -77,6 +77,21 @@ def test_stages_of_another_task_give_rates_when_they_recorded_their_units(tmp_pa
     assert measured_rates(stages, [pilot]) == {"train:act": (2.0, 1, False), "eval:act": (2.0, 1, False)}
 
 
+def test_runs_of_another_seed_or_training_scene_give_their_contenders_rates(tmp_path):
+    preset = replace(SMALL, seeds=(1000,))  # runs labelled "act", "focal_cvae": no seed, normal demos
+    stages = Benchmark(preset, preset.runs(), tmp_path).plan()
+    campaign = {
+        "train/act@background_color~seed3000/insertion": {"status": "done", "seconds": 30.0, "units": 10},
+        "eval/act~seed2000/insertion/normal": {"status": "done", "seconds": 50.0, "units": 10},
+        "train/focal_cvae~seed2000/transfer_cube": {"status": "done", "seconds": 8.0, "units": 4},
+    }
+    assert measured_rates(stages, [campaign]) == {
+        "train:act": (3.0, 1, False),
+        "eval:act": (5.0, 1, False),
+        "train:focal_cvae": (2.0, 1, False),
+    }
+
+
 def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
     result = subprocess.run(
         [

@@ -11,7 +11,7 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
-from lerobot_focal.bench.presets import BenchPreset, Run
+from lerobot_focal.bench.presets import BenchPreset, Run, contender_of
 from lerobot_focal.bench.runner import Stage
 from lerobot_focal.constants import TASK_IDS
 
@@ -23,8 +23,9 @@ def measured_rates(
     stages of `statuses` that are among `stages` (by name) and recorded their seconds. A key with stages
     timed on `cpu` takes those alone: a campaign that moved machines is planned at today's speed. A stage
     that several statuses hold with the same seconds (a work dir and the report written from it) counts
-    once. A stage of another task counts for the same stage of this plan's task when it recorded its units
-    (the rate keys name no task: a contender's step or episode costs the same at a preset's sizes)."""
+    once. A stage of another task, training scene or seed counts for the same stage of this plan's run of
+    that contender when it recorded its units (the rate keys name neither task, scene nor seed: a
+    contender's step or episode costs the same at a preset's sizes)."""
     by_name = {s.name: s for s in stages}
     by_pattern = {_task_free(s.name): s for s in stages}
     seen: set[tuple[str, float]] = set()
@@ -59,8 +60,9 @@ def measured_rates(
 
 
 def _task_free(stage_name: str) -> str:
-    """A stage name with its task masked ("train/act/insertion" -> "train/act/*")."""
-    return "/".join("*" if part in TASK_IDS else part for part in stage_name.split("/"))
+    """A stage name with its task masked and its run label reduced to the contender, whose rate key it
+    is ("train/act@background_color~seed2000/insertion" -> "train/act/*")."""
+    return "/".join("*" if part in TASK_IDS else contender_of(part) for part in stage_name.split("/"))
 
 
 def stage_rate(key: str, rates: dict[str, tuple[float, int, bool]]) -> tuple[float | None, str]:
