@@ -1,4 +1,5 @@
-"""The README's headline tables say what the committed results.json files hold."""
+"""The README's headline tables, and docs/benchmarks/README.md's tables of protocol v1, say what the
+committed results.json files hold."""
 
 import json
 import re
@@ -7,6 +8,7 @@ from pathlib import Path
 from lerobot_focal.bench.tables import comparisons_table
 
 REPO = Path(__file__).resolve().parents[1]
+BENCHMARKS = REPO / "docs/benchmarks/README.md"
 PHASES = ("touched", "lifted", "transferred")
 TASK = "AlohaTransferCube-v0"
 
@@ -35,20 +37,18 @@ def _ints(cell: str) -> tuple[int, ...]:
     return tuple(int(n) for n in re.findall(r"(\d+)(?: / 30)?", cell.split("(")[0]))
 
 
-def test_the_headline_table_matches_the_cpu_report():
-    readme = (REPO / "README.md").read_text()
+def test_the_protocol_v1_table_matches_its_report():
     counts = _counts(REPO / "docs/benchmarks/cpu_v1/results.json")
-    table = _table_after(readme, "### Protocol v1")
+    table = _table_after(BENCHMARKS.read_text(), "## Protocol v1")
     assert [row[0] for row in table] == ["normal", "dim", "shadow", "background_color"]
     for scene, *cells in table:
         for policy, cell in zip(("act", "act_depth", "focal_cvae"), cells[:3], strict=True):
             assert _ints(cell) == counts[(policy, scene)], (policy, scene, cell)
 
 
-def test_the_table_3_cell_matches_its_report():
-    readme = (REPO / "README.md").read_text()
+def test_the_protocol_v1_table_3_cell_matches_its_report():
     counts = _counts(REPO / "docs/benchmarks/cpu_v1/background_color/results.json")
-    table = _table_after(readme, "Trained and evaluated in background_color")
+    table = _table_after(BENCHMARKS.read_text(), "Trained and evaluated in background_color")
     for run, *cells in table:
         label = run.split("`")[1]
         found = tuple(int(cell.split("/")[0].strip("* ")) for cell in cells)
