@@ -27,7 +27,7 @@ def measured_rates(
     that contender when it recorded its units (the rate keys name neither task, scene nor seed: a
     contender's step or episode costs the same at a preset's sizes)."""
     by_name = {s.name: s for s in stages}
-    by_pattern = {_task_free(s.name): s for s in stages}
+    by_pattern = {_rate_pattern(s.name): s for s in stages}
     seen: set[tuple[str, float]] = set()
     # (rate key, timed on `cpu`) -> (seconds, units) of each stage
     timed: dict[tuple[str, bool], list[tuple[float, float]]] = defaultdict(list)
@@ -35,7 +35,7 @@ def measured_rates(
         for name, entry in status.items():
             stage = by_name.get(name)
             if stage is None and "units" in entry:
-                stage = by_pattern.get(_task_free(name))
+                stage = by_pattern.get(_rate_pattern(name))
             if (
                 stage is None
                 or not stage.rate_key
@@ -59,7 +59,7 @@ def measured_rates(
     return rates
 
 
-def _task_free(stage_name: str) -> str:
+def _rate_pattern(stage_name: str) -> str:
     """A stage name with its task masked and its run label reduced to the contender, whose rate key it
     is ("train/act@background_color~seed2000/insertion" -> "train/act/*")."""
     return "/".join("*" if part in TASK_IDS else contender_of(part) for part in stage_name.split("/"))
