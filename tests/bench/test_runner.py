@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 from lerobot_focal.bench import runner
-from lerobot_focal.bench.runner import Benchmark, Stage
+from lerobot_focal.bench.presets import get_preset
+from lerobot_focal.bench.runner import Benchmark, Stage, after_their_needs
+from lerobot_focal.bench.stages import measurement_stages, offline_stages
 from tests.bench.curve_preset import SMALL
 
 
@@ -89,6 +91,40 @@ def test_plan_orders_recordings_before_their_runs(tmp_path):
     assert names.index("view/transfer_cube/normal/rgb") < names.index("train/act/transfer_cube")
     assert names.index("train/act/transfer_cube") < names.index("eval/act/transfer_cube/normal")
     assert len(names) == len(set(names))
+
+
+def test_a_runs_scoring_comes_right_after_its_training_before_the_next_run_trains(tmp_path):
+    """A work dir lost mid-campaign keeps the held-out curves of every run that finished: each run's
+    offline scoring and cost measurement follow its training, not the whole campaign."""
+    preset = get_preset("cpu")
+    bench = Benchmark(preset, preset.runs(), tmp_path)
+    plan = bench.plan()
+    scoring = offline_stages(bench, tmp_path / "o.json", tmp_path / "s.json")
+    scoring += measurement_stages(bench, tmp_path / "m.json")
+    names = [s.name for s in after_their_needs(plan, scoring)]
+    assert sorted(names) == sorted(s.name for s in plan + scoring)  # nothing lost, nothing twice
+    assert [n for n in names if n in {s.name for s in plan}] == [s.name for s in plan]  # plan order kept
+    trainings = [i for i, n in enumerate(names) if n.startswith("train/")]
+    for stage in scoring:
+        train = next(n for n in stage.needs if n.startswith("train/"))
+        at, trained = names.index(stage.name), names.index(train)
+        following = [i for i in trainings if i > trained]
+        assert at > trained and (not following or at < following[0]), (stage.name, names[trained:at])
+    # offline/* of the first run comes before its evaluations (the cheap signal first).
+    first = plan[[s.kind for s in plan].index("train")].name.removeprefix("train/")
+    assert names.index(f"offline/{first}") < names.index(f"eval/{first}/normal")
+
+
+def test_a_scoring_stage_without_a_planned_need_goes_last(tmp_path):
+    calls: list[str] = []
+    plan = [_stage(tmp_path, "train/x", calls=calls), _stage(tmp_path, "train/y", calls=calls)]
+    scoring = [
+        _stage(tmp_path, "measure/z", needs=["train/elsewhere"], calls=calls),
+        _stage(tmp_path, "offline/x", needs=["record/a", "train/x"], calls=calls),
+    ]
+    ordered = [s.name for s in after_their_needs(plan, scoring)]
+    assert ordered == ["train/x", "offline/x", "train/y", "measure/z"]
+    assert [s.name for s in after_their_needs([], scoring)] == ["measure/z", "offline/x"]
 
 
 def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):

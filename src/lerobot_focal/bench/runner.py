@@ -635,3 +635,23 @@ def _held(claim: Path) -> bool:
     finally:
         os.close(fd)
     return False
+
+
+def after_their_needs(plan: list[Stage], scoring: list[Stage]) -> list[Stage]:
+    """`plan` with each stage of `scoring` (offline scoring, measurements) placed right after the last
+    `plan` stage it needs, in their given order; one that needs none of them goes at the end.
+
+    The runner takes the first stage that can run, so a run's checkpoints are scored as soon as its
+    training ends, before the next run trains: a work dir lost mid-campaign then costs the unfinished
+    runs alone, not the held-out curves of every finished one."""
+    position = {stage.name: index for index, stage in enumerate(plan)}
+    after: dict[int, list[Stage]] = {}
+    for stage in scoring:
+        anchor = max((position[n] for n in stage.needs if n in position), default=len(plan) - 1)
+        after.setdefault(anchor, []).append(stage)
+    ordered = []
+    for index, stage in enumerate(plan):
+        ordered.append(stage)
+        ordered.extend(after.pop(index, []))
+    # With an empty plan every scoring stage is anchored at -1.
+    return ordered + [stage for stages in after.values() for stage in stages]

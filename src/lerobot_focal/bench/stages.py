@@ -36,7 +36,12 @@ def measurement_stages(bench: Benchmark, measurements_file: Path) -> list[Stage]
 
     stages = []
     first_task = bench.runs[0].task if bench.runs else None
-    for run in [r for r in bench.runs if r.task == first_task and r.train_scene == "normal"]:
+    # One cost per contender, of its first normal-trained run (the first seed's).
+    first_normal_run: dict[str, Run] = {}
+    for r in bench.runs:
+        if r.task == first_task and r.train_scene == "normal":
+            first_normal_run.setdefault(r.contender, r)
+    for run in first_normal_run.values():
         stages.append(
             Stage(
                 f"measure/cost/{run.contender}",

@@ -38,7 +38,7 @@ from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuse
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.provenance import cpu_description  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
-from lerobot_focal.bench.runner import Benchmark  # noqa: E402
+from lerobot_focal.bench.runner import Benchmark, after_their_needs  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
@@ -198,8 +198,10 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
 
     def every_stage(bench: Benchmark) -> list:
-        stages = bench.plan() + offline_stages(bench, offline_file, shift_file)
-        return stages if args.skip_measurements else stages + measurement_stages(bench, measurements_file)
+        scoring = offline_stages(bench, offline_file, shift_file)
+        if not args.skip_measurements:
+            scoring += measurement_stages(bench, measurements_file)
+        return after_their_needs(bench.plan(), scoring)
 
     bench = Benchmark(preset, runs, work)
     stages = every_stage(bench)
