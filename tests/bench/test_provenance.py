@@ -5,7 +5,13 @@ import dataclasses
 import pytest
 
 from lerobot_focal.bench.presets import SMOKE
-from lerobot_focal.bench.provenance import check_comparable, cpu_description, demo_fingerprint, preset_hash
+from lerobot_focal.bench.provenance import (
+    check_comparable,
+    cpu_description,
+    demo_fingerprint,
+    native_bf16,
+    preset_hash,
+)
 from lerobot_focal.errors import UserError
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
@@ -81,6 +87,12 @@ def test_the_machine_names_the_cpu_and_its_bf16_features():
     assert cpu_description(INTEL) == "Intel(R) Xeon(R) Platinum 8488C (amx_bf16, avx512_bf16)"
     assert cpu_description("model name\t: Old\nflags\t\t: fpu sse\n") == "Old (no bf16 matrix features)"
     assert cpu_description("") != ""  # no cpuinfo: the platform's name
+
+
+def test_native_bf16_is_read_from_the_cpu_flags():
+    assert native_bf16(AMD) is True and native_bf16(INTEL) is True
+    assert native_bf16("model name\t: EPYC\nflags\t\t: fpu avx avx2 fma\n") is False
+    assert native_bf16("") is None  # flags unknown: not refused
 
 
 def test_the_report_says_which_machines_the_runs_trained_on():

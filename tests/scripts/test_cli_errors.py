@@ -58,3 +58,35 @@ def test_report_help_keeps_its_example_commands_on_their_lines(capsys):
         report(["--help"])
     assert exit_info.value.code == 0
     assert "12-00-00_aloha_rgbd_focal_cvae \\\n" in capsys.readouterr().out
+
+
+def test_bf16_training_on_a_cpu_that_emulates_bf16_is_refused_with_the_way_on(tmp_path, capsys, monkeypatch):
+    from lerobot_focal.cli import bench
+
+    monkeypatch.setattr(bench, "native_bf16", lambda: False)
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(
+            ["--preset", "cpu", "--work-dir", str(tmp_path / "work"), "--output", str(tmp_path / "out")]
+        )
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "trains with bf16 autocast" in err and "Pass --fp32" in err and "20 run(s)" in err
+    assert not (tmp_path / "work" / "logs").exists()  # refused before any stage
+
+
+def test_the_bf16_check_passes_in_fp32_with_native_bf16_and_without_pending_trainings(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from lerobot_focal.bench.presets import CPU
+    from lerobot_focal.bench.runner import Benchmark
+    from lerobot_focal.cli import bench
+    from lerobot_focal.errors import UserError
+
+    stages = Benchmark(CPU, CPU.runs(), tmp_path).plan()
+    monkeypatch.setattr(bench, "native_bf16", lambda: False)
+    with pytest.raises(UserError, match="1 run"):
+        bench._check_bf16(CPU, stages, ["train/act/*"])
+    bench._check_bf16(replace(CPU, use_amp=False), stages, None)  # --fp32
+    bench._check_bf16(CPU, stages, ["eval/*"])  # nothing to train
+    monkeypatch.setattr(bench, "native_bf16", lambda: True)
+    bench._check_bf16(CPU, stages, None)

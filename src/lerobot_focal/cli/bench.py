@@ -21,11 +21,13 @@ run again, and its episodes, curves and costs join the new work dir's in one ana
 """
 
 import argparse
+import fnmatch
 import json
 import logging
 import shlex
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from lerobot_focal.video_backend import quiet_dataset_writing
@@ -36,7 +38,7 @@ from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
-from lerobot_focal.bench.provenance import cpu_description  # noqa: E402
+from lerobot_focal.bench.provenance import cpu_description, native_bf16  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
 from lerobot_focal.bench.runner import Benchmark, after_their_needs  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
@@ -149,6 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the report even if its runs trained on different demos or preset settings (marked)",
     )
     parser.add_argument(
+        "--fp32",
+        action="store_true",
+        help="train in fp32 where the preset trains with bf16 autocast (cpu presets): for a CPU without "
+        "native bf16 (avx512_bf16 or amx_bf16), where autocast emulates it and a training step is many "
+        "times slower; each run's provenance then carries another preset hash, which the report marks",
+    )
+    parser.add_argument(
         "--overwrite-report",
         action="store_true",
         help="replace a report in --output even if it holds finished stages this work dir lacks (refused "
@@ -172,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
 def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str] | None) -> int:
     pyplot()  # the plots need the bench extra: say so now, not after hours of stages
     preset = get_preset(args.preset)
+    if args.fp32:
+        preset = replace(preset, use_amp=False)
     tasks = _tasks(parser, args.tasks)
     scenes = _subset(parser, "--scenes", args.scenes, SCENES)
     if args.seeds is not None and (unknown := sorted(set(args.seeds) - set(preset.seeds))):
@@ -214,6 +225,8 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     # Now, not after hours of stages.
     check_report_target(out, merged_status(bench.status, included), overwrite=args.overwrite_report)
+    if not args.report_only:
+        _check_bf16(preset, stages, args.only)
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
@@ -246,6 +259,27 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         logger.error("%d stage(s) still pending: %s", len(pending), pending)
         return 1
     return 0
+
+
+def _check_bf16(preset, stages: list, only: list[str] | None) -> None:
+    """Refuse to train with bf16 autocast on a CPU that emulates bf16 (see `native_bf16`): the trainings
+    would take many times longer than in fp32; `--fp32` is the way on."""
+    if not preset.use_amp or preset.device != "cpu" or native_bf16() is not False:
+        return
+    training = [
+        s.name
+        for s in stages
+        if s.kind == "train"
+        and not s.done()
+        and (only is None or any(fnmatch.fnmatch(s.name, glob) for glob in only))
+    ]
+    if training:
+        raise UserError(
+            f"preset {preset.name!r} trains with bf16 autocast (use_amp), but this CPU, {cpu_description()}, "
+            "has no native bf16 (avx512_bf16 or amx_bf16): torch emulates it, and a training step is many "
+            "times slower than in fp32 (docs/benchmarks/efficiency/cpu_preset_avx2_2026-12-23.json). Pass --fp32 to train these "
+            f"{len(training)} run(s) in fp32 (their provenance records it), or run on a CPU with native bf16."
+        )
 
 
 if __name__ == "__main__":
