@@ -5,13 +5,7 @@ import dataclasses
 import pytest
 
 from lerobot_focal.bench.presets import SMOKE
-from lerobot_focal.bench.provenance import (
-    check_comparable,
-    cpu_description,
-    demo_fingerprint,
-    native_bf16,
-    preset_hash,
-)
+from lerobot_focal.bench.provenance import check_comparable, demo_fingerprint, preset_hash
 from lerobot_focal.errors import UserError
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
@@ -69,30 +63,6 @@ def test_runs_of_other_demos_or_presets_are_refused_or_marked():
     assert check_comparable({"act": _record("f1"), "old": None}, allow_mixed=True) == [
         "no provenance recorded for old"
     ]
-
-
-AMD = """processor\t: 0
-vendor_id\t: AuthenticAMD
-model name\t: AMD EPYC
-flags\t\t: fpu sse avx2 avx512f avx512_bf16 avx512_vnni
-"""
-INTEL = """processor\t: 0
-model name\t: Intel(R) Xeon(R) Platinum 8488C
-flags\t\t: fpu avx512f avx512_bf16 amx_bf16 amx_tile amx_int8
-"""
-
-
-def test_the_machine_names_the_cpu_and_its_bf16_features():
-    assert cpu_description(AMD) == "AMD EPYC (avx512_bf16)"
-    assert cpu_description(INTEL) == "Intel(R) Xeon(R) Platinum 8488C (amx_bf16, avx512_bf16)"
-    assert cpu_description("model name\t: Old\nflags\t\t: fpu sse\n") == "Old (no bf16 matrix features)"
-    assert cpu_description("") != ""  # no cpuinfo: the platform's name
-
-
-def test_native_bf16_is_read_from_the_cpu_flags():
-    assert native_bf16(AMD) is True and native_bf16(INTEL) is True
-    assert native_bf16("model name\t: EPYC\nflags\t\t: fpu avx avx2 fma\n") is False
-    assert native_bf16("") is None  # flags unknown: not refused
 
 
 def test_the_report_says_which_machines_the_runs_trained_on():

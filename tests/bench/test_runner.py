@@ -278,7 +278,7 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
 
 def test_a_resumed_stage_records_the_units_of_its_invocation_and_plan_rates_read_them(tmp_path):
     from lerobot_focal.bench.plan import measured_rates
-    from lerobot_focal.bench.provenance import cpu_description
+    from lerobot_focal.cpu_features import cpu_description
 
     trained = {"steps": 1500}  # saved by an invocation that was stopped
 

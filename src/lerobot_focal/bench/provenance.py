@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_focal.bench.presets import BenchPreset, train_scene_of
+from lerobot_focal.cpu_features import cpu_description
 from lerobot_focal.errors import UserError
 
 PROVENANCE_FILE = "provenance.json"
@@ -78,41 +79,6 @@ def _version(package: str) -> str | None:
         return version(package)
     except PackageNotFoundError:
         return None
-
-
-# CPU features that decide how fast bf16 training runs (`use_amp`): AMX tiles, or AVX-512 bf16 dot products.
-BF16_FEATURES = ("amx_bf16", "avx512_bf16")
-
-
-def _cpu_fields(cpuinfo: str | None) -> dict[str, str]:
-    """/proc/cpuinfo's "model name" and "flags" (of its first CPU), or `cpuinfo` given as text."""
-    if cpuinfo is None:
-        path = Path("/proc/cpuinfo")
-        cpuinfo = path.read_text() if path.is_file() else ""
-    fields: dict[str, str] = {}
-    for key, _, value in (line.partition(":") for line in cpuinfo.splitlines()):
-        if key.strip() in ("model name", "flags"):
-            fields.setdefault(key.strip(), value.strip())
-    return fields
-
-
-def cpu_description(cpuinfo: str | None = None) -> str:
-    """The CPU model and its bf16 features, e.g. "AMD EPYC (avx512_bf16)", from /proc/cpuinfo (Linux);
-    elsewhere the platform's processor name."""
-    fields = _cpu_fields(cpuinfo)
-    model = fields.get("model name") or platform.processor() or platform.machine()
-    flags = set(fields.get("flags", "").split())
-    features = [f for f in BF16_FEATURES if f in flags]
-    return f"{model} ({', '.join(features) or 'no bf16 matrix features'})" if "flags" in fields else model
-
-
-def native_bf16(cpuinfo: str | None = None) -> bool | None:
-    """Whether the CPU computes in bf16 natively (one of `BF16_FEATURES`); None where its flags are unknown
-    (no /proc/cpuinfo). Without them torch's bf16 autocast emulates bf16 and is slower than fp32."""
-    fields = _cpu_fields(cpuinfo)
-    if "flags" not in fields:
-        return None
-    return any(f in fields["flags"].split() for f in BF16_FEATURES)
 
 
 def machine_description() -> str:

@@ -32,9 +32,10 @@ from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
-from lerobot_focal.bench.provenance import cpu_description, run_provenance, write_provenance
+from lerobot_focal.bench.provenance import run_provenance, write_provenance
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.cpu_features import cpu_description
 from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)

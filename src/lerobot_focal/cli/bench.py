@@ -38,11 +38,11 @@ from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
-from lerobot_focal.bench.provenance import cpu_description, native_bf16  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
 from lerobot_focal.bench.runner import Benchmark, after_their_needs  # noqa: E402
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
+from lerobot_focal.cpu_features import cpu_description, native_bf16  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.errors import UserError, missing_sim_extra  # noqa: E402
 

@@ -21,6 +21,7 @@ from lerobot_focal.constants import (
     RESNET_NAMES,
     RESNET_STAGES,
 )
+from lerobot_focal.cpu_features import emulated_bf16_warning
 
 # Attentions that saliency attention may replace (`saliency_sites`).
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
@@ -218,6 +219,8 @@ class FocalCVAEConfig(PreTrainedConfig):
             # the reason first is what puts it on the user's terminal; the ValueError stays the API.
             logger.error("Invalid focal_cvae config: %s", e)
             raise
+        if (warning := emulated_bf16_warning(self.device, self.use_amp)) is not None:
+            logger.warning(warning)
 
     def _check_fields(self) -> None:
         """Raise ValueError naming the first invalid field and its value; normalise tuple fields."""

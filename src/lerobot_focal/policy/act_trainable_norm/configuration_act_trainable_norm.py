@@ -1,12 +1,16 @@
 """Configuration of `ACTTrainableNormPolicy`: LeRobot's `ACTConfig` plus the trunk's norm."""
 
+import logging
 from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 from lerobot.optim import AdamWConfig
 from lerobot.policies.act.configuration_act import ACTConfig
 
+from lerobot_focal.cpu_features import emulated_bf16_warning
 from lerobot_focal.policy.configuration_focal_cvae import BACKBONE_NORMS, resolve_trunk_norm
+
+logger = logging.getLogger(__name__)
 
 
 @PreTrainedConfig.register_subclass("act_trainable_norm")
@@ -29,6 +33,8 @@ class ACTTrainableNormConfig(ACTConfig):
             raise ValueError(
                 f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {self.backbone_norm!r}."
             )
+        if (warning := emulated_bf16_warning(self.device, self.use_amp)) is not None:
+            logger.warning(warning)
 
     def get_optimizer_preset(self) -> AdamWConfig:
         """ACT's AdamW preset (same learning rate and weight decay) on torch's fused kernel, as focal_cvae's."""
