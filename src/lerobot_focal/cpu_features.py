@@ -39,9 +39,14 @@ def native_bf16(cpuinfo: str | None = None) -> bool | None:
     return any(f in fields["flags"].split() for f in BF16_FEATURES)
 
 
+def emulates_bf16(device: str | None, use_amp: bool) -> bool:
+    """Whether bf16 autocast (`use_amp`) on `device` would run on a CPU known to lack native bf16."""
+    return use_amp and device == "cpu" and native_bf16() is False
+
+
 def emulated_bf16_warning(device: str | None, use_amp: bool) -> str | None:
     """The warning for a policy config that asks for bf16 autocast on a CPU without native bf16, else None."""
-    if not use_amp or device != "cpu" or native_bf16() is not False:
+    if not emulates_bf16(device, use_amp):
         return None
     return (
         f"use_amp=true on this CPU, {cpu_description()}, trains in emulated bf16: it has neither "

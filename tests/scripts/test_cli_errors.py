@@ -61,13 +61,12 @@ def test_report_help_keeps_its_example_commands_on_their_lines(capsys):
 
 
 def test_bf16_training_on_a_cpu_that_emulates_bf16_is_refused_with_the_way_on(tmp_path, capsys, monkeypatch):
-    from lerobot_focal.cli import bench
+    from lerobot_focal import cpu_features
+    from lerobot_focal.cli.bench import main
 
-    monkeypatch.setattr(bench, "native_bf16", lambda: False)
+    monkeypatch.setattr(cpu_features, "native_bf16", lambda: False)
     with pytest.raises(SystemExit) as exit_info:
-        bench.main(
-            ["--preset", "cpu", "--work-dir", str(tmp_path / "work"), "--output", str(tmp_path / "out")]
-        )
+        main(["--preset", "cpu", "--work-dir", str(tmp_path / "work"), "--output", str(tmp_path / "out")])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "trains with bf16 autocast" in err and "Pass --fp32" in err and "20 run(s)" in err
@@ -77,16 +76,16 @@ def test_bf16_training_on_a_cpu_that_emulates_bf16_is_refused_with_the_way_on(tm
 def test_the_bf16_check_passes_in_fp32_with_native_bf16_and_without_pending_trainings(tmp_path, monkeypatch):
     from dataclasses import replace
 
+    from lerobot_focal import cpu_features
     from lerobot_focal.bench.presets import CPU
-    from lerobot_focal.bench.runner import Benchmark
-    from lerobot_focal.cli import bench
+    from lerobot_focal.bench.runner import Benchmark, refuse_emulated_bf16, selected
     from lerobot_focal.errors import UserError
 
     stages = Benchmark(CPU, CPU.runs(), tmp_path).plan()
-    monkeypatch.setattr(bench, "native_bf16", lambda: False)
-    with pytest.raises(UserError, match="1 run"):
-        bench._check_bf16(CPU, stages, ["train/act/*"])
-    bench._check_bf16(replace(CPU, use_amp=False), stages, None)  # --fp32
-    bench._check_bf16(CPU, stages, ["eval/*"])  # nothing to train
-    monkeypatch.setattr(bench, "native_bf16", lambda: True)
-    bench._check_bf16(CPU, stages, None)
+    monkeypatch.setattr(cpu_features, "native_bf16", lambda: False)
+    with pytest.raises(UserError, match="train these 1 run"):
+        refuse_emulated_bf16(CPU, selected(stages, ["train/act/*"]))
+    refuse_emulated_bf16(replace(CPU, use_amp=False), stages)  # --fp32
+    refuse_emulated_bf16(CPU, selected(stages, ["eval/*"]))  # nothing to train
+    monkeypatch.setattr(cpu_features, "native_bf16", lambda: True)
+    refuse_emulated_bf16(CPU, stages)

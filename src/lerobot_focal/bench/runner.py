@@ -35,7 +35,8 @@ from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.provenance import run_provenance, write_provenance
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
-from lerobot_focal.cpu_features import cpu_description
+from lerobot_focal.cpu_features import cpu_description, emulates_bf16
+from lerobot_focal.errors import UserError
 from lerobot_focal.video_backend import video_backend_flag
 
 logger = logging.getLogger(__name__)
@@ -520,8 +521,7 @@ class Benchmark:
         another process is running waits `poll_s` and looks again, until nothing is left that it could
         run."""
         by_name = {s.name: s for s in stages}
-        if only is not None:
-            stages = [s for s in stages if any(fnmatch.fnmatch(s.name, glob) for glob in only)]
+        stages = selected(stages, only)
         for s in stages:
             if s.done() and self.status.get(s.name, {}).get("status") != "done":
                 self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
@@ -656,3 +656,26 @@ def after_their_needs(plan: list[Stage], scoring: list[Stage]) -> list[Stage]:
         ordered.extend(after.pop(index, []))
     # With an empty plan every scoring stage is anchored at -1.
     return ordered + [stage for stages in after.values() for stage in stages]
+
+
+def selected(stages: list[Stage], only: list[str] | None) -> list[Stage]:
+    """The stages whose name matches one of the `only` globs (`--only`); all of them without."""
+    if only is None:
+        return stages
+    return [s for s in stages if any(fnmatch.fnmatch(s.name, glob) for glob in only)]
+
+
+def refuse_emulated_bf16(preset: BenchPreset, stages: list[Stage]) -> None:
+    """Raise UserError before a bf16-autocast training (`preset.use_amp`) on a CPU that emulates bf16
+    (`emulates_bf16`): those trainings would take many times as long as in fp32; `--fp32` is the way on."""
+    if not emulates_bf16(preset.device, preset.use_amp):
+        return
+    training = [s.name for s in stages if s.kind == "train" and not s.done()]
+    if training:
+        raise UserError(
+            f"preset {preset.name!r} trains with bf16 autocast (use_amp), but this CPU, {cpu_description()}, "
+            "has no native bf16 (avx512_bf16 or amx_bf16): torch emulates it, and a training step is many "
+            "times slower than in fp32 (docs/cost.md#training-in-bf16-with-fused-adamw). Pass --fp32 to "
+            f"train these {len(training)} run(s) in fp32 (their provenance records it), or run on a CPU with "
+            "native bf16."
+        )

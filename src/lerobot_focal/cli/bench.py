@@ -21,7 +21,6 @@ run again, and its episodes, curves and costs join the new work dir's in one ana
 """
 
 import argparse
-import fnmatch
 import json
 import logging
 import shlex
@@ -39,10 +38,15 @@ from lerobot_focal.bench.included import continued_runs, load_included_reports, 
 from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
-from lerobot_focal.bench.runner import Benchmark, after_their_needs  # noqa: E402
+from lerobot_focal.bench.runner import (  # noqa: E402
+    Benchmark,
+    after_their_needs,
+    refuse_emulated_bf16,
+    selected,
+)
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
-from lerobot_focal.cpu_features import cpu_description, native_bf16  # noqa: E402
+from lerobot_focal.cpu_features import cpu_description  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
 from lerobot_focal.errors import UserError, missing_sim_extra  # noqa: E402
 
@@ -226,7 +230,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     # Now, not after hours of stages.
     check_report_target(out, merged_status(bench.status, included), overwrite=args.overwrite_report)
     if not args.report_only:
-        _check_bf16(preset, stages, args.only)
+        refuse_emulated_bf16(preset, selected(stages, args.only))
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
@@ -259,27 +263,6 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         logger.error("%d stage(s) still pending: %s", len(pending), pending)
         return 1
     return 0
-
-
-def _check_bf16(preset, stages: list, only: list[str] | None) -> None:
-    """Refuse to train with bf16 autocast on a CPU that emulates bf16 (see `native_bf16`): the trainings
-    would take many times longer than in fp32; `--fp32` is the way on."""
-    if not preset.use_amp or preset.device != "cpu" or native_bf16() is not False:
-        return
-    training = [
-        s.name
-        for s in stages
-        if s.kind == "train"
-        and not s.done()
-        and (only is None or any(fnmatch.fnmatch(s.name, glob) for glob in only))
-    ]
-    if training:
-        raise UserError(
-            f"preset {preset.name!r} trains with bf16 autocast (use_amp), but this CPU, {cpu_description()}, "
-            "has no native bf16 (avx512_bf16 or amx_bf16): torch emulates it, and a training step is many "
-            "times slower than in fp32 (docs/benchmarks/efficiency/cpu_preset_avx2_2026-12-23.json). Pass --fp32 to train these "
-            f"{len(training)} run(s) in fp32 (their provenance records it), or run on a CPU with native bf16."
-        )
 
 
 if __name__ == "__main__":
