@@ -38,9 +38,9 @@ def smoke_cmd(work: Path, out: Path) -> list[str]:
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
     """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) once
-    each stage's log has content, i.e. its command has started: mid-recording, mid-training (ACT + depth,
-    after ACT has finished) and mid-evaluation (focal_cvae's second seed); each time restarted with the
-    same command, the last time to the end. Returns (work dir, output dir, command, the stderr of all
+    each stage's log has content, i.e. its command has started: mid-recording, mid-evaluation (focal_cvae's
+    second seed) and mid-training (ACT + depth, the reference, after both rivals' seeds have finished);
+    each time restarted with the same command, the last time to the end. Returns (work dir, output dir, command, the stderr of all
     four processes)."""
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
@@ -76,8 +76,8 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
 # The stages the fixture kills, by their log's name.
 KILL_POINTS = (
     "record_transfer_cube_normal",
-    "train_act_depth_trainable_norm_transfer_cube",
     "eval_focal_cvae~seed2000_transfer_cube_normal",
+    "train_act_depth_trainable_norm_transfer_cube",
 )
 
 
@@ -85,9 +85,11 @@ KILL_POINTS = (
 def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     work, out, cmd, _ = smoke_run
     results = json.loads((out / "results.json").read_text())
-    rivals = ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm")
-    normal_runs = [f"{c}{seed}" for c in rivals for seed in ("", "~seed2000")]
-    colour_runs = [f"act_depth_trainable_norm@background_color{seed}" for seed in ("", "~seed2000")]
+    # The two rivals with two seeds each; ACT + depth, a reference, with the first seed in both scenes.
+    rivals = ("focal_cvae", "act_trainable_norm")
+    contenders = (*rivals, "act_depth_trainable_norm")
+    normal_runs = [f"{c}{seed}" for c in rivals for seed in ("", "~seed2000")] + ["act_depth_trainable_norm"]
+    colour_runs = ["act_depth_trainable_norm@background_color"]
     rows = {(r["policy"], r["scene"]): r for r in results["phase_success"]}
     assert set(rows) == {(label, s) for label in normal_runs for s in ("normal", "background_color")} | {
         (label, "background_color") for label in colour_runs
@@ -98,26 +100,30 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         primary = scene == ("normal" if "@" not in label else "background_color")
         assert touched["episodes"] == (2 if primary else 1), (label, scene)
         assert 0 <= touched["ci_low"] <= touched["percent"] <= touched["ci_high"]
-    # Protocol v2: each cell over its 2 seeds, the two pre-registered comparisons tested and Holm-adjusted.
+    # Protocol v2: each cell over its seeds (the reference's: one), the pre-registered comparison tested.
     protocol = results["protocol"]["AlohaTransferCube-v0"]
     cells = {(c["contender"], c["train_scene"], c["scene"]): c for c in protocol["cells"]}
-    assert set(cells) == {(c, "normal", s) for c in rivals for s in ("normal", "background_color")} | {
+    assert set(cells) == {(c, "normal", s) for c in contenders for s in ("normal", "background_color")} | {
         ("act_depth_trainable_norm", "background_color", "background_color")
     }
     transferred = cells[("focal_cvae", "normal", "normal")]["phases"]["transferred"]
     assert transferred["seeds"] == [1000, 2000] and transferred["episodes_per_seed"] == [2, 2]
-    comparisons = protocol["comparisons"]
-    assert [(c["rival"], c["status"], c["seeds"]) for c in comparisons] == [
-        ("act_trainable_norm", "tested", [1000, 2000]),
-        ("act_depth_trainable_norm", "tested", [1000, 2000]),
-    ]
-    assert all(0 < c["p"] <= c["holm_p"] <= 1 and c["verdict"] for c in comparisons)
+    reference = cells[("act_depth_trainable_norm", "background_color", "background_color")]
+    assert reference["reference"] and reference["phases"]["transferred"]["seeds"] == [1000]
+    (comparison,) = protocol["comparisons"]
+    assert (comparison["rival"], comparison["status"], comparison["seeds"]) == (
+        "act_trainable_norm",
+        "tested",
+        [1000, 2000],
+    )
+    assert 0 < comparison["p"] == comparison["holm_p"] <= 1 and comparison["verdict"]
     # The robustness curve: every normal-trained contender in background_color at severity 0, 0.5 and 1.
     curves = {(c["contender"], c["scene"]): c for c in protocol["robustness"]}
-    assert set(curves) == {(c, "background_color") for c in rivals}
-    for curve in curves.values():
+    assert set(curves) == {(c, "background_color") for c in contenders}
+    for (contender, _), curve in curves.items():
         assert [p["severity"] for p in curve["points"]] == [0.0, 0.5, 1.0]
-        assert all(p["phases"]["touched"]["episodes_per_seed"] == [1, 1] for p in curve["points"])
+        per_seed = [1] if contender == "act_depth_trainable_norm" else [1, 1]
+        assert all(p["phases"]["touched"]["episodes_per_seed"] == per_seed for p in curve["points"])
     # Every trained run records where it comes from; all trained on one recording under one preset.
     provenance = results["provenance"]
     assert set(provenance) == {f"{label}/transfer_cube" for label in normal_runs + colour_runs}
@@ -131,7 +137,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     )
     assert all(p["versions"]["lerobot"] and p["commit"] for p in provenance.values())
     cost = results["measurements"]["cost"]
-    assert set(cost) == set(rivals)
+    assert set(cost) == set(contenders)
     assert cost["act_depth_trainable_norm"]["gflops"] > cost["act_trainable_norm"]["gflops"]  # a depth ResNet
     assert all(c["params_m"] > 0 and c["latency_ms"] > 0 and c["train_step_s"] > 0 for c in cost.values())
     episodes = {e["scene"]: e for e in results["measurements"]["attention"]}
@@ -193,11 +199,12 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert "`focal_cvae` (Focal-CVAE (ours)) trained on the same demos" in markdown
     assert "Fisher p against `act_trainable_norm`:" in markdown
     assert results["rollout_curve_pooled"] == {}  # the curves are of the first seeds
-    # Exploratory, per run: each focal_cvae run against the same-seed runs of its rivals, in each scene.
+    # Exploratory, per run: each focal_cvae run against the same-seed runs of its rivals, in each scene
+    # (the one-seed reference has no second seed to meet).
     assert {(c["contender"], c["rival"], c["scene"]) for c in results["comparisons"]} == {
         (f"focal_cvae{seed}", f"{r}{seed}", s)
-        for seed in ("", "~seed2000")
-        for r in ("act_trainable_norm", "act_depth_trainable_norm")
+        for seed, rivals_of_seed in (("", contenders[1:]), ("~seed2000", contenders[1:2]))
+        for r in rivals_of_seed
         for s in ("normal", "background_color")
     }
     assert all(0 < v["p"] <= 1 for c in results["comparisons"] for v in c["phases"].values())

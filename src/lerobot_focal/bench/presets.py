@@ -288,16 +288,15 @@ SMOKE = BenchPreset(
     description="proves the pipeline end to end in a few minutes on CPU; its numbers mean nothing",
     publish=False,
     tasks=("transfer_cube",),
-    # Protocol v2 in miniature: the equal-trunk rivals, two seeds, two checkpoints per primary cell, an
-    # ACT + depth trained in background_color, and two pre-registered comparisons.
+    # Protocol v2 in miniature: the equal-trunk rivals with two seeds, two checkpoints per primary cell,
+    # a pre-registered comparison, and ACT + depth as a one-seed reference trained in normal and in
+    # background_color (every stage kind of a campaign, with as few runs as that takes).
     contenders=("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm"),
+    reference_contenders=("act_depth_trainable_norm",),
     seeds=(1000, 2000),
     eval_checkpoints=2,
     extra_train_scenes={"act_depth_trainable_norm": ("background_color",)},
-    comparisons=(
-        Comparison("Table 2, cube", "focal_cvae", "act_trainable_norm", paper=(94, 86)),
-        Comparison("Table 5, cube, + depth", "focal_cvae", "act_depth_trainable_norm", paper=(94, 92)),
-    ),
+    comparisons=(Comparison("Table 2, cube", "focal_cvae", "act_trainable_norm", paper=(94, 86)),),
     eval_scenes=("normal", "background_color"),
     num_demos=2,
     height=48,
