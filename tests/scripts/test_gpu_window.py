@@ -358,21 +358,20 @@ def test_script_refuses_the_gpu_preset_without_a_gpu(tmp_path):
 @pytest.mark.slow
 @pytest.mark.heavy
 def test_script_end_to_end_on_the_cpu_with_tiny_sizes(tmp_path):
-    """The real script and CLIs with the smoke preset's sizes: two contenders side by side, one scene, one
-    seed, every phase in one call; then the training phase again, which trains nothing."""
+    """The real script and CLIs with the smoke preset's sizes: one contender, one scene, one seed, every
+    phase in one call; then the training phase again, which trains nothing. (Two contenders side by side
+    are the stand-in's tests above: the real CLIs add nothing to that but minutes.)"""
     work, out, returned = tmp_path / "work", tmp_path / "out", tmp_path / "returned"
-    args = [*SMOKE, "--seeds", "1000", "--work-dir", str(work), "--output", str(out), "--phase-limit", "1800"]
+    args = ["--preset", "smoke", "--contenders", "focal_cvae", "--scenes", "normal", "--seeds", "1000"]
+    args += ["--work-dir", str(work), "--output", str(out), "--phase-limit", "1800"]
     proc = _run_script([*args, "--results-to", str(returned)], tmp_path / "site", timeout=1800)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads((out / "results.json").read_text())
-    assert {(r["policy"], r["scene"]) for r in results["phase_success"]} == {
-        ("act", "normal"),
-        ("focal_cvae", "normal"),
-    }
-    assert set(results["offline"]["AlohaTransferCube-v0"]) == {"act", "focal_cvae"}
-    assert set(results["measurements"]["cost"]) == {"act", "focal_cvae"}
+    assert {(r["policy"], r["scene"]) for r in results["phase_success"]} == {("focal_cvae", "normal")}
+    assert set(results["offline"]["AlohaTransferCube-v0"]) == {"focal_cvae"}
+    assert set(results["measurements"]["cost"]) == {"focal_cvae"}
     assert all(s["status"] == "done" for s in results["status"].values())
-    assert (work / "logs" / "gpu_window_train_act.log").exists() and "gpu_window: total" in proc.stdout
+    assert (work / "logs" / "gpu_window_train_focal_cvae.log").exists() and "gpu_window: total" in proc.stdout
     assert json.loads((returned / "results.json").read_text()) == results
     assert json.loads((returned / "status.json").read_text()).keys() == results["status"].keys()
 
