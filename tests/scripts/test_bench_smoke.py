@@ -40,8 +40,8 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
     """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) once
     each stage's log has content, i.e. its command has started: mid-recording, mid-evaluation (focal_cvae's
     second seed) and mid-training (ACT + depth, the reference, after both rivals' seeds have finished);
-    each time restarted with the same command, the last time to the end. Returns (work dir, output dir, command, the stderr of all
-    four processes)."""
+    each time restarted with the same command, the last time to the end. Returns (work dir, output dir,
+    command, the stderr of all four processes)."""
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
     cmd = smoke_cmd(work, out)
