@@ -203,7 +203,10 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     # (the one-seed reference has no second seed to meet).
     assert {(c["contender"], c["rival"], c["scene"]) for c in results["comparisons"]} == {
         (f"focal_cvae{seed}", f"{r}{seed}", s)
-        for seed, rivals_of_seed in (("", contenders[1:]), ("~seed2000", contenders[1:2]))
+        for seed, rivals_of_seed in (
+            ("", ("act_trainable_norm", "act_depth_trainable_norm")),
+            ("~seed2000", ("act_trainable_norm",)),
+        )
         for r in rivals_of_seed
         for s in ("normal", "background_color")
     }
