@@ -159,8 +159,7 @@ class BenchPreset:
     # Contenders whose normal-trained run is also rolled out at the curve steps up to `steps` (they do
     # not train beyond the budget): a curve each beside the curve contender's, so that policies are
     # compared over several checkpoints and not only at one, whose success can swing by tens of points
-    # between neighbouring checkpoints (docs/benchmarks/log.md, 2026-12-15, ca0e545: ACT 70 / 40 / 65% at
-    # 6000 / 8000 / 10k).
+    # between neighbouring checkpoints (docs/benchmarks/log.md has a measured case).
     rollout_curve_compared: tuple[str, ...] = ()
     # The share of normal-scene episodes the curve's contender must transfer (the last phase) at the
     # budget: the report names the smallest curve step that reaches it, or the best one.

@@ -13,7 +13,7 @@ from pathlib import Path
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES, AlohaRGBDEnvConfig
 
-# LeRobot's aloha size, and the quarter size the project's demos are recorded at (about 6x faster).
+# LeRobot's aloha size, and the quarter size the project's demos are recorded at (cheaper to render and train).
 PRESET_SIZES: tuple[tuple[int, int], ...] = ((120, 160), (480, 640))
 # Severities with a preset for every scene but `normal` (which has no dial).
 PRESET_SEVERITIES: tuple[float, ...] = (0.5, 1.0)
