@@ -88,3 +88,21 @@ def test_the_report_says_which_machines_the_runs_trained_on():
     assert lines[-1] == (
         "- trained on: x86_64, 1 torch CPU threads (1 run(s)); x86_64, AMD EPYC (avx512_bf16) (2 run(s))"
     )
+
+
+def test_a_run_in_training_is_read_by_its_starting_record_until_its_final_one_replaces_it(tmp_path):
+    from lerobot_focal.bench.provenance import read_provenance, write_provenance, write_training_provenance
+
+    train_dir = tmp_path / "train" / "focal_cvae" / "AlohaTransferCube-v0"
+    assert read_provenance(train_dir) is None
+    # lerobot-train refuses an output folder that exists: the starting record goes beside it.
+    start = {"commit": "start", "demo_fingerprint": "f", "preset_hash": "h"}
+    write_training_provenance(train_dir, start)
+    assert not train_dir.exists()
+    train_dir.mkdir(parents=True)  # lerobot-train's first checkpoint
+    assert read_provenance(train_dir) == start
+    # A report written now compares it with the finished runs, no override needed.
+    assert check_comparable({"focal_cvae": read_provenance(train_dir), "act": start | {"commit": "x"}}) == []
+    write_provenance(train_dir, start | {"commit": "end"})
+    assert read_provenance(train_dir)["commit"] == "end"
+    assert [p.name for p in train_dir.parent.iterdir()] == ["AlohaTransferCube-v0"]

@@ -13,6 +13,13 @@ from lerobot_focal.bench.stages import measurement_stages, offline_stages
 from tests.bench.curve_preset import SMALL
 
 
+@pytest.fixture(autouse=True)
+def demos_without_files(monkeypatch):
+    """The training stages here run with `run_logged` replaced and no recorded demos, whose fingerprint
+    a provenance record needs (tests/bench/test_provenance.py tests it): the record names the demos only."""
+    monkeypatch.setattr(runner, "run_provenance", lambda preset, dataset: {"demos": str(dataset)})
+
+
 def _stage(tmp_path, name, needs=(), fail=False, calls=None):
     marker = tmp_path / f"{name.replace('/', '_')}.done"
 
@@ -172,6 +179,10 @@ def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
     with pytest.raises(runner.StageError, match="stopped at step 0"):
         stages["train/focal_cvae/transfer_cube"].run(tmp_path / "log")
     assert f"--save_freq={SMALL.steps // SMALL.curve_points}" in commands[-1]
+    # Its record was written before lerobot-train started, beside the folder lerobot-train creates.
+    train_dir = bench.train_dir(next(r for r in bench.runs if r.label == "focal_cvae"))
+    record = json.loads(train_dir.with_name(train_dir.name + ".training-provenance.json").read_text())
+    assert f"--dataset.root={record['demos']}" in commands[-1] and not train_dir.exists()
 
 
 def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_path, monkeypatch):

@@ -68,10 +68,16 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
         stderrs.append(stderr_file.read_text())
         status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
         assert marker not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
+        if marker.startswith("train_"):  # a run cut mid-training has its record, for a report meanwhile
+            record = json.loads((work / "train" / TRAINING_RECORD).read_text())
+            assert record["preset"] == "smoke" and record["demo_fingerprint"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500, env=env)
     assert proc.returncode == 0, proc.stderr[-4000:]
     return work, out, cmd, "\n".join([*stderrs, proc.stderr])
 
+
+# Where the run killed mid-training keeps its provenance record until it finishes.
+TRAINING_RECORD = "act_depth_trainable_norm/AlohaTransferCube-v0.training-provenance.json"
 
 # The stages the fixture kills, by their log's name.
 KILL_POINTS = (
@@ -136,6 +142,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         len({p["preset_hash"] for p in provenance.values()}) == 1 and results["provenance_differences"] == []
     )
     assert all(p["versions"]["lerobot"] and p["commit"] for p in provenance.values())
+    assert not list((work / "train").glob("*/*.training-provenance.json"))  # all moved into their runs
     cost = results["measurements"]["cost"]
     assert set(cost) == set(contenders)
     assert cost["act_depth_trainable_norm"]["gflops"] > cost["act_trainable_norm"]["gflops"]  # a depth ResNet

@@ -1,6 +1,9 @@
 """Where a trained run comes from: project commit, training demos, preset, library versions, machine.
 
-Each training stage writes `provenance.json` beside its checkpoints. A table compares runs only when they
+Each training stage writes its record before `lerobot-train` starts, beside the run's folder
+(`<task id>.training-provenance.json`: lerobot-train refuses an output folder that exists), and moves it
+into the folder as `provenance.json` when training ends; a report written while a run trains reads the
+record from beside the folder. A table compares runs only when they
 trained on the same demonstrations (equal demo fingerprints) under the same preset (equal preset hashes);
 `check_comparable` refuses anything else unless asked, and then names what differs.
 
@@ -24,6 +27,7 @@ from lerobot_focal.cpu_features import cpu_description
 from lerobot_focal.errors import UserError
 
 PROVENANCE_FILE = "provenance.json"
+TRAINING_SUFFIX = ".training-provenance.json"
 FINGERPRINT_COLUMNS = ("episode_index", "action", "observation.state")
 VERSIONED = ("lerobot", "torch", "mujoco", "lerobot_policy_focal_cvae")
 
@@ -104,14 +108,30 @@ def run_provenance(preset: BenchPreset, dataset_root: Path) -> dict:
     }
 
 
+def _training_record(train_dir: Path) -> Path:
+    return train_dir.with_name(train_dir.name + TRAINING_SUFFIX)
+
+
+def write_training_provenance(train_dir: Path, record: dict) -> None:
+    """The record of a run about to train (or resume) into `train_dir`, kept beside that folder."""
+    path = _training_record(train_dir)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=2) + "\n")
+
+
 def write_provenance(train_dir: Path, record: dict) -> None:
+    """The record of a finished run, in its folder; the record kept while it trained goes."""
     train_dir.mkdir(parents=True, exist_ok=True)
     (train_dir / PROVENANCE_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    _training_record(train_dir).unlink(missing_ok=True)
 
 
 def read_provenance(train_dir: Path) -> dict | None:
-    path = train_dir / PROVENANCE_FILE
-    return json.loads(path.read_text()) if path.exists() else None
+    """The run's record: its finished one, else the one written when its training started, else None."""
+    for path in (train_dir / PROVENANCE_FILE, _training_record(train_dir)):
+        if path.exists():
+            return json.loads(path.read_text())
+    return None
 
 
 def check_comparable(records: dict[str, dict | None], *, allow_mixed: bool = False) -> list[str]:

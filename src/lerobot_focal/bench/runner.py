@@ -32,7 +32,7 @@ from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
-from lerobot_focal.bench.provenance import run_provenance, write_provenance
+from lerobot_focal.bench.provenance import run_provenance, write_provenance, write_training_provenance
 from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.cpu_features import cpu_description, emulates_bf16
@@ -274,6 +274,10 @@ class Benchmark:
             return json.loads(step_file.read_text())["step"] if step_file.exists() else 0
 
         def run_train(log: Path) -> None:
+            # What this run learns from and how: the report compares only runs with equal records, also
+            # while this one trains.
+            record = run_provenance(p, dataset)
+            write_training_provenance(out, record)
             if out.exists() and trained_steps() > 0:
                 config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
                 # --steps lets a preset with a larger budget extend a finished run; --output_dir keeps
@@ -308,8 +312,7 @@ class Benchmark:
             run_logged(cmd, log)
             if trained_steps() < steps:
                 raise StageError(f"lerobot-train stopped at step {trained_steps()} of {steps}; log {log}")
-            # What this run learned from and how: the report compares only runs with equal records.
-            write_provenance(out, run_provenance(p, dataset))
+            write_provenance(out, record)
 
         return Stage(
             f"train/{run.label}/{run.task}",
