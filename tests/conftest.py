@@ -1,6 +1,8 @@
-"""Suite-wide settings: headless MuJoCo and no network, before anything imports MuJoCo or the Hub."""
+"""Suite-wide settings (headless MuJoCo, no network, before anything imports MuJoCo or the Hub) and shared fixtures."""
 
 import os
+
+import pytest
 
 from lerobot_focal.video_backend import encoder_threads_at_normal_priority
 
@@ -30,3 +32,12 @@ def pytest_collection_modifyitems(config, items):
         return 2 if item.get_closest_marker("heavy") else 1 if item.get_closest_marker("slow") else 0
 
     items.sort(key=(lambda item: -rank(item)) if workers > 0 else rank)
+
+
+@pytest.fixture
+def demos_without_files(monkeypatch):
+    """For training stages run with `run_logged` replaced and no recorded demos, whose fingerprint a
+    provenance record needs (tests/bench/test_provenance.py tests it): the record names the demos only."""
+    from lerobot_focal.bench import runner
+
+    monkeypatch.setattr(runner, "run_provenance", lambda preset, dataset: {"demos": str(dataset)})

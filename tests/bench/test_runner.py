@@ -12,12 +12,8 @@ from lerobot_focal.bench.runner import Benchmark, Stage, after_their_needs
 from lerobot_focal.bench.stages import measurement_stages, offline_stages
 from tests.bench.curve_preset import SMALL
 
-
-@pytest.fixture(autouse=True)
-def demos_without_files(monkeypatch):
-    """The training stages here run with `run_logged` replaced and no recorded demos, whose fingerprint
-    a provenance record needs (tests/bench/test_provenance.py tests it): the record names the demos only."""
-    monkeypatch.setattr(runner, "run_provenance", lambda preset, dataset: {"demos": str(dataset)})
+# The training stages here run with `run_logged` replaced, on no recorded demos.
+pytestmark = pytest.mark.usefixtures("demos_without_files")
 
 
 def _stage(tmp_path, name, needs=(), fail=False, calls=None):

@@ -89,6 +89,7 @@ def test_async_eval_default_is_lerobots_so_other_presets_evaluate_as_before():
     assert all(get_preset(n).eval_async_envs == default for n in ("smoke", "cpu", "cpu_pilot", "gpu"))
 
 
+@pytest.mark.usefixtures("demos_without_files")
 def test_both_contenders_get_the_same_budget_and_async_batched_evaluation(tmp_path, monkeypatch):
     bench = Benchmark(GPU_WINDOW, GPU_WINDOW.runs(), tmp_path)
     stages = {s.name: s for s in bench.plan()}
