@@ -112,17 +112,19 @@ def _training_record(train_dir: Path) -> Path:
     return train_dir.with_name(train_dir.name + TRAINING_SUFFIX)
 
 
-def write_training_provenance(train_dir: Path, record: dict) -> None:
-    """The record of a run about to train (or resume) into `train_dir`, kept beside that folder."""
-    path = _training_record(train_dir)
+def _write(path: Path, record: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2) + "\n")
 
 
+def write_training_provenance(train_dir: Path, record: dict) -> None:
+    """The record of a run about to train (or resume) into `train_dir`, kept beside that folder."""
+    _write(_training_record(train_dir), record)
+
+
 def write_provenance(train_dir: Path, record: dict) -> None:
     """The record of a finished run, in its folder; the record kept while it trained goes."""
-    train_dir.mkdir(parents=True, exist_ok=True)
-    (train_dir / PROVENANCE_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    _write(train_dir / PROVENANCE_FILE, record)
     _training_record(train_dir).unlink(missing_ok=True)
 
 
