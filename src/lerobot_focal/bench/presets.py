@@ -468,6 +468,38 @@ CPU_PILOT = replace(
     rollout_curve_steps=(),
 )
 
+# The learning-speed screen (issue: focal_cvae that starts as a good RGB policy): the cpu preset's demos
+# and sizes, rows of focal_cvae's parts and candidate fixes against ACT with the trainable trunk norm,
+# 4 training seeds each, 2000 steps, every run rolled out in 20 normal episodes at 1000 and 2000 steps and
+# scored on the held-out demos at both. Run it in a work dir of its own; its recording is the cpu
+# preset's (the same seeds, so the same fingerprint). The rows beyond ACT and focal_cvae are pilot
+# contenders (studies/pilot_contenders.yaml).
+CPU_SCREEN = replace(
+    CPU_ONE_SEED,
+    name="cpu_screen",
+    description="learning-speed screen: focal_cvae's parts and fixes vs ACT, 4 seeds, 2000 steps",
+    contenders=(
+        "act_trainable_norm",
+        "focal_cvae",
+        "baseline",
+        "baseline_depth",
+        "focal_cvae_dense",
+    ),
+    eval_scenes=("normal",),
+    extra_train_scenes={},
+    seeds=(1000, 2000, 3000, 4000),
+    steps=2000,
+    curve_points=2,
+    eval_checkpoints=2,
+    eval_episodes=20,
+    eval_batch_size=10,
+    eval_async_envs=False,
+    rollout_curve_steps=(),
+    shifted_heldout_every=None,
+    robustness_severities=(),
+    attention_scenes=("normal",),
+)
+
 # Campaign 1's insertion pilot, no verdict: whether insertion is learnable at the cpu preset's size and
 # budget, and what campaign 2 (insertion, Tables 2-3 and 5-6) would cost. ACT with the trainable trunk norm
 # and focal_cvae, one seed each, trained to 12000 steps on 50 insertion demos and rolled out in 20 normal
@@ -523,7 +555,10 @@ GPU_WINDOW = replace(
     shifted_heldout_every=None,
 )
 
-PRESETS = {p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, INSERTION_PILOT, GPU, GPU_WINDOW)}
+PRESETS = {
+    p.name: p
+    for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, GPU, GPU_WINDOW)
+}
 
 
 def get_preset(name: str) -> BenchPreset:
