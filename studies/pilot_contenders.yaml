@@ -136,3 +136,45 @@ focal_cvae_seed2:
   extra_flags: [--seed=2000]
   replicates: focal_cvae
   rivals: [act_seed2]
+
+# The learning-speed screen's candidate fixes (the cpu_screen preset), each alone on the cpu preset's
+# focal_cvae, then all together.
+focal_cvae_depth_gate:  # (a) depth enters closed: tanh gates at 0 on its way into RGB and into the memory
+  paper_row: Focal-CVAE, depth gated closed at init
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    depth_gate: true
+
+focal_cvae_modality_embed:  # (b) a learned RGB / depth embedding on the memory's positions
+  paper_row: Focal-CVAE, modality embedding
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    modality_embedding: true
+
+focal_cvae_equal_encoder:  # (d) the SCS encoder of `baseline`'s size (2 layers, feed-forward 1024)
+  paper_row: Focal-CVAE, encoder as without MFA
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    n_encoder_layers: 2
+    encoder_dim_feedforward: 1024
+
+focal_cvae_saliency_scs:  # (e) saliency only in the SCS encoder, where it runs at inference on many tokens
+  paper_row: Focal-CVAE, saliency in the SCS encoder only
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    saliency_sites: [encoder]
+
+focal_cvae_fixes:  # (a) + (b) + (d) + (e)
+  paper_row: Focal-CVAE, depth gate + modality embedding + equal encoder + SCS saliency
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    depth_gate: true
+    modality_embedding: true
+    n_encoder_layers: 2
+    encoder_dim_feedforward: 1024
+    saliency_sites: [encoder]

@@ -481,9 +481,14 @@ CPU_SCREEN = replace(
     contenders=(
         "act_trainable_norm",
         "focal_cvae",
+        "focal_cvae_fixes",
         "baseline",
         "baseline_depth",
         "focal_cvae_dense",
+        "focal_cvae_depth_gate",
+        "focal_cvae_modality_embed",
+        "focal_cvae_equal_encoder",
+        "focal_cvae_saliency_scs",
     ),
     eval_scenes=("normal",),
     extra_train_scenes={},
@@ -556,8 +561,7 @@ GPU_WINDOW = replace(
 )
 
 PRESETS = {
-    p.name: p
-    for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, GPU, GPU_WINDOW)
+    p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, GPU, GPU_WINDOW)
 }
 
 

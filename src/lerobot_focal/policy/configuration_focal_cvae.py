@@ -163,6 +163,17 @@ class FocalCVAEConfig(PreTrainedConfig):
     # `replace_final_stride_with_dilation`), e.g. (15, 20) for 480 x 640 frames and (4, 5) for 120 x 160.
     rpe_table_size: tuple[int, int] | None = None
 
+    # Depth that enters closed (not in the paper): a learned gate tanh(alpha), alpha = 0 at init, scales
+    # every path by which depth reaches the actions: the RGB <- depth cross-attention's residual in MFA
+    # and the depth tokens of the transformer's memory. At step 0 the network is then an RGB policy, and
+    # depth opens as far as the loss asks (Flamingo's gated cross-attention). False: depth is fused at
+    # full strength from step 0, as the paper describes.
+    depth_gate: bool = False
+    # A learned embedding per modality (RGB, depth) added to the memory tokens' 2-D sine positions (not
+    # in the paper), so that the encoder and decoder can tell an RGB token from the depth token at the
+    # same place; False: both get the same position embedding.
+    modality_embedding: bool = False
+
     # Saliency attention (III.C): u = saliency_factor * ceil(ln L_Q) queries get full attention.
     saliency_factor: float = 5.0
 

@@ -33,6 +33,7 @@ from lerobot_focal.policy.input_checks import (
 )
 from lerobot_focal.policy.layers.attention import DenseAttention, InnerAttention
 from lerobot_focal.policy.layers.backbones import ResNetTrunk
+from lerobot_focal.policy.layers.gate import TanhGate
 from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
 from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer, LayerSpec
@@ -323,7 +324,10 @@ class RGBDTokenizer(nn.Module):
                 dim_feedforward=config.mfa_dim_feedforward,
                 dropout=config.dropout,
                 use_depth=self.use_depth,
+                gate_depth_into_rgb=config.depth_gate,
             )
+        # The depth tokens' way into the memory, closed at init with `depth_gate`.
+        self.depth_gate = TanhGate() if self.use_depth and config.depth_gate else None
 
     def forward(self, rgb_images: list[Tensor], depth_images: list[Tensor | None]) -> VisualTokens:
         """rgb_images: per camera (B, 3, H_c, W_c); depth_images: per camera its (B, 1, H_c, W_c) normalised
@@ -350,6 +354,9 @@ class RGBDTokenizer(nn.Module):
                 )  # (B, hw + h'w', D)
             else:
                 cam_tokens = torch.cat([einops.rearrange(m, "b d h w -> b (h w) d") for m, _, _ in maps], 1)
+            if has_depth and self.depth_gate is not None:
+                n_rgb = flat_pos[0].shape[1]
+                cam_tokens = torch.cat([cam_tokens[:, :n_rgb], self.depth_gate(cam_tokens[:, n_rgb:])], 1)
             tokens.append(cam_tokens)
             positions.extend(flat_pos)
             for (_, _, depth_flag), p in zip(maps, flat_pos, strict=True):
@@ -446,6 +453,8 @@ class FocalCVAE(nn.Module):
         )
         self.latent_proj = nn.Linear(config.latent_dim, dim)
         self.memory_1d_pos = nn.Parameter(torch.zeros(1, 2, dim))  # positions of [z, F_p]
+        # Rows: RGB, depth; added to the visual tokens' positions with `modality_embedding`.
+        self.modality_embed = nn.Parameter(torch.zeros(2, dim)) if config.modality_embedding else None
         self.encoder = encoder(config.num_encoder_layers, config.encoder_feedforward_width, "encoder")
         self.decoder_layers = nn.ModuleList(
             DecoderLayer(
@@ -472,6 +481,9 @@ class FocalCVAE(nn.Module):
             (self.vae_cls_embed,) if self.config.use_vae else ()
         ):
             nn.init.normal_(p)
+        if self.modality_embed is not None:
+            # Small against the unit-scale sine positions, like BERT's token-type embeddings.
+            nn.init.normal_(self.modality_embed, std=0.02)
 
     def _posterior(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """(mu, log sigma^2), each (B, latent_dim), from [CLS, state, actions]."""
@@ -515,7 +527,11 @@ class FocalCVAE(nn.Module):
         )  # (B, 2 + N, D)
         # Concatenated as (L, D) rows, so memory_1d_pos gets a gradient with its own strides: a slice of a
         # (1, 2 + N, D) gradient keeps stride (2 + N) * D on the size-1 axis, which DDP's buckets warn about.
-        memory_pos = torch.cat([self.memory_1d_pos[0], visual.pos[0]]).unsqueeze(0)  # (1, 2 + N, D)
+        visual_pos = visual.pos[0]  # (N, D)
+        if self.modality_embed is not None:
+            modality = visual.is_depth.long().to(visual_pos.device)  # (N,): 0 RGB, 1 depth
+            visual_pos = visual_pos + self.modality_embed.index_select(0, modality).to(visual_pos.dtype)
+        memory_pos = torch.cat([self.memory_1d_pos[0], visual_pos]).unsqueeze(0)  # (1, 2 + N, D)
         # z and F_p (positions 0, 1) condition every action: never replace them by the mean of V.
         memory = self.encoder(memory, pos=memory_pos, always_active=2)
 

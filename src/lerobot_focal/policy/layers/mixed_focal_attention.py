@@ -26,6 +26,7 @@ from einops import rearrange
 from torch import Tensor, nn
 
 from lerobot_focal.policy.layers.focal_attention import FocalAttention
+from lerobot_focal.policy.layers.gate import TanhGate
 from lerobot_focal.policy.layers.transformer import FeedForward, Residual
 
 
@@ -58,10 +59,20 @@ class FocalSpec:
 class FocalBlock(nn.Module):
     """Focal attention + residual + LayerNorm, then FFN + residual + LayerNorm (post-norm, as ACT)."""
 
-    def __init__(self, dim: int, *, focal: FocalSpec, dim_feedforward: int = 1024, dropout: float = 0.1):
-        """Args: as :class:`MixedFocalAttention`; ``dropout`` is used on the attention weights and both residuals."""
+    def __init__(
+        self,
+        dim: int,
+        *,
+        focal: FocalSpec,
+        dim_feedforward: int = 1024,
+        dropout: float = 0.1,
+        gated: bool = False,
+    ):
+        """Args: as :class:`MixedFocalAttention`; ``dropout`` is used on the attention weights and both
+        residuals; ``gated`` scales the attention's residual by a :class:`TanhGate` that starts closed."""
         super().__init__()
         self.attn = focal.build(dim, dropout=dropout)
+        self.gate = TanhGate() if gated else None
         self.ff = FeedForward(dim, hidden_dim=dim_feedforward, activation="relu", dropout=dropout)
         self.attn_residual = Residual(dim, dropout=dropout)
         self.ff_residual = Residual(dim, dropout=dropout)
@@ -71,6 +82,8 @@ class FocalBlock(nn.Module):
         the focal attention unchanged, as `FocalAttention.forward` documents them."""
         tokens = rearrange(x, "b c h w -> b (h w) c")
         attended = self.attn(x, **attention_inputs)
+        if self.gate is not None:
+            attended = self.gate(attended)
         tokens = self.attn_residual(tokens, lambda _: attended)
         return self.ff_residual(tokens, self.ff)
 
@@ -87,6 +100,7 @@ class MixedFocalAttention(nn.Module):
         dropout: float = 0.1,
         use_cross_modal: bool = True,
         use_depth: bool = True,
+        gate_depth_into_rgb: bool = False,
     ):
         """Args:
         dim: C, channels of both feature maps (after the backbones' 1x1 input projections).
@@ -96,19 +110,21 @@ class MixedFocalAttention(nn.Module):
         use_cross_modal: run the RGB <-> depth cross-attention stage (False: self-attention only and the
             two token sets are concatenated, an ablation).
         use_depth: build the depth modules; False makes an RGB-only module that rejects depth input.
+        gate_depth_into_rgb: scale the RGB <- depth cross-attention's residual by a gate that starts
+            closed (:class:`TanhGate`), so that at initialisation the RGB tokens carry no depth.
         """
         super().__init__()
         focal = focal or FocalSpec()
 
-        def block() -> FocalBlock:
-            return FocalBlock(dim, focal=focal, dim_feedforward=dim_feedforward, dropout=dropout)
+        def block(gated: bool = False) -> FocalBlock:
+            return FocalBlock(dim, focal=focal, dim_feedforward=dim_feedforward, dropout=dropout, gated=gated)
 
         self.dim = dim
         self.use_depth = use_depth
         self.use_cross_modal = use_cross_modal and use_depth
         self.rgb_self = block()
         self.depth_self = block() if use_depth else None
-        self.rgb_cross = block() if self.use_cross_modal else None
+        self.rgb_cross = block(gated=gate_depth_into_rgb) if self.use_cross_modal else None
         self.depth_cross = block() if self.use_cross_modal else None
         self.reset_parameters()
 
