@@ -110,8 +110,11 @@ class FocalCVAEConfig(PreTrainedConfig):
     # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
     vision_backbone: str = "resnet18"
     depth_backbone: str = "resnet18"
-    # torchvision weights name for the RGB trunk (e.g. "ResNet18_Weights.IMAGENET1K_V1"); None = random
-    # init, so nothing needs the network. The depth trunk's stem then gets the RGB filters summed.
+    # Pretrained weights of both trunks: a torchvision weights name (e.g. "ResNet18_Weights.IMAGENET1K_V1",
+    # LeRobot ACT's default; downloaded once into the torch hub cache) or a local file holding a
+    # torchvision ResNet state dict (.pt, .pth, .bin or .safetensors; no network needed). The depth
+    # trunk's 1-channel stem then starts as the RGB filters summed over colour. None = random init, so
+    # nothing needs the network. Loading a trained checkpoint never reads them again.
     pretrained_backbone_weights: str | None = None
     replace_final_stride_with_dilation: bool = False
     # Normalisation layers of both ResNet trunks, one of BACKBONE_NORMS. "auto": frozen batch norm with
@@ -120,6 +123,10 @@ class FocalCVAEConfig(PreTrainedConfig):
     # normalisation at all. Batch norm rather than group norm because it gave the lower held-out action
     # error on the cpu preset's data (docs/benchmarks/log.md).
     backbone_norm: str = "auto"
+    # The depth trunk's norm, one of BACKBONE_NORMS, or None for `backbone_norm`'s. With ImageNet weights
+    # "batch_norm" lets the depth trunk learn statistics of depth maps instead of keeping ImageNet's
+    # colour statistics (what "auto" = frozen batch norm keeps).
+    depth_backbone_norm: str | None = None
     # Integer factor by which depth maps are area-downsampled before the depth ResNet. Depth is smooth
     # (geometry, no texture), so half resolution keeps the object shapes while the depth trunk costs a
     # quarter; the focal cross-attention handles the smaller depth map. 1 = full resolution.
@@ -214,10 +221,13 @@ class FocalCVAEConfig(PreTrainedConfig):
     # every attention then builds its full weight matrix (the slow path), so it is off unless measured.
     track_modality_attention: bool = False
 
-    # Training preset.
+    # Training preset. Three parameter groups, each with its learning rate: the fusion and transformer
+    # (`optimizer_lr`), the RGB trunk (`optimizer_lr_backbone`, as ACT) and the depth trunk
+    # (`optimizer_lr_depth_backbone`; None = `optimizer_lr_backbone`).
     optimizer_lr: float = 1e-5
     optimizer_weight_decay: float = 1e-4
     optimizer_lr_backbone: float = 1e-5
+    optimizer_lr_depth_backbone: float | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -280,10 +290,10 @@ class FocalCVAEConfig(PreTrainedConfig):
             raise ValueError(
                 f"`saliency_sites` must be a subset of {list(SALIENCY_SITES)}. Got unknown {unknown}."
             )
-        if self.backbone_norm not in BACKBONE_NORMS:
-            raise ValueError(
-                f"`backbone_norm` must be one of {list(BACKBONE_NORMS)}. Got {self.backbone_norm!r}."
-            )
+        for name in ("backbone_norm", "depth_backbone_norm"):
+            value = getattr(self, name)
+            if value not in BACKBONE_NORMS and not (name == "depth_backbone_norm" and value is None):
+                raise ValueError(f"`{name}` must be one of {list(BACKBONE_NORMS)}. Got {value!r}.")
         if not self.depth_max_valid > self.depth_min_valid:
             raise ValueError(
                 f"`depth_max_valid` must be > `depth_min_valid`. Got depth_max_valid={self.depth_max_valid!r}, "
@@ -343,6 +353,13 @@ class FocalCVAEConfig(PreTrainedConfig):
     def trunk_norm(self) -> str:
         """`backbone_norm` with "auto" resolved against `pretrained_backbone_weights`."""
         return resolve_trunk_norm(self.backbone_norm, self.pretrained_backbone_weights)
+
+    @property
+    def depth_trunk_norm(self) -> str:
+        """`depth_backbone_norm` (or `backbone_norm` when None) with "auto" resolved."""
+        return resolve_trunk_norm(
+            self.depth_backbone_norm or self.backbone_norm, self.pretrained_backbone_weights
+        )
 
     @property
     def num_encoder_layers(self) -> int:

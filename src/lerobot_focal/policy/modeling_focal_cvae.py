@@ -32,7 +32,7 @@ from lerobot_focal.policy.input_checks import (
     refuse_non_finite_loss,
 )
 from lerobot_focal.policy.layers.attention import DenseAttention, InnerAttention
-from lerobot_focal.policy.layers.backbones import ResNetTrunk
+from lerobot_focal.policy.layers.backbones import ResNetTrunk, weights_from_checkpoint
 from lerobot_focal.policy.layers.gate import TanhGate
 from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
@@ -84,10 +84,29 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         self.last_modality_attention: ModalityAttentionShare | None = None
         self.reset()
 
+    @classmethod
+    def from_pretrained(cls, *args, **kwargs):
+        """LeRobot's loader; the trunks' pretrained weights are not read again (the checkpoint has them)."""
+        with weights_from_checkpoint():
+            return super().from_pretrained(*args, **kwargs)
+
     def get_optim_params(self) -> list[dict]:
-        backbone = [p for n, p in self.named_parameters() if _is_backbone(n) and p.requires_grad]
-        rest = [p for n, p in self.named_parameters() if not _is_backbone(n) and p.requires_grad]
-        return [{"params": rest}, {"params": backbone, "lr": self.config.optimizer_lr_backbone}]
+        """Three groups: fusion and transformer (`optimizer_lr`, the optimiser's own), RGB trunk
+        (`optimizer_lr_backbone`), depth trunk (`optimizer_lr_depth_backbone`, else the RGB trunk's)."""
+        config = self.config
+        depth_lr = config.optimizer_lr_depth_backbone
+        groups = {"rest": [], RGB_TRUNK: [], DEPTH_TRUNK: []}
+        for name, p in self.named_parameters():
+            if p.requires_grad:
+                groups[next((t for t in (RGB_TRUNK, DEPTH_TRUNK) if name.startswith(t)), "rest")].append(p)
+        return [
+            {"params": groups["rest"]},
+            {"params": groups[RGB_TRUNK], "lr": config.optimizer_lr_backbone},
+            {
+                "params": groups[DEPTH_TRUNK],
+                "lr": config.optimizer_lr_backbone if depth_lr is None else depth_lr,
+            },
+        ]
 
     def reset(self) -> None:
         """Call whenever the environment is reset."""
@@ -263,8 +282,9 @@ If you use this policy, please cite the Focal-CVAE paper and LeRobot:
 """
 
 
-def _is_backbone(param_name: str) -> bool:
-    return param_name.startswith(("model.vision.rgb_backbone", "model.vision.depth_backbone"))
+# Parameter-name prefixes of the two trunks (the optimiser's groups).
+RGB_TRUNK = "model.vision.rgb_backbone."
+DEPTH_TRUNK = "model.vision.depth_backbone."
 
 
 def _inner_attention(config: FocalCVAEConfig, site: str) -> InnerAttention:
@@ -293,20 +313,22 @@ class RGBDTokenizer(nn.Module):
         self.depth_downsample = config.depth_downsample
         dim = config.dim_model
 
-        def trunk(name: str, in_channels: int, stages: int = 4) -> ResNetTrunk:
+        def trunk(name: str, in_channels: int, norm: str, stages: int = 4) -> ResNetTrunk:
             return ResNetTrunk(
                 name=name,
                 in_channels=in_channels,
                 weights=config.pretrained_backbone_weights,
                 replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
-                norm=config.trunk_norm,
+                norm=norm,
                 stages=stages,
             )
 
-        self.rgb_backbone = trunk(config.vision_backbone, 3)
+        self.rgb_backbone = trunk(config.vision_backbone, 3, config.trunk_norm)
         self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
         if self.use_depth:
-            self.depth_backbone = trunk(config.depth_backbone, 1, config.depth_backbone_stages)
+            self.depth_backbone = trunk(
+                config.depth_backbone, 1, config.depth_trunk_norm, config.depth_backbone_stages
+            )
             self.depth_proj = nn.Conv2d(self.depth_backbone.out_channels, dim, kernel_size=1)
         self.pos_2d = ACTSinusoidalPositionEmbedding2d(dim // 2)
         if self.use_mfa:

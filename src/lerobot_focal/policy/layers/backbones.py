@@ -19,8 +19,12 @@ half resolution): the trunk says so before torch fails deep inside the ResNet.
 Axis legend: b - batch, c - channels, h/w - image height/width.
 """
 
+import contextlib
+import contextvars
 import math
+from collections.abc import Iterator
 from functools import partial
+from pathlib import Path
 from typing import Final, Literal
 
 import torch
@@ -35,6 +39,48 @@ DILATABLE_NAMES: Final = ("resnet50",)
 TrunkNorm = Literal["frozen_batch_norm", "batch_norm", "group_norm"]
 TRUNK_NORMS: Final = ("frozen_batch_norm", "batch_norm", "group_norm")
 GROUP_NORM_GROUPS: Final = 32
+# File suffixes of a local weights file (a torchvision ResNet state dict), as opposed to a torchvision
+# weights name such as "ResNet18_Weights.IMAGENET1K_V1".
+WEIGHTS_FILE_SUFFIXES: Final = (".pt", ".pth", ".bin", ".safetensors")
+_SKIP_WEIGHTS = contextvars.ContextVar("skip_pretrained_weights", default=False)
+
+
+@contextlib.contextmanager
+def weights_from_checkpoint() -> Iterator[None]:
+    """Within it, trunks are built without reading their pretrained weights (random init, the same
+    norm): a checkpoint being loaded overwrites every weight, so neither a download nor the local
+    weights file the policy was first trained from is needed."""
+    token = _SKIP_WEIGHTS.set(True)
+    try:
+        yield
+    finally:
+        _SKIP_WEIGHTS.reset(token)
+
+
+def is_weights_file(weights: str | None) -> bool:
+    """Whether `weights` names a local file (a path, or a name with a state-dict suffix)."""
+    return weights is not None and ("/" in weights or weights.endswith(WEIGHTS_FILE_SUFFIXES))
+
+
+def load_state_dict_file(path: str) -> dict[str, Tensor]:
+    """A torchvision ResNet state dict from a .safetensors file or a torch file (tensors only)."""
+    file = Path(path).expanduser()
+    if not file.is_file():
+        raise FileNotFoundError(
+            f"`pretrained_backbone_weights` names the file {path!r}, which does not exist. Give a torchvision "
+            "ResNet state dict (.pt, .pth, .bin or .safetensors), a torchvision weights name such as "
+            "'ResNet18_Weights.IMAGENET1K_V1', or null for random initialisation."
+        )
+    if file.suffix == ".safetensors":
+        from safetensors.torch import load_file
+
+        return load_file(str(file))
+    state = torch.load(file, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict):
+        raise ValueError(
+            f"{path} must hold a state dict (parameter name -> tensor). Got {type(state).__name__}."
+        )
+    return state
 
 
 def trunk_norm_layer(norm: TrunkNorm) -> type[nn.Module] | partial:
@@ -63,8 +109,9 @@ class ResNetTrunk(nn.Module):
         """Args:
         name: torchvision ResNet, one of ``RESNET_NAMES``.
         in_channels: input channels (3 for RGB, 1 for depth).
-        weights: torchvision weights name such as ``"ResNet18_Weights.IMAGENET1K_V1"``, or None for
-            random initialisation (nothing is downloaded).
+        weights: torchvision weights name such as ``"ResNet18_Weights.IMAGENET1K_V1"``, a local file
+            with a torchvision ResNet state dict (``fc.*`` may be absent; no network needed), or None
+            for random initialisation (nothing is downloaded).
         replace_final_stride_with_dilation: dilate ``layer4`` instead of striding it (output H / 16);
             resnet50 only.
         norm: the trunk's normalisation layers, one of ``TRUNK_NORMS`` (see the module docstring).
@@ -87,9 +134,12 @@ class ResNetTrunk(nn.Module):
                 f"`replace_final_stride_with_dilation` needs a bottleneck ResNet {list(DILATABLE_NAMES)}. "
                 f"Got name={name!r}."
             )
+        if _SKIP_WEIGHTS.get():
+            weights = None  # a checkpoint overwrites them (`weights_from_checkpoint`)
+        from_file = is_weights_file(weights)
         try:
             model = getattr(torchvision.models, name)(
-                weights=weights,
+                weights=None if from_file else weights,
                 replace_stride_with_dilation=[False, False, replace_final_stride_with_dilation],
                 norm_layer=trunk_norm_layer(norm),
             )
@@ -99,6 +149,8 @@ class ResNetTrunk(nn.Module):
                 "Pass `pretrained_backbone_weights=None` to train the backbone from scratch, or make the "
                 "weights available in the torch hub cache ($TORCH_HOME/hub/checkpoints)."
             ) from err
+        if from_file:
+            _load_resnet_state(model, load_state_dict_file(weights), source=weights)
         if in_channels != 3:
             model.conv1 = _stem_for_channels(model.conv1, in_channels, pretrained=weights is not None)
         self.in_channels = in_channels
@@ -128,6 +180,21 @@ class ResNetTrunk(nn.Module):
                     f"(trunk norms: {list(TRUNK_NORMS)})."
                 )
         return self.body(x)["feature_map"]
+
+
+def _load_resnet_state(model: nn.Module, state: dict[str, Tensor], *, source: str) -> None:
+    """Load a ResNet state dict into `model`; the classifier (`fc.*`) may be missing, nothing else."""
+    try:
+        missing, unexpected = model.load_state_dict(state, strict=False)
+    except RuntimeError as err:  # a tensor of another shape (another ResNet)
+        raise ValueError(f"{source} is not a state dict of this ResNet: {err}") from err
+    missing = [k for k in missing if not k.startswith("fc.")]
+    if missing or unexpected:
+        raise ValueError(
+            f"{source} is not a state dict of this ResNet: missing {missing[:5]}{'...' if len(missing) > 5 else ''}, "
+            f"unexpected {unexpected[:5]}{'...' if len(unexpected) > 5 else ''}. Save it from the same "
+            "torchvision model (`torch.save(resnet.state_dict(), path)`)."
+        )
 
 
 def _stem_for_channels(conv: nn.Conv2d, in_channels: int, *, pretrained: bool) -> nn.Conv2d:
