@@ -40,4 +40,6 @@ def demos_without_files(monkeypatch):
     provenance record needs (tests/bench/test_provenance.py tests it): the record names the demos only."""
     from lerobot_focal.bench import runner
 
-    monkeypatch.setattr(runner, "run_provenance", lambda preset, dataset: {"demos": str(dataset)})
+    monkeypatch.setattr(
+        runner, "run_provenance", lambda preset, dataset, recording=None: {"demos": str(dataset)}
+    )

@@ -1,5 +1,5 @@
-"""Seed-level uncertainty: the hierarchical bootstrap, the seed-stratified test and Holm's adjustment,
-each against a hand computation."""
+"""Seed-level uncertainty: the hierarchical bootstrap, the paired t over seeds, the seed-stratified CMH
+test, Holm's adjustment, the four verdicts and the power simulation, each against a hand computation."""
 
 from collections import Counter
 
@@ -8,12 +8,21 @@ import pytest
 from scipy.stats import chi2
 
 from lerobot_focal.bench.analysis import (
+    CANNOT_TELL,
+    DIFFERENT,
+    DIRECTION_REPRODUCED,
+    OPPOSITE,
+    SIZE_REPRODUCED,
     _resampled_rates,
+    between_seed_sd,
+    detectable_difference,
     difference_interval,
     hierarchical_bootstrap,
     holm,
+    seed_level_test,
     seed_mean_rate,
     stratified_test,
+    verdict,
 )
 
 # Two seeds: one succeeds in both of its episodes, the other in one of two.
@@ -87,7 +96,7 @@ def _rewards(per_label: dict[str, list[int]], scene="normal"):
 def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
     from dataclasses import replace
 
-    from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, verdict
+    from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, seed_level_test
     from lerobot_focal.bench.presets import CPU
 
     task = "AlohaTransferCube-v0"
@@ -105,17 +114,23 @@ def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
     assert table2["seeds"] == [1000, 2000] and table2["phase"] == "transferred"
     assert table2["policy_rate"]["percent"] == pytest.approx(85.0)
     assert table2["rival_rate"]["percent"] == pytest.approx(10.0)
-    assert table2["difference"][0] == pytest.approx(75.0)
     a, b = (
         [focal["focal_cvae"], focal["focal_cvae~seed2000"]],
         [act["act_trainable_norm"], act["act_trainable_norm~seed2000"]],
     )
-    assert table2["p"] == pytest.approx(stratified_test(a, b))
-    # One comparison has data, so Holm leaves its p as it is; the others are pending.
-    assert table2["holm_p"] == pytest.approx(table2["p"]) and table2["verdict"] == "reproduced"
+    # Primary: the seed-level paired t (differences 70 and 80 points); secondary: CMH over episodes.
+    expected = seed_level_test(a, b)
+    assert table2["difference"] == pytest.approx([75.0, expected.low, expected.high])
+    assert table2["p"] == pytest.approx(expected.p) and table2["test"] == "paired t over training seeds"
+    assert table2["p_cmh"] == pytest.approx(stratified_test(a, b))
+    assert table2["difference_episodes"][0] == pytest.approx(75.0)
+    # One comparison has data, so Holm leaves its p as it is; the others are pending. 75 points over two
+    # seeds is p = 0.042: the paper's +8 lies far outside the interval, so the direction only.
+    assert table2["holm_p"] == pytest.approx(table2["p"]) and table2["p"] < 0.05
+    assert table2["verdict"] == DIRECTION_REPRODUCED
     assert table2["complete"] is False  # 2 of the preset's 3 seeds: an interim verdict
     assert [e["status"] for e in entries] == ["tested", "pending", "pending", "pending"]
-    # With a second tested comparison, Holm adjusts both.
+    # With a second tested comparison, Holm adjusts both, each family (paired t, CMH) on its own.
     second = _rewards(
         {
             "focal_cvae@background_color": [1] * 5 + [0] * 5,
@@ -128,12 +143,10 @@ def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
         for e in registered_comparisons(CPU, {**rewards, **second}, task, draws=500)
         if e["status"] == "tested"
     ]
-    assert [e["holm_p"] for e in both] == pytest.approx(holm([e["p"] for e in both]))
-    assert both[1]["verdict"] == "the data cannot tell"  # 50% vs 40% in one seed: +8 claimed, interval wide
-    # Verdicts: the paper's direction at Holm p < 0.05; the opposite, or the paper's gap outside our interval.
-    assert verdict((-30.0, -50.0, -10.0), 0.01, (94, 86)) == "not reproduced"
-    assert verdict((0.0, -5.0, 4.0), 0.9, (90, 72)) == "not reproduced"  # +18 lies outside [-5, 4]
-    assert verdict((0.0, -5.0, 4.0), 0.9, (94, 92)) == "the data cannot tell"
+    assert [e["holm_p_cmh"] for e in both] == pytest.approx(holm([e["p_cmh"] for e in both]))
+    # One seed in background_color: no seed-level test at all, so no verdict and no Holm step for it.
+    assert both[1]["p"] is None and "1 paired seed(s)" in both[1]["untestable"]
+    assert both[1]["verdict"] == CANNOT_TELL and both[0]["holm_p"] == pytest.approx(both[0]["p"])
     cells = {(c["contender"], c["scene"]): c for c in protocol_cells(replace(CPU), rewards, task, draws=500)}
     assert cells[("focal_cvae", "normal")]["phases"]["lifted"]["percent"] == 100.0  # every episode lifted
     assert cells[("focal_cvae", "normal")]["phases"]["transferred"]["per_seed_percent"] == [90.0, 80.0, 100.0]
@@ -141,3 +154,77 @@ def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
         cells[("focal_cvae", "normal")]["primary"]
         and not cells[("act_trainable_norm", "normal")]["reference"]
     )
+
+
+def test_the_seed_level_test_is_a_paired_t_over_per_seed_rates_by_hand():
+    from scipy.stats import t
+
+    # Campaign 1's Table 2 per-seed rates (focal_cvae 20/30, 12/30, 22/30; ACT 26/30, 21/30, 24/30).
+    a = [[1] * k + [0] * (30 - k) for k in (20, 12, 22)]
+    b = [[1] * k + [0] * (30 - k) for k in (26, 21, 24)]
+    diffs = np.array([-20.0, -30.0, -20 / 3])
+    se = diffs.std(ddof=1) / np.sqrt(3)
+    result = seed_level_test(a, b)
+    assert result.difference == pytest.approx(diffs.mean())
+    assert result.p == pytest.approx(2 * t.sf(abs(diffs.mean() / se), 2))
+    assert (result.low, result.high) == pytest.approx(
+        (diffs.mean() - t.ppf(0.975, 2) * se, diffs.mean() + t.ppf(0.975, 2) * se)
+    )
+    # The review's numbers: p 0.108, interval [-48.0, +10.2], which holds the paper's +8.
+    assert result.p == pytest.approx(0.108, abs=0.001)
+    assert (round(result.low, 1), round(result.high, 1)) == (-48.0, 10.2)
+    # Seeds are the replicates: the episode-level CMH calls the same data significant.
+    assert stratified_test(a, b) < 0.01
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "reason"),
+    [
+        ([[0, 0]] * 3, [[0, 0]] * 3, "episode(s) in a seed"),  # 0 / 2 against 0 / 2: the smoke report
+        ([[0] * 10] * 3, [[0] * 10] * 3, "no variance"),
+        ([[1] * 10, [0] * 10], [[0] * 10, [0] * 10][:2], None),
+        ([[1] * 10], [[0] * 10], "paired seed(s)"),
+    ],
+)
+def test_degenerate_cells_have_no_seed_level_p(a, b, reason):
+    result = seed_level_test(a, b)
+    if reason is None:
+        assert result.p is not None
+    else:
+        assert result.p is None and result.low is None and reason in result.reason
+        assert verdict([result.difference, result.low, result.high], result.p, (94, 86)) == CANNOT_TELL
+
+
+def test_the_four_verdicts_one_definition_each():
+    paper = (94, 86)  # +8
+    assert verdict((10.0, 2.0, 18.0), 0.01, paper) == SIZE_REPRODUCED  # significant, +8 inside
+    assert verdict((40.0, 30.0, 50.0), 0.01, paper) == DIRECTION_REPRODUCED  # significant, +8 outside
+    assert verdict((-30.0, -50.0, -10.0), 0.01, paper) == OPPOSITE
+    assert verdict((5.0, -5.0, 15.0), 0.30, paper) == CANNOT_TELL
+    assert verdict((0.0, -5.0, 4.0), 0.9, (90, 72)) == CANNOT_TELL  # not significant: no verdict
+    assert verdict((5.0, 1.0, 9.0), 0.01, None) == DIFFERENT
+    assert verdict((5.0, None, None), None, paper) == CANNOT_TELL
+    # Campaign 1's Table 6 (+64 [+50, +78] against the paper's +18): the direction, not the size.
+    assert verdict((64.4, 50.0, 77.8), 0.001, (90, 72)) == DIRECTION_REPRODUCED
+
+
+def test_the_detectable_difference_shrinks_with_seeds_and_grows_with_the_spread():
+    kwargs = {"alpha": 0.05, "sims": 1000}
+    few, many = (detectable_difference(n, 20, seed_sd_points=12.0, **kwargs) for n in (4, 12))
+    assert few is not None and many is not None and many < few
+    calm = detectable_difference(12, 20, seed_sd_points=2.0, **kwargs)
+    assert calm < many
+    # Below the test's minimum design nothing is detectable.
+    assert detectable_difference(1, 20, seed_sd_points=12.0, **kwargs) is None
+    # Rough check against the normal approximation: 12 paired seeds, per-seed rate SD sqrt(12^2 + binomial)
+    # on each side, so the difference has SD ~ sqrt(2 * (144 + 0.21 * 10^4 / 20)) ~ 22 points; 80% power at
+    # 0.05 two-sided with t(11) needs ~ (2.20 + 0.88) * 22 / sqrt(12) ~ 20 points.
+    assert 15 <= many <= 25
+
+
+def test_between_seed_sd_removes_the_episode_noise():
+    cells = [{"phases": {"x": {"per_seed_percent": [50.0, 50.0, 50.0], "episodes_per_seed": [30] * 3}}}]
+    assert between_seed_sd(cells, "x") == 0.0  # identical seeds: no spread beyond the episodes'
+    spread = [{"phases": {"x": {"per_seed_percent": [20.0, 50.0, 80.0], "episodes_per_seed": [1000] * 3}}}]
+    assert between_seed_sd(spread, "x") == pytest.approx(30.0, abs=0.5)
+    assert between_seed_sd(spread, "y") is None

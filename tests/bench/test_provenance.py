@@ -5,20 +5,49 @@ import dataclasses
 import pytest
 
 from lerobot_focal.bench.presets import SMOKE
-from lerobot_focal.bench.provenance import check_comparable, demo_fingerprint, preset_hash
+from lerobot_focal.bench.provenance import (
+    check_comparable,
+    demo_fingerprint,
+    preset_hash,
+    run_provenance,
+    stream_fingerprints,
+    trajectory_fingerprint,
+)
 from lerobot_focal.errors import UserError
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
 
-def test_a_fingerprint_depends_on_the_demos_not_on_the_recording_or_its_view(tmp_path):
+def test_a_fingerprint_sees_trajectories_and_pixels_per_stream(tmp_path):
     a = write_tiny_rgbd_dataset(tmp_path / "a", repo_id="local/a")
+    again = write_tiny_rgbd_dataset(tmp_path / "again", repo_id="local/again")  # the same recording again
     b = write_tiny_rgbd_dataset(tmp_path / "b", repo_id="local/b", depth=False)  # same demos, RGB only
     c = write_tiny_rgbd_dataset(tmp_path / "c", repo_id="local/c", frames=21)  # other demos
-    fingerprints = [demo_fingerprint(d.root) for d in (a, b, c)]
-    assert fingerprints[0] == fingerprints[1] != fingerprints[2]
-    assert len(fingerprints[0]) == 16
+    assert demo_fingerprint(a.root) == demo_fingerprint(again.root) and len(demo_fingerprint(a.root)) == 16
+    # The same trajectories: one trajectory fingerprint; the RGB-only view lacks the depth stream.
+    assert trajectory_fingerprint(a.root) == trajectory_fingerprint(b.root) != trajectory_fingerprint(c.root)
+    assert demo_fingerprint(a.root) != demo_fingerprint(b.root)
+    streams = stream_fingerprints(a.root)
+    assert sorted(streams) == ["observation.images.top", "observation.images.top_depth"]
+    assert stream_fingerprints(b.root) == {"observation.images.top": streams["observation.images.top"]}
+    # Other pixels, same trajectories (a re-rendered scene): another fingerprint, the same trajectory one.
+    video = next((a.root / "videos" / "observation.images.top").rglob("*.mp4"))
+    video.write_bytes(video.read_bytes() + b"\0")
+    assert stream_fingerprints(a.root)["observation.images.top"] != streams["observation.images.top"]
+    assert demo_fingerprint(a.root) != demo_fingerprint(again.root)
+    assert trajectory_fingerprint(a.root) == trajectory_fingerprint(again.root)
     with pytest.raises(UserError, match="not a LeRobotDataset"):
         demo_fingerprint(tmp_path / "nothing")
+
+
+def test_a_run_record_names_its_recording_and_its_view(tmp_path):
+    recording = write_tiny_rgbd_dataset(tmp_path / "rec", repo_id="local/rec")
+    view = write_tiny_rgbd_dataset(tmp_path / "rec_rgb", repo_id="local/rec_rgb", depth=False)
+    record = run_provenance(SMOKE, view.root, recording=recording.root)
+    assert record["demo_fingerprint"] == demo_fingerprint(recording.root)
+    assert record["view_fingerprint"] == demo_fingerprint(view.root) != record["demo_fingerprint"]
+    assert record["trajectory_fingerprint"] == trajectory_fingerprint(view.root)
+    assert list(record["stream_fingerprints"]) == ["observation.images.top"]
+    assert record["demos"] == str(view.root)
 
 
 def test_the_preset_hash_changes_with_training_settings_only():

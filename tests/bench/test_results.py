@@ -299,7 +299,7 @@ def test_two_processes_updating_one_results_file_keep_every_entry(tmp_path):
 def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparisons(tmp_path):
     """Two seeds of focal_cvae and act_trainable_norm, each run evaluated at two checkpoints: the cells
     pool a run's checkpoints, average its seeds, and the Table 2 comparison pairs the seeds."""
-    from lerobot_focal.bench.analysis import stratified_test
+    from lerobot_focal.bench.analysis import DIRECTION_REPRODUCED, seed_level_test, stratified_test
     from lerobot_focal.cli.bench import main
     from tests.scripts.test_report import write_eval_info
 
@@ -327,15 +327,17 @@ def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparison
     assert cells[("focal_cvae", "dim")]["primary"] is False
     table2 = next(e for e in results["protocol"][task]["comparisons"] if e["row"] == "Table 2, cube")
     transferred = {label: [int(r == 4) for r in last + before] for label, (last, before) in outcomes.items()}
-    expected_p = stratified_test(
+    sides = (
         [transferred["focal_cvae"], transferred["focal_cvae~seed2000"]],
         [transferred["act_trainable_norm"], transferred["act_trainable_norm~seed2000"]],
     )
-    assert table2["p"] == pytest.approx(expected_p) and table2["holm_p"] == pytest.approx(expected_p)
-    assert table2["difference"][0] == pytest.approx(82.5 - 25.0) and table2["verdict"] == "reproduced"
+    expected = seed_level_test(*sides)  # per-seed differences 85 - 25 and 80 - 25 points
+    assert table2["p"] == pytest.approx(expected.p) and table2["holm_p"] == pytest.approx(expected.p)
+    assert table2["p_cmh"] == pytest.approx(stratified_test(*sides))
+    assert table2["difference"][0] == pytest.approx(82.5 - 25.0) and table2["verdict"] == DIRECTION_REPRODUCED
     md = (out / "results.md").read_text()
     assert "| Table 2, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 94 / 86 | 82.5 [" in md
-    assert "| interim, 2 seed(s) of the design: reproduced |" in md  # the cpu preset declares 3 seeds
+    assert f"| interim, 2 seed(s) of the design: {DIRECTION_REPRODUCED} |" in md  # the cpu preset has 3 seeds
     assert (
         "| Table 3, cube: `focal_cvae` vs `act_trainable_norm` | transferred | 90 / 82 | - | - | - | 0 |"
         in md

@@ -133,11 +133,16 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     # Every trained run records where it comes from; all trained on one recording under one preset.
     provenance = results["provenance"]
     assert set(provenance) == {f"{label}/transfer_cube" for label in normal_runs + colour_runs}
+    per_scene = []
     for trained_in_colour in (False, True):  # one recording per training scene, RGB and depth views alike
         fingerprints = {
             p["demo_fingerprint"] for k, p in provenance.items() if ("@" in k) == trained_in_colour
         }
         assert len(fingerprints) == 1
+        per_scene.append(fingerprints.pop())
+    # The two scenes' recordings share their trajectories but not their pixels.
+    assert per_scene[0] != per_scene[1]
+    assert len({p["trajectory_fingerprint"] for p in provenance.values()}) == 1
     assert (
         len({p["preset_hash"] for p in provenance.values()}) == 1 and results["provenance_differences"] == []
     )

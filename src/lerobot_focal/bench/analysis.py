@@ -1,11 +1,17 @@
 """Uncertainty that respects how rollouts are nested: episodes within checkpoints within training seeds.
 
 The replicate of a policy is a training run (a seed), not an episode: two trainings of one configuration
-differ by tens of points. So a success rate is the mean over seeds of each seed's rate, its interval comes
-from a hierarchical bootstrap (resample seeds, then episodes within each drawn seed), and a comparison of
-two policies is stratified by seed: the Cochran-Mantel-Haenszel test (statsmodels), with the i-th seed of
-each policy forming stratum i, next to the difference in points with its hierarchical-bootstrap interval.
-The pre-registered comparisons of a preset are Holm-adjusted together (statsmodels' `multipletests`).
+differ by tens of points. So a success rate is the mean over seeds of each seed's rate, with the 95%
+interval of a hierarchical bootstrap (resample seeds, then episodes within each drawn seed). A comparison
+of two policies pairs their runs by training seed (seed i of each trained on the same demos and rolled out
+in the same environment seeds) and treats the seeds as the units of inference: the primary test is a
+paired t-test on the per-seed success rates, with its t interval for the difference in points
+(`seed_level_test`; Colas et al. 2018 for t-tests over few RL seeds). The Cochran-Mantel-Haenszel test
+stratified by seed (statsmodels) counts episodes as replicates; it stays as a secondary column, to show
+how much narrower the episode view is. The pre-registered comparisons of a preset are Holm-adjusted
+together (statsmodels' `multipletests`), each test family on its own, and each gets one of four verdicts
+(`verdict`). `detectable_difference` simulates, from a between-seed spread, the smallest difference a
+design of seeds x episodes resolves (the plan prints it before anything runs).
 
 Input of the statistics: per seed, the 0/1 outcomes of its episodes (all checkpoints of that seed
 pooled), e.g. [[1, 0, 1, ...], [0, 0, 1, ...], ...].
@@ -86,6 +92,115 @@ def stratified_test(a: Outcomes, b: Outcomes) -> float:
         return 1.0  # every episode of both policies succeeded (or failed): nothing tells them apart
     result = StratifiedTable(np.array(tables, dtype=float).transpose(1, 2, 0)).test_null_odds(correction=True)
     return float(result.pvalue)
+
+
+@dataclass(frozen=True)
+class SeedLevelTest:
+    """A paired comparison over training seeds (`seed_level_test`).
+
+    Attributes:
+        difference: mean over seeds of rate(a) - rate(b), in points.
+        low, high: its 95% t interval (None when the test cannot be computed).
+        p: two-sided p of the paired t-test (None when it cannot be computed).
+        reason: why not, when p is None.
+    """
+
+    difference: float
+    low: float | None
+    high: float | None
+    p: float | None
+    reason: str | None = None
+
+
+# The fewest episodes per seed and side, and the fewest paired seeds, for a seed-level test at all.
+MIN_EPISODES_PER_SEED = 5
+MIN_PAIRED_SEEDS = 2
+
+
+def seed_level_test(a: Outcomes, b: Outcomes, *, confidence: float = 0.95) -> SeedLevelTest:
+    """Paired t-test over seeds on the per-seed success rates of a and b (seed i of a paired with seed
+    i of b), with the t interval of the mean difference. None in place of p (and the interval) when the
+    design cannot say anything: fewer than MIN_PAIRED_SEEDS pairs, fewer than MIN_EPISODES_PER_SEED
+    episodes in a seed, or no variance (every pair differs by the same amount, e.g. 0 of 2 against 0 of
+    2 in every seed)."""
+    from scipy import stats
+
+    _check(a, "a")
+    _check(b, "b")
+    if len(a) != len(b):
+        raise ValueError(f"The seed-level test pairs seeds: a has {len(a)} seeds, b {len(b)}.")
+    diffs = 100 * (np.array([np.mean(s) for s in a]) - np.array([np.mean(s) for s in b]))
+    mean = float(diffs.mean())
+    fewest = min(len(s) for s in (*a, *b))
+    if len(diffs) < MIN_PAIRED_SEEDS:
+        return SeedLevelTest(
+            mean, None, None, None, f"{len(diffs)} paired seed(s), at least {MIN_PAIRED_SEEDS} needed"
+        )
+    if fewest < MIN_EPISODES_PER_SEED:
+        return SeedLevelTest(
+            mean, None, None, None, f"{fewest} episode(s) in a seed, at least {MIN_EPISODES_PER_SEED} needed"
+        )
+    sd = float(diffs.std(ddof=1))
+    if sd == 0.0:
+        return SeedLevelTest(mean, None, None, None, "no variance between seeds")
+    half = float(stats.t.ppf(0.5 + confidence / 2, len(diffs) - 1)) * sd / np.sqrt(len(diffs))
+    p = float(stats.ttest_rel(diffs, np.zeros_like(diffs)).pvalue)
+    return SeedLevelTest(mean, mean - half, mean + half, p)
+
+
+def detectable_difference(
+    seeds: int,
+    episodes_per_seed: int,
+    *,
+    seed_sd_points: float,
+    alpha: float,
+    base_percent: float = 70.0,
+    power: float = 0.8,
+    sims: int = 4000,
+    rng_seed: int = 0,
+) -> float | None:
+    """The smallest difference in points (a grid of 1 point) that `seeds` paired seeds of
+    `episodes_per_seed` episodes detect with the seed-level test at `alpha` in at least `power` of
+    simulated campaigns; None if not even 100 points.
+
+    Simulation: each run's true rate is its policy's rate (`base_percent` -+ half the difference) plus a
+    normal between-seed deviation of `seed_sd_points`, clipped to [0, 100]; its episodes are binomial."""
+    from scipy import stats
+
+    if seeds < MIN_PAIRED_SEEDS or episodes_per_seed < MIN_EPISODES_PER_SEED:
+        return None
+    rng = np.random.default_rng(rng_seed)
+    noise = rng.normal(0.0, seed_sd_points / 100, size=(2, sims, seeds))
+    uniforms = rng.random((2, sims, seeds, episodes_per_seed))
+    for diff in range(1, 101):
+        centre = np.array([base_percent + diff / 2, base_percent - diff / 2])[:, None, None] / 100
+        rates = np.clip(centre + noise, 0.0, 1.0)
+        observed = (uniforms < rates[..., None]).mean(-1)  # (2, sims, seeds)
+        d = 100 * (observed[0] - observed[1])
+        sd = d.std(axis=-1, ddof=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = d.mean(-1) / (sd / np.sqrt(seeds))
+        p = np.where(sd > 0, 2 * stats.t.sf(np.abs(t), seeds - 1), 1.0)
+        if (p < alpha).mean() >= power:
+            return float(diff)
+    return None
+
+
+def between_seed_sd(cells: Sequence[dict], phase: str) -> float | None:
+    """The between-seed SD of a run's rate of `phase`, in points, from cells with several seeds: the
+    pooled variance of the per-seed rates less their mean binomial (episode) variance."""
+    variances, binomial = [], []
+    for cell in cells:
+        rate = cell["phases"].get(phase)
+        if rate is None or len(rate["per_seed_percent"]) < 2:
+            continue
+        x = np.array(rate["per_seed_percent"]) / 100
+        n = np.array(rate["episodes_per_seed"])
+        variances.append(x.var(ddof=1))
+        binomial.append(np.mean(x * (1 - x) / n))
+    if not variances:
+        return None
+    return 100 * float(np.sqrt(max(np.mean(variances) - np.mean(binomial), 0.0)))
 
 
 def holm(pvalues: Sequence[float]) -> list[float]:
@@ -188,33 +303,54 @@ def robustness_curves(
     return curves
 
 
-def verdict(difference: tuple[float, float, float], holm_p: float, paper: tuple[float, float] | None) -> str:
-    """The plain verdict on a paper row: "reproduced" (different at ALPHA after Holm, in the paper's
-    direction), "not reproduced" (different the other way, or the paper's difference lies outside our 95%
-    interval) or "the data cannot tell"."""
+# The four verdicts on a paper row, and the two on a comparison the paper gives no values for.
+SIZE_REPRODUCED = "the paper's direction and size"
+DIRECTION_REPRODUCED = "the paper's direction only"
+OPPOSITE = "the opposite direction"
+CANNOT_TELL = "the data cannot tell"
+DIFFERENT = "different"
+
+
+def verdict(
+    difference: Sequence[float | None], holm_p: float | None, paper: tuple[float, float] | None
+) -> str:
+    """One of four outcomes of a paper row, from the seed-level test (Holm-adjusted p and interval):
+
+    - SIZE_REPRODUCED: significant (holm_p < ALPHA) in the paper's direction, and the paper's difference
+      lies inside our 95% interval;
+    - DIRECTION_REPRODUCED: significant in the paper's direction, the paper's difference outside it;
+    - OPPOSITE: significant, the other way;
+    - CANNOT_TELL: anything else, including a test that could not be computed (holm_p None).
+
+    Without the paper's values: DIFFERENT when significant, else CANNOT_TELL."""
     observed, low, high = difference
+    if holm_p is None or holm_p >= ALPHA or observed == 0:
+        return CANNOT_TELL
     if paper is None:
-        return "different" if holm_p < ALPHA else "the data cannot tell"
+        return DIFFERENT
     claimed = paper[0] - paper[1]
-    if holm_p < ALPHA and np.sign(observed) == np.sign(claimed) != 0:
-        return "reproduced"
-    if holm_p < ALPHA or not low <= claimed <= high:
-        return "not reproduced"
-    return "the data cannot tell"
+    if np.sign(observed) != np.sign(claimed):
+        return OPPOSITE
+    return SIZE_REPRODUCED if low <= claimed <= high else DIRECTION_REPRODUCED
 
 
 def registered_comparisons(preset: BenchPreset, rewards: Rewards, task: str, **bootstrap) -> list[dict]:
     """The preset's pre-registered comparisons on `task`: each policy's and rival's rate over their common
-    seeds, the difference in points with its interval, the seed-stratified CMH p, Holm's adjustment over
-    the comparisons that have data, and the verdict. A comparison without data on both sides is
-    "pending"."""
+    seeds; the seed-level test (difference in points, its t interval, p, Holm's adjustment over the
+    comparisons it could test) and the verdict from it; the episode-level CMH p and bootstrap interval
+    beside them. A comparison without data on both sides is "pending"."""
     entries = []
     for comparison in preset.comparisons:
         entries.append(_compare(comparison, rewards, task, bootstrap))
     tested = [e for e in entries if e["status"] == "tested"]
-    for entry, adjusted in zip(tested, holm([e["p"] for e in tested]), strict=True):
-        entry["holm_p"] = adjusted
-        entry["verdict"] = verdict(entry["difference"], adjusted, entry["paper"])
+    for key in ("p", "p_cmh"):  # each test family is adjusted on its own
+        computed = [e for e in tested if e[key] is not None]
+        for entry, adjusted in zip(computed, holm([e[key] for e in computed]), strict=True):
+            entry[f"holm_{key}"] = adjusted
+    for entry in tested:
+        entry.setdefault("holm_p", None)
+        entry.setdefault("holm_p_cmh", None)
+        entry["verdict"] = verdict(entry["difference"], entry["holm_p"], entry["paper"])
         # The verdict is the design's only once every declared seed of both sides is in; before, interim.
         entry["complete"] = len(entry["seeds"]) == len(preset.seeds)
     return entries
@@ -245,8 +381,15 @@ def _compare(comparison: Comparison, rewards: Rewards, task: str, bootstrap: dic
     b = {seed: sides["rival"][seed] for seed in common}
     entry["policy_rate"] = policy_rate(a, **bootstrap)
     entry["rival_rate"] = policy_rate(b, **bootstrap)
-    entry["difference"] = list(difference_interval(list(a.values()), list(b.values()), **bootstrap))
-    entry["p"] = stratified_test(list(a.values()), list(b.values()))
+    seeds = seed_level_test(list(a.values()), list(b.values()))
+    entry["test"] = "paired t over training seeds"
+    entry["difference"] = [seeds.difference, seeds.low, seeds.high]
+    entry["p"] = seeds.p
+    if seeds.reason:
+        entry["untestable"] = seeds.reason
+    # Secondary, episodes as replicates: the seed-stratified CMH and the hierarchical bootstrap.
+    entry["difference_episodes"] = list(difference_interval(list(a.values()), list(b.values()), **bootstrap))
+    entry["p_cmh"] = stratified_test(list(a.values()), list(b.values()))
     return entry
 
 

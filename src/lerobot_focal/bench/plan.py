@@ -132,9 +132,40 @@ def describe_plan(
             lines.append(
                 f"| {c.row} | {c.policy} | {c.rival} | {c.train_scene} | {c.scene} | {c.phase or 'last'} |"
             )
-        lines.append("")
+        lines += ["", *_power_lines(preset), ""]
     lines += _cost_table(stages, rates, processes)
     return "\n".join(lines) + "\n"
+
+
+def _power_lines(preset: BenchPreset) -> list[str]:
+    """What the design can resolve: the smallest difference the seed-level test detects in 80% of
+    simulated campaigns at Holm's strictest level, against the paper's differences."""
+    from lerobot_focal.bench.analysis import ALPHA, detectable_difference
+
+    seeds = len(preset.seeds)
+    episodes = preset.eval_checkpoints * preset.eval_episodes
+    alpha = ALPHA / len(preset.comparisons)
+    detectable = detectable_difference(seeds, episodes, seed_sd_points=preset.seed_sd_points, alpha=alpha)
+    design = (
+        f"{seeds} paired seeds x {preset.eval_checkpoints} checkpoints x {preset.eval_episodes} episodes, "
+        f"a between-seed SD of {preset.seed_sd_points:g} points, paired t at {alpha:.4g} "
+        f"({ALPHA} / {len(preset.comparisons)} comparisons, Holm's strictest step), power 0.8"
+    )
+    if detectable is None:
+        lines = [f"**Detectable difference: none up to 100 points** ({design}): add seeds."]
+    else:
+        lines = [f"**Detectable difference: {detectable:g} points** ({design})."]
+    too_small = [
+        f"{c.row} ({c.paper[0] - c.paper[1]:+g})"
+        for c in preset.comparisons
+        if c.paper and (detectable is None or abs(c.paper[0] - c.paper[1]) < detectable)
+    ]
+    if too_small:
+        lines += [
+            "",
+            f"The paper's difference is below it, so this design cannot confirm it: {', '.join(too_small)}.",
+        ]
+    return lines
 
 
 def _cost_table(stages: list[Stage], rates: dict, processes: int) -> list[str]:

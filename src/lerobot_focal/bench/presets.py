@@ -118,6 +118,10 @@ class BenchPreset:
     lr: float = 1e-4
     eval_episodes: int = 20
     eval_batch_size: int = 1
+    # The between-seed SD of a run's success rate, in points, that `--plan` assumes to say which
+    # difference the seeds resolve (`analysis.detectable_difference`): campaign 1's, measured over its
+    # six primary cells (docs/benchmarks/README.md, "Protocol").
+    seed_sd_points: float = 12.3
     # Whether `eval_batch_size` envs run in worker processes (--eval.use_async_envs); LeRobot's default,
     # and LeRobot falls back to one in-process env at batch 1.
     eval_async_envs: bool = True

@@ -7,9 +7,12 @@ record from beside the folder. A table compares runs only when they
 trained on the same demonstrations (equal demo fingerprints) under the same preset (equal preset hashes);
 `check_comparable` refuses anything else unless asked, and then names what differs.
 
-The demo fingerprint hashes what a policy learns from and what decides the scene: every frame's episode
-index, action and joint state, in file order. Two recordings of the same seeds give the same fingerprint
-(the scripted demos are deterministic in their states and actions); a re-recording that drifted does not.
+The demo fingerprint hashes what a policy learns from: every frame's episode index, action and joint
+state, in file order (the trajectory fingerprint), and the bytes of every video file of every camera
+stream, colour and depth (the stream fingerprints). So the normal and background_color recordings of the
+same seeds differ (same trajectories, other pixels), and so does a re-rendered or re-encoded recording.
+A run's record holds the fingerprint of the recording it came from (the one its table compares) and of
+the view it trained on (the recording itself, or its RGB or depth-as-RGB view).
 """
 
 import dataclasses
@@ -32,7 +35,7 @@ FINGERPRINT_COLUMNS = ("episode_index", "action", "observation.state")
 VERSIONED = ("lerobot", "torch", "mujoco", "lerobot_policy_focal_cvae")
 
 
-def demo_fingerprint(dataset_root: Path) -> str:
+def trajectory_fingerprint(dataset_root: Path) -> str:
     """sha256 (first 16 hex digits) of the recording's episode indices, actions and states, in order."""
     import pyarrow.parquet as pq
 
@@ -45,6 +48,29 @@ def demo_fingerprint(dataset_root: Path) -> str:
         for column in FINGERPRINT_COLUMNS:
             values = table.column(column).to_pylist()
             digest.update(np.asarray(values, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def stream_fingerprints(dataset_root: Path) -> dict[str, str]:
+    """Per video stream (`videos/<key>/`), sha256 (16 hex digits) of its files' paths and bytes."""
+    streams = {}
+    for stream in sorted(p for p in (dataset_root / "videos").glob("*") if p.is_dir()):
+        digest = hashlib.sha256()
+        for file in sorted(f for f in stream.rglob("*") if f.is_file()):
+            digest.update(file.relative_to(stream).as_posix().encode())
+            with file.open("rb") as handle:
+                for block in iter(lambda: handle.read(1 << 20), b""):
+                    digest.update(block)
+        streams[stream.name] = digest.hexdigest()[:16]
+    return streams
+
+
+def demo_fingerprint(dataset_root: Path) -> str:
+    """sha256 (16 hex digits) of the trajectory fingerprint and every stream fingerprint: what was
+    trained on, pixels included."""
+    digest = hashlib.sha256(trajectory_fingerprint(dataset_root).encode())
+    for key, value in stream_fingerprints(dataset_root).items():
+        digest.update(f"{key}={value}".encode())
     return digest.hexdigest()[:16]
 
 
@@ -94,11 +120,16 @@ def machine_description() -> str:
     )
 
 
-def run_provenance(preset: BenchPreset, dataset_root: Path) -> dict:
-    """The provenance record of a run trained on `dataset_root` under `preset`."""
+def run_provenance(preset: BenchPreset, dataset_root: Path, recording: Path | None = None) -> dict:
+    """The provenance record of a run trained on `dataset_root` (a view of `recording`, or the recording
+    itself when None) under `preset`."""
+    recording = recording or dataset_root
     return {
         "commit": project_commit(),
-        "demo_fingerprint": demo_fingerprint(dataset_root),
+        "demo_fingerprint": demo_fingerprint(recording),
+        "trajectory_fingerprint": trajectory_fingerprint(recording),
+        "view_fingerprint": demo_fingerprint(dataset_root),
+        "stream_fingerprints": stream_fingerprints(dataset_root),
         "demos": str(dataset_root),
         "preset": preset.name,
         "preset_hash": preset_hash(preset),
@@ -141,7 +172,7 @@ def check_comparable(records: dict[str, dict | None], *, allow_mixed: bool = Fal
     one demo fingerprint (runs trained in background_color learn from that scene's demos by design).
 
     Runs trained on different views of one recording (RGB, depth as RGB) are compared by the fingerprint
-    of the recording itself, which the views share (their actions and states are the recording's).
+    of the recording itself (`demo_fingerprint` of their records), which the views share.
 
     Args:
         records: "<run label>/<task>" (or a bare run label) -> its provenance (None: a run without one,

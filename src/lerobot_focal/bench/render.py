@@ -57,11 +57,14 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str]) -> 
         "",
         "A policy's rate is the mean over its training seeds of each seed's rate, all its evaluated "
         "checkpoints pooled; in brackets the 95% interval of a hierarchical bootstrap (seeds, then episodes "
-        "within them). A comparison pairs the seeds both policies have, gives the difference in points "
-        "with its bootstrap interval and the Cochran-Mantel-Haenszel p stratified by seed; the "
-        f"pre-registered comparisons are Holm-adjusted together, a verdict is called at Holm p < {ALPHA}: "
-        "*reproduced* (the paper's direction), *not reproduced* (the other direction, or the paper's "
-        "difference outside our interval) or *the data cannot tell*. Every other number is exploratory.",
+        "within them). A comparison pairs the seeds both policies have; the training seed is the "
+        "replicate: the difference in points is the mean of the per-seed differences, with its 95% t "
+        "interval and the paired t-test's p. The pre-registered comparisons are Holm-adjusted together, "
+        f"and at Holm p < {ALPHA} a row gets *the paper's direction and size* (the paper's difference "
+        "inside our interval), *the paper's direction only* (outside it) or *the opposite direction*; "
+        "otherwise, or with fewer than 2 seeds, too few episodes or no variance, *the data cannot tell*. "
+        "The last column counts episodes as replicates (Cochran-Mantel-Haenszel stratified by seed, "
+        "Holm-adjusted in brackets): a second view, never the verdict. Every other number is exploratory.",
         "",
     ]
     for task, parts in protocol.items():

@@ -276,7 +276,7 @@ class Benchmark:
         def run_train(log: Path) -> None:
             # What this run learns from and how: the report compares only runs with equal records, also
             # while this one trains.
-            record = run_provenance(p, dataset)
+            record = run_provenance(p, dataset, recording=self.recording(run.task, run.train_scene))
             write_training_provenance(out, record)
             if out.exists() and trained_steps() > 0:
                 config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"

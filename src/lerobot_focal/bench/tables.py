@@ -207,23 +207,29 @@ def _verdict(entry: dict) -> str:
 
 
 def comparisons_table(entries: list[dict]) -> str:
-    """The paper's rows: paper values, ours with intervals, the difference in points, CMH and Holm p,
-    the verdict."""
+    """The paper's rows: paper values, ours with intervals, the seed-level difference in points with its
+    t interval, paired-t and Holm p, the verdict; then the episode-level CMH p (Holm) as a second view."""
     lines = [
-        "| paper row | phase | paper: policy / rival | policy % | rival % | difference, points [95%] | "
-        "seeds | CMH p | Holm p | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| paper row | phase | paper: policy / rival | policy % | rival % | difference over seeds, points "
+        "[95% t] | seeds | paired t p | Holm p | verdict | episodes as replicates: CMH p (Holm) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in entries:
         paper = "-" if e["paper"] is None else f"{e['paper'][0]:g} / {e['paper'][1]:g}"
         head = f"| {e['row']}: `{e['policy']}` vs `{e['rival']}` | {e['phase']} | {paper} |"
         if e["status"] != "tested":
-            lines.append(f"{head} - | - | - | 0 | - | - | pending: no seed with both runs evaluated |")
+            lines.append(f"{head} - | - | - | 0 | - | - | pending: no seed with both runs evaluated | - |")
             continue
         diff, low, high = e["difference"]
+        interval = (
+            f"{diff:+.1f} [{low:+.1f}, {high:+.1f}]"
+            if low is not None
+            else f"{diff:+.1f} (untestable: {e['untestable']})"
+        )
         lines.append(
-            f"{head} {_rate(e['policy_rate'])} | {_rate(e['rival_rate'])} | {diff:+.1f} [{low:+.1f}, {high:+.1f}] | "
-            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {_verdict(e)} |"
+            f"{head} {_rate(e['policy_rate'])} | {_rate(e['rival_rate'])} | {interval} | "
+            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {_verdict(e)} | "
+            f"{_p(e['p_cmh'])} ({_p(e['holm_p_cmh'])}) |"
         )
     return "\n".join(lines) + "\n"
 
