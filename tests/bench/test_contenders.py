@@ -143,13 +143,15 @@ def test_no_library_contender_is_a_pilot():
     assert list(known_contenders()) == [*CONTENDERS, *names]
 
 
-def test_presets_train_library_contenders_and_cpu_pilot_resolves_its_pilots():
+def test_presets_train_library_contenders_and_the_study_presets_resolve_their_pilots():
+    studies = ("cpu_pilot", "cpu_screen")  # variants chosen from the pilot file
     for preset in PRESETS.values():
-        if preset.name != "cpu_pilot":
+        if preset.name not in studies:
             assert set(preset.contenders) <= set(CONTENDERS), preset.name
-    pilot = get_preset("cpu_pilot")
-    assert {get_contender(name).name for name in pilot.contenders} == set(pilot.contenders)
-    assert set(pilot.contenders) - set(CONTENDERS) <= set(pilot_contenders())
+    for name in studies:
+        pilot = get_preset(name)
+        assert {get_contender(c).name for c in pilot.contenders} == set(pilot.contenders)
+        assert set(pilot.contenders) - set(CONTENDERS) <= set(pilot_contenders())
 
 
 def test_an_unknown_contender_lists_the_library_and_the_pilots():

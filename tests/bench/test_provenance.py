@@ -97,25 +97,32 @@ def test_runs_of_other_demos_or_presets_are_refused_or_marked():
 def test_the_report_says_which_machines_the_runs_trained_on():
     from lerobot_focal.bench.render import _provenance_lines
 
-    def record(machine):
+    def record(machine, precision="bf16 autocast", commit="abc"):
         return {
-            "commit": "abc",
+            "commit": commit,
             "demo_fingerprint": "f",
             "preset_hash": "h",
+            "precision": precision,
             "versions": {"lerobot": "0.6.1", "torch": "2.11", "mujoco": "3.8"},
             "machine": machine,
         }
 
-    lines = _provenance_lines(
-        {
-            "a/t": record("x86_64, AMD EPYC (avx512_bf16)"),
-            "b/t": record("x86_64, AMD EPYC (avx512_bf16)"),
-            "c/t": record("x86_64, 1 torch CPU threads"),
-        },
-        [],
+    records = {
+        "a/t": record("x86_64, AMD EPYC (avx512_bf16)"),
+        "b/t": record("x86_64, AMD EPYC (avx512_bf16)"),
+        "c/t": record("x86_64, 1 torch CPU threads", "fp32", "def"),
+    }
+    trained = (
+        "- trained by: x86_64, 1 torch CPU threads, fp32, commit `def` (1 run(s)); "
+        "x86_64, AMD EPYC (avx512_bf16), bf16 autocast, commit `abc` (2 run(s))"
     )
-    assert lines[-1] == (
-        "- trained on: x86_64, 1 torch CPU threads (1 run(s)); x86_64, AMD EPYC (avx512_bf16) (2 run(s))"
+    assert _provenance_lines(records, [])[-1] == trained
+    # Mixed provenance still names the machines, precisions and commits of the runs.
+    lines = _provenance_lines(records, ["different preset settings"])
+    assert lines == ["- **mixed provenance**, marked as asked: different preset settings", trained]
+    old = {"d/t": {"commit": None, "demo_fingerprint": "f", "preset_hash": "h", "versions": {}}}
+    assert _provenance_lines(old, [])[-1] == (
+        "- trained by: machine not recorded, precision not recorded, commit `commit not recorded` (1 run(s))"
     )
 
 

@@ -142,6 +142,11 @@ class BenchPreset:
     # episodes' (from 100000).
     heldout_demos: int = 10
     heldout_seed: int = 10_000
+    # Two claims, two budgets. `steps` is the declared budget of the tables: success there measures
+    # learning speed. `convergence_steps`, declared beside it, is the budget of final success: a run
+    # trained to it (`lerobot-train --resume` from `steps`) measures what the policy reaches, not how fast.
+    # None: the preset makes the learning-speed claim only.
+    convergence_steps: int | None = None
     # Checkpoints saved per training run (--save_freq = steps // curve_points): the points of the curve.
     curve_points: int = 8
     # Held-out frames scored per checkpoint (spread evenly over every 5th frame; None = all of those).
@@ -196,6 +201,11 @@ class BenchPreset:
             raise ValueError(
                 f"Preset {self.name!r}: `eval_checkpoints` must be between 1 and the {self.steps // save_freq} "
                 f"checkpoints saved up to `steps`. Got {self.eval_checkpoints}."
+            )
+        if self.convergence_steps is not None and self.convergence_steps <= self.steps:
+            raise ValueError(
+                f"Preset {self.name!r}: `convergence_steps` must exceed the learning-speed budget `steps` "
+                f"({self.steps}). Got {self.convergence_steps}."
             )
         if any(not 0 < severity < 1 for severity in self.robustness_severities):
             raise ValueError(
@@ -361,8 +371,9 @@ CPU = BenchPreset(
     height=120,
     width=160,
     # The budget, declared by the rule of docs/benchmarks/budget_pilot (studies/budget_pilot.py) before
-    # the campaign, and trained by every contender.
+    # the campaign, and trained by every contender: the learning-speed claim. Final success: 3 x that.
     steps=4000,
+    convergence_steps=12_000,
     # bf16 autocast in training for every contender (docs/benchmarks/amp_parity/ for its parity with fp32).
     use_amp=True,
     # Checkpoints every 500 steps; the primary cells pool the last three (3000, 3500, 4000).
@@ -429,7 +440,12 @@ GPU = BenchPreset(
 # The cpu preset's size with one training seed, every run rolled out at its budget checkpoint alone and no
 # reference row and no pre-registered comparison: the base of the studies below, which are not campaigns.
 CPU_ONE_SEED = replace(
-    CPU, seeds=(DEFAULT_SEED,), eval_checkpoints=1, reference_contenders=(), comparisons=()
+    CPU,
+    seeds=(DEFAULT_SEED,),
+    eval_checkpoints=1,
+    reference_contenders=(),
+    comparisons=(),
+    convergence_steps=None,
 )
 
 # The ablation rows of Tables 5-6 on CPU: the cpu preset's budget, RGB ablations included.

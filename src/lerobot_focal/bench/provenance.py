@@ -133,6 +133,7 @@ def run_provenance(preset: BenchPreset, dataset_root: Path, recording: Path | No
         "demos": str(dataset_root),
         "preset": preset.name,
         "preset_hash": preset_hash(preset),
+        "precision": "bf16 autocast" if preset.use_amp else "fp32",
         "versions": {package: _version(package) for package in VERSIONED},
         "machine": machine_description(),
         "python": platform.python_version(),

@@ -50,11 +50,29 @@ from lerobot_focal.bench.verdict import (
 from lerobot_focal.constants import TASK_IDS
 
 
-def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str]) -> list[str]:
-    """The Markdown lines of the protocol section, and its plots written to `out`."""
+def claim_line(preset: BenchPreset) -> str:
+    """Which claim the tables make: learning speed at the declared budget; final success is measured at
+    the convergence budget, when the preset declares one."""
+    line = (
+        f"**Claim: learning speed.** Every rate is success at the declared budget of {preset.steps} "
+        "training steps (and the checkpoints just before it), the same for every policy: a policy that "
+        "learns more slowly is judged before it has finished learning."
+    )
+    if preset.convergence_steps is None:
+        return line + " This preset declares no convergence budget, so it makes no claim on final success."
+    return line + (
+        f" Final success is a second claim, at the convergence budget of {preset.convergence_steps} steps "
+        "that the preset declares beside it; these tables do not make it."
+    )
+
+
+def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str], claim: str = "") -> list[str]:
+    """The Markdown lines of the protocol section, and its plots written to `out`; `claim` says which
+    claim its tables make (`claim_line`)."""
     md = [
         "## The paper's rows: rates over training seeds (protocol v2)",
         "",
+        *([claim, ""] if claim else []),
         "A policy's rate is the mean over its training seeds of each seed's rate, all its evaluated "
         "checkpoints pooled; in brackets the 95% interval of a hierarchical bootstrap (seeds, then episodes "
         "within them). A comparison pairs the seeds both policies have; the training seed is the "
@@ -162,22 +180,32 @@ def rollout_curve_section(
 
 
 def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> list[str]:
-    """The report's provenance lines: the demos and preset the work dir's runs share, or what differs."""
+    """The report's provenance lines: the demos and preset the work dir's runs share, or what differs,
+    and always the machines, precisions and commits that trained the runs (from their own records)."""
     known = [r for r in provenance.values() if r is not None]
     if not known:
         return []
+    trained = Counter(
+        (
+            r.get("machine") or "machine not recorded",
+            r.get("precision") or "precision not recorded",
+            r.get("commit") or "commit not recorded",
+        )
+        for r in known
+    )
+    trained_line = "- trained by: " + "; ".join(
+        f"{machine}, {precision}, commit `{commit}` ({n} run(s))"
+        for (machine, precision, commit), n in sorted(trained.items())
+    )
     if notes:
-        return [f"- **mixed provenance**, marked as asked: {note}" for note in notes]
-    commits = sorted({r["commit"] or "unknown" for r in known})
+        return [*(f"- **mixed provenance**, marked as asked: {note}" for note in notes), trained_line]
     first = known[0]
-    machines = Counter(r.get("machine") or "not recorded" for r in known)
     return [
         f"- provenance of the {len(known)} trained run(s): demo fingerprint `{first['demo_fingerprint']}`, "
-        f"preset hash `{first['preset_hash']}`, commit(s) {', '.join(f'`{c}`' for c in commits)}, "
+        f"preset hash `{first['preset_hash']}`, "
         f"lerobot {first['versions'].get('lerobot')}, torch {first['versions'].get('torch')}, "
         f"mujoco {first['versions'].get('mujoco')}",
-        # Stage times (and so `--plan`'s rates) depend on the machine a run trained on.
-        "- trained on: " + "; ".join(f"{machine} ({n} run(s))" for machine, n in sorted(machines.items())),
+        trained_line,
     ]
 
 
@@ -186,7 +214,7 @@ def results_markdown(
 ) -> str:
     """results.md's text; its plots are written to `out`."""
     md = _header(preset, results, analysis, command)
-    md += protocol_section(analysis.protocol, out, TASK_LABELS)
+    md += protocol_section(analysis.protocol, out, TASK_LABELS, claim_line(preset))
     md += _per_run_sections(preset, results, analysis, out)
     md += _heldout_section(preset, results, out)
     md += _attention_section(results.measurements.get("attention", []), out)
@@ -204,7 +232,7 @@ def _header(preset: BenchPreset, results: Collected, analysis: Analysis, command
         f"{preset.description}.",
         "",
         f"- command: `{command}`",
-        f"- machine: {machine_description()}",
+        f"- report written on: {machine_description()} (the machines that trained the runs: below)",
         *_provenance_lines(results.provenance, analysis.provenance_differences),
         f"- stage time (sum of all stages, across invocations): {wall_s / 60:.1f} min",
         *(
@@ -388,6 +416,7 @@ def results_json(preset: BenchPreset, results: Collected, analysis: Analysis, *,
         },
         "rollout_curve_pooled": analysis.rollout_curve_pooled,
         "budget": preset.steps,  # declared by the preset; the curve below only describes
+        "convergence_budget": preset.convergence_steps,  # the final-success claim's budget, or None
         "curve_target_step": analysis.curve_target_step,
         "measurements": results.measurements,
         "offline": {TASK_IDS[task]: curves for task, curves in results.offline.items()},
