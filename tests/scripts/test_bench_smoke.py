@@ -259,6 +259,27 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
 
 
 @pytest.mark.slow
+def test_smoke_report_figures_are_readable(smoke_run, tmp_path, monkeypatch):
+    """Every figure of the smoke report, drawn again from its work dir, passes `layout_problems`."""
+    from lerobot_focal.bench import plots
+    from lerobot_focal.cli.bench import main
+
+    work, *_ = smoke_run
+    problems = {}
+    save = plots._save_figure
+
+    def check_then_save(fig, path):
+        problems[path.name] = plots.layout_problems(fig)
+        save(fig, path)
+
+    monkeypatch.setattr(plots, "_save_figure", check_then_save)
+    out = tmp_path / "report"
+    assert main(["--preset", "smoke", "--work-dir", str(work), "--output", str(out), "--report-only"]) == 0
+    assert {"phase_success.png", "protocol_AlohaTransferCube-v0.png", "learning_curves.png"} <= set(problems)
+    assert {name: p for name, p in problems.items() if p} == {}
+
+
+@pytest.mark.slow
 def test_smoke_benchmark_console_is_quiet(smoke_run):
     """The README's main job prints our bars and stage lines, not a configuration dump of the SVT-AV1
     encoder per video written, per-episode `datasets` Map bars, or a torchcodec loading traceback."""
