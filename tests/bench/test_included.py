@@ -1,17 +1,15 @@
-"""A committed report continued from a new work dir: its finished runs are not run again, and the protocol
-over both equals the protocol of one work dir that ran everything, also for a report that holds only
-phase counts."""
+"""A committed report continued from a new work dir: its finished runs are not run again, the protocol
+over both equals the protocol of one work dir that ran everything, every episode keeps its checkpoint and
+environment seed, and a report without episode records is refused, not rebuilt."""
 
 import json
 from pathlib import Path
 
-from lerobot_focal.bench.included import (
-    RECONSTRUCTED,
-    continued_runs,
-    episodes_from_phase_counts,
-    run_label_of,
-)
+import pytest
+
+from lerobot_focal.bench.included import REBUILT, continued_runs, run_label_of
 from lerobot_focal.bench.presets import get_preset
+from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.bench.runner import Benchmark
 from tests.scripts.test_report import write_eval_info
 
@@ -26,12 +24,18 @@ RUNS = {
 
 
 def _work_dir(path: Path, labels: list[str]) -> Path:
+    """Eval folders as the bench writes them: eval_info.json and eval_env.json (checkpoint, seeds)."""
     for label in labels:
         last, before, dim, halfway = RUNS[label]
-        write_eval_info(path / "eval" / label / TASK / "normal", last)
-        write_eval_info(path / "eval-checkpoints" / "003500" / label / TASK / "normal", before)
-        write_eval_info(path / "eval" / label / TASK / "dim", dim)
-        write_eval_info(path / "eval-severity" / "0.5" / label / TASK / "dim", halfway)
+        for folder, rewards, scene, step in (
+            (path / "eval" / label / TASK / "normal", last, "normal", 4000),
+            (path / "eval-checkpoints" / "003500" / label / TASK / "normal", before, "normal", 3500),
+            (path / "eval" / label / TASK / "dim", dim, "dim", 4000),
+            (path / "eval-severity" / "0.5" / label / TASK / "dim", halfway, "dim", 4000),
+        ):
+            write_eval_info(folder, rewards)
+            seeds = [100_000 + i for i in range(len(rewards))]
+            write_eval_env(folder, TASK, scene, checkpoint=step, env_seeds=seeds)
     stages = [f"{kind}/{label}/transfer_cube" for label in labels for kind in ("train",)]
     stages += [f"eval/{label}/transfer_cube/{scene}" for label in labels for scene in ("normal", "dim")]
     (path / "status.json").write_text(json.dumps({s: {"status": "done", "seconds": 1.0} for s in stages}))
@@ -46,7 +50,7 @@ def _report(work: Path, out: Path, *extra: str) -> dict:
     return json.loads((out / "results.json").read_text())
 
 
-def test_a_continued_report_gives_the_protocol_of_one_work_dir(tmp_path):
+def test_a_continued_report_gives_the_protocol_of_one_work_dir(tmp_path, capsys):
     whole = _report(_work_dir(tmp_path / "whole", list(RUNS)), tmp_path / "whole-report")
     seed1000 = ["focal_cvae", "act_trainable_norm"]
     committed = tmp_path / "committed"
@@ -66,48 +70,72 @@ def test_a_continued_report_gives_the_protocol_of_one_work_dir(tmp_path):
         f"- run(s) taken whole from `{committed / 'results.json'}`: `act_trainable_norm`, `focal_cvae`" in md
     )
 
-    # A report written before it held episodes gives the same protocol from its phase counts.
+    # Every episode keeps its checkpoint and environment seed, through the continuation too.
+    row = next(
+        r for r in continued["episodes"]["checkpoints"] if (r["run"], r["scene"]) == ("focal_cvae", "normal")
+    )
+    assert row["checkpoints"] == [4000] * 10 + [3500] * 10
+    assert row["env_seeds"] == [100_000 + i for i in range(10)] * 2
+    assert continued["incomplete_records"] == {}
+    assert "4 of 4 run(s) have complete records" in md
+
+    # A report written before it held episodes is refused, not rebuilt from its phase counts.
     held = json.loads((committed / "results.json").read_text())
-    rebuilt = episodes_from_phase_counts(held)
-    assert rebuilt["source"] == RECONSTRUCTED
-    for pool in ("checkpoints", "budget"):
-        assert {(e["run"], e["scene"]) for e in rebuilt[pool]} == {
-            (e["run"], e["scene"]) for e in held["episodes"][pool]
-        }
     del held["episodes"]
     (committed / "results.json").write_text(json.dumps(held))
-    from_counts = _report(new, tmp_path / "from-counts", "--include-report", str(committed))
-    assert from_counts["protocol"] == whole["protocol"]
-    assert RECONSTRUCTED in (tmp_path / "from-counts" / "results.md").read_text()
-    assert from_counts["episodes"]["reconstructed_runs"] == sorted(seed1000)
-    # Continued once more, the rebuilt runs are still said to be rebuilt; runs of real episodes are not.
-    again = _report(new, tmp_path / "again", "--include-report", str(tmp_path / "from-counts"))
-    assert again["protocol"] == whole["protocol"]
-    assert again["episodes"]["reconstructed_runs"] == sorted(seed1000)
-    assert RECONSTRUCTED in (tmp_path / "again" / "results.md").read_text()
-    assert "reconstructed_runs" not in continued["episodes"]
+    with pytest.raises(SystemExit):
+        _report(new, tmp_path / "from-counts", "--include-report", str(committed))
+    assert "holds no episode records" in capsys.readouterr().err
 
 
-def test_rebuilt_episodes_reach_the_same_phases():
-    # 10 episodes: 8 touched, 5 lifted, 2 transferred -> highest rewards 0 x2, 1 x3, 2 x3, 4 x2.
-    phases = {"touched": (8, 10), "lifted": (5, 10), "transferred": (2, 10)}
-    report = {
-        "phase_success": [
-            {
-                "policy": "act~seed2000",
-                "scene": "dim",
-                "tasks": {
-                    TASK: {name: {"successes": s, "episodes": n} for name, (s, n) in phases.items()},
-                    "AlohaInsertion-v0": None,
-                },
-            }
-        ]
+def test_records_without_checkpoints_or_seeds_are_named_not_filled_in(tmp_path):
+    work = _work_dir(tmp_path / "work", ["focal_cvae", "act_trainable_norm"])
+    for env in (work / "eval" / "act_trainable_norm").rglob("eval_env.json"):
+        env.unlink()  # evaluated outside the bench: nothing says which checkpoint or seeds
+    results = _report(work, tmp_path / "report")
+    assert results["incomplete_records"] == {"act_trainable_norm": ["checkpoints", "env_seeds"]}
+    row = next(r for r in results["episodes"]["budget"] if r["run"] == "act_trainable_norm")
+    assert row["env_seeds"] == [None] * 10
+    md = (tmp_path / "report" / "results.md").read_text()
+    assert "| act_trainable_norm | each episode's checkpoint, each episode's environment seed |" in md
+    # Runs an earlier version rebuilt from phase counts stay named as such when continued.
+    held = json.loads((tmp_path / "report" / "results.json").read_text())
+    held["episodes"]["reconstructed_runs"] = ["focal_cvae"]
+    (tmp_path / "report" / "results.json").write_text(json.dumps(held))
+    again = _report(tmp_path / "empty", tmp_path / "again", "--include-report", str(tmp_path / "report"))
+    assert REBUILT in again["incomplete_records"]["focal_cvae"]
+
+
+def test_an_earlier_attempt_is_shown_and_its_rows_computed_with_it(tmp_path, capsys):
+    work = _work_dir(tmp_path / "work", list(RUNS))
+    out = tmp_path / "report"
+    out.mkdir()
+    attempt = {
+        "run": "act_trainable_norm",
+        "task": TASK,
+        "scene": "normal",
+        "attempt": 1,
+        "status": "lost after one checkpoint",
+        "source": "a committed report",
+        "checkpoints": [3500],
+        "episodes": 10,
+        "phases": {"touched": 10, "lifted": 10, "transferred": 9},
     }
-    rebuilt = episodes_from_phase_counts(report)
-    entry = rebuilt["checkpoints"][0]
-    assert (entry["run"], entry["scene"]) == ("act~seed2000", "dim")
-    assert sorted(entry["max_rewards"]) == [0.0] * 2 + [1.0] * 3 + [2.0] * 3 + [4.0] * 2
-    assert rebuilt["budget"] == [entry]  # a secondary cell: only the budget checkpoint was evaluated
+    (out / "attempts.json").write_text(json.dumps([attempt]))
+    results = _report(work, out)
+    assert results["attempts"] == [attempt] and results["attempt_rule"] == "first complete"
+    (entry,) = results["attempt_comparisons"][TASK]
+    assert entry["row"] == "Table 2, cube" and entry["attempt"]["attempt"] == 1
+    # Seed 1000 of ACT at 90% (the earlier attempt) instead of 25%: the pre-registered row is unchanged.
+    assert entry["rival_rate"]["per_seed_percent"] == [90.0, 25.0]
+    table2 = results["protocol"][TASK]["comparisons"][0]
+    assert table2["rival_rate"]["per_seed_percent"] == [25.0, 25.0]
+    md = (out / "results.md").read_text()
+    assert "## Every attempt" in md and "| act_trainable_norm | 1 | lost after one checkpoint |" in md
+    (out / "attempts.json").write_text(json.dumps([{"run": "x"}]))
+    with pytest.raises(SystemExit):
+        _report(work, out)
+    assert "must be a list of earlier attempts" in capsys.readouterr().err
 
 
 def test_only_runs_a_report_finished_and_the_work_dir_never_started_are_continued(tmp_path):

@@ -183,11 +183,19 @@ def test_eval_stage_records_what_it_evaluated(tmp_path, monkeypatch):
         write_eval_info(out, [4])
 
     monkeypatch.setattr(runner, "run_logged", fake_lerobot_eval)
+    _, label, task, scene = stage.name.split("/")
+    run = next(r for r in bench.runs if r.label == label)
+    (bench.train_dir(run) / "checkpoints" / f"{SMOKE.steps:06d}" / "pretrained_model").mkdir(parents=True)
     stage.run(tmp_path / "log")
     assert stage.done()
-    _, label, task, scene = stage.name.split("/")
-    eval_dir = bench.eval_dir(next(r for r in bench.runs if r.label == label), scene)
-    assert json.loads((eval_dir / "eval_env.json").read_text()) == {"task": TASK_IDS[task], "scene": scene}
+    eval_dir = bench.eval_dir(run, scene)
+    # The folder's labels, the checkpoint's step and each episode's environment seed.
+    assert json.loads((eval_dir / "eval_env.json").read_text()) == {
+        "task": TASK_IDS[task],
+        "scene": scene,
+        "checkpoint": SMOKE.steps,
+        "env_seeds": [100_000 + i for i in range(SMOKE.eval_episodes)],
+    }
     assert [(r["policy"], r["scene"]) for r in build_report([eval_dir])] == [(label, scene)]
 
 

@@ -23,7 +23,7 @@ reads a work dir or lays out a table.
 """
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,7 +34,7 @@ from lerobot_focal.bench.provenance import check_comparable
 from lerobot_focal.bench.report import Rewards
 from lerobot_focal.bench.verdict import choose_budget, compare_with_rivals, pool_replicates
 from lerobot_focal.constants import TASK_IDS
-from lerobot_focal.envs.phases import phase_names, phases_reached
+from lerobot_focal.envs.phases import PHASES, phase_names, phases_reached
 
 if TYPE_CHECKING:  # the input's type only: collecting is the layer below
     from lerobot_focal.bench.collect import Collected
@@ -393,6 +393,46 @@ def _compare(comparison: Comparison, rewards: Rewards, task: str, bootstrap: dic
     return entry
 
 
+def attempt_comparisons(
+    preset: BenchPreset, rewards: Rewards, attempts: Sequence[dict], task: str, **bootstrap
+) -> list[dict]:
+    """Every pre-registered comparison of `task` that a run's other attempt touches, computed again with
+    that attempt in the run's place (`attempts.json`: its phase counts over its evaluated episodes);
+    exploratory, beside the pre-registered verdict, which follows the preset's `attempt_rule`.
+
+    Each entry: the comparison as `registered_comparisons` gives it, its p unadjusted ("holm_p" = "p")
+    and its verdict from that, and "attempt" (the run, its attempt number, status and source)."""
+    entries = []
+    for attempt in attempts:
+        if attempt["task"] != task:
+            continue
+        for comparison in preset.comparisons:
+            phase = comparison.phase or phase_names(task)[-1]
+            run = attempt["run"]
+            side = next(
+                (
+                    name
+                    for name, contender in (("policy", comparison.policy), ("rival", comparison.rival))
+                    if (contender, comparison.train_scene) == (contender_of(run), train_scene_of(run))
+                    and comparison.scene == attempt["scene"]
+                ),
+                None,
+            )
+            if side is None or phase not in attempt["phases"]:
+                continue
+            successes, episodes = attempt["phases"][phase], attempt["episodes"]
+            replaced = dict(rewards)
+            threshold = dict(PHASES[task])[phase]
+            replaced[(run, task, attempt["scene"])] = [threshold] * successes + [0.0] * (episodes - successes)
+            entry = _compare(comparison, replaced, task, bootstrap)
+            # Unadjusted: one exploratory test beside the pre-registered family.
+            entry["holm_p"], entry["holm_p_cmh"] = entry.get("p"), entry.get("p_cmh")
+            entry["verdict"] = verdict(entry["difference"], entry["holm_p"], entry["paper"])
+            entry["attempt"] = {k: attempt[k] for k in ("run", "attempt", "status", "source")}
+            entries.append(entry)
+    return entries
+
+
 def pooled_seeds(curves: dict[str, dict]) -> dict[str, dict]:
     """The held-out curves of runs that repeat one contender with other training seeds, pooled.
 
@@ -431,9 +471,19 @@ class Analysis:
     rollout_curve_pooled: dict  # `pool_replicates` of the rollout curves
     curve_target_step: dict[str, dict]  # {gym id: `choose_budget` of the curve contender's curve}
     provenance_differences: list[str]  # `check_comparable`'s notes (only with mixed provenance allowed)
+    attempts: list[dict] = field(default_factory=list)  # earlier attempts of runs trained again
+    attempt_comparisons: dict[str, list[dict]] = field(
+        default_factory=dict
+    )  # {gym id: `attempt_comparisons`}
 
 
-def analyse(preset: BenchPreset, results: "Collected", *, allow_mixed_provenance: bool = False) -> Analysis:
+def analyse(
+    preset: BenchPreset,
+    results: "Collected",
+    *,
+    allow_mixed_provenance: bool = False,
+    attempts: Sequence[dict] = (),
+) -> Analysis:
     """Protocol v2 per task of `preset` (cells, pre-registered comparisons, robustness curves), the
     exploratory per-run comparisons, the seed-pooled curves and the provenance check of `results`.
 
@@ -460,6 +510,12 @@ def analyse(preset: BenchPreset, results: "Collected", *, allow_mixed_provenance
             task: choose_budget(points, task, preset.rollout_curve_target) for task, points in curve.items()
         },
         provenance_differences=provenance_notes,
+        attempts=list(attempts),
+        attempt_comparisons={
+            TASK_IDS[task]: entries
+            for task in preset.tasks
+            if (entries := attempt_comparisons(preset, results.rewards, attempts, TASK_IDS[task]))
+        },
     )
 
 

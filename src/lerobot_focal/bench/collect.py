@@ -16,7 +16,7 @@ from pathlib import Path
 from lerobot_focal.bench.included import curve_contender_of, merge_included, run_label_of
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.provenance import read_provenance
-from lerobot_focal.bench.report import Rewards, collect_rewards, phase_rows
+from lerobot_focal.bench.report import Rewards, collect_episode_meta, collect_rewards, phase_rows
 from lerobot_focal.bench.verdict import read_rollout_curves
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -46,6 +46,9 @@ class Collected:
     pending: list[str]  # stages not run yet
     included: list[dict]  # the included reports (`load_included_reports`)
     taken_from: dict[str, set[str]]  # included report path -> the runs taken whole from it
+    # Per episode of `rewards`, `budget_rewards` and each severity of `by_severity` (same keys, same
+    # order): {"checkpoint", "env_seed"}, None where not recorded (`report.episode_meta`).
+    meta: tuple[dict, dict, dict[float, dict]] = ({}, {}, {})
 
     @property
     def from_reports(self) -> dict[str, int]:
@@ -95,14 +98,19 @@ def collect(
     finished = finished_evaluations(work)
     # Every evaluated checkpoint of a run pools into its row and into "rewards".
     rewards = collect_rewards(finished) if finished else {}
+    meta = collect_episode_meta(finished) if finished else {}
     rows = phase_rows(rewards)
     # The robustness curve reads each run's budget checkpoint alone, at every severity.
     at_budget = [p for p in finished if (work / "eval") in p.parents]
     budget_rewards = collect_rewards(at_budget) if at_budget else {}
-    by_severity = {}
+    budget_meta = collect_episode_meta(at_budget) if at_budget else {}
+    by_severity, severity_meta = {}, {}
     for severity in preset.robustness_severities:
-        folders = sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
-        by_severity[severity] = collect_rewards([f.parent for f in folders]) if folders else {}
+        folders = [
+            f.parent for f in sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
+        ]
+        by_severity[severity] = collect_rewards(folders) if folders else {}
+        severity_meta[severity] = collect_episode_meta(folders) if folders else {}
     rollout_curves = read_rollout_curves(work, preset)
     # A run is the work dir's if any of its stages ran here (a stage taken from a report carries "from").
     own_runs = {
@@ -127,6 +135,7 @@ def collect(
         offline=offline,
         offline_shift=offline_shift,
         episodes=(rewards, budget_rewards, by_severity),
+        meta=(meta, budget_meta, severity_meta),
         provenance=provenance,
     )
     return Collected(
@@ -144,7 +153,34 @@ def collect(
         pending=list(pending or []),
         included=included,
         taken_from=taken_from,
+        meta=(meta, budget_meta, severity_meta),
     )
+
+
+ATTEMPTS_FILE = "attempts.json"
+ATTEMPT_FIELDS = ("run", "task", "scene", "attempt", "status", "source", "checkpoints", "episodes", "phases")
+
+
+def read_attempts(report_dir: Path) -> list[dict]:
+    """The earlier training attempts of runs that were trained again (`attempts.json` beside a report's
+    results.json), [] when there is none. Each: the run label, task (gym id) and scene it was rolled out
+    in, its attempt number, what happened to it ("status"), where its numbers come from ("source"), the
+    checkpoints it was rolled out at, its episode count and each phase's successes."""
+    path = report_dir / ATTEMPTS_FILE
+    if not path.is_file():
+        return []
+    try:
+        attempts = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise UserError(f"{path} is not JSON ({error}).") from error
+    for entry in attempts if isinstance(attempts, list) else [attempts]:
+        missing = [f for f in ATTEMPT_FIELDS if f not in entry] if isinstance(entry, dict) else ATTEMPT_FIELDS
+        if missing or not isinstance(attempts, list):
+            raise UserError(
+                f"{path} must be a list of earlier attempts, each with the fields {list(ATTEMPT_FIELDS)}. "
+                f"Missing {list(missing)} in {entry!r}."
+            )
+    return attempts
 
 
 def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:

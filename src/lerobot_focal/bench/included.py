@@ -3,15 +3,15 @@
 A committed report outlives its work dir. A new work dir continues it: the runs the report finished are
 neither trained nor evaluated again (`continued_runs`), and their results join the new report. For that
 the report keeps every evaluated episode, not only rates: results.json's "episodes"
-(`episodes_record`) holds each episode's highest reward per run, task and scene, in the three pools the
+(`episodes_record`) holds each episode's highest reward, checkpoint and environment seed per run, task
+and scene, in the three pools the
 analysis reads (all evaluated checkpoints, the budget checkpoint alone, each robustness severity). The
 protocol's cells, comparisons and robustness curves are then computed over the work dir's episodes and
 the report's together, exactly as if one work dir had run everything.
 
-A report written before it held episodes gives them back from its phase counts
-(`episodes_from_phase_counts`): the phases are nested (an episode that lifted the cube also touched it),
-so the number of episodes reaching each phase fixes how many episodes ended at each phase, and the
-analysis reads nothing but the phases an episode reached.
+Each episode's record is complete when it also names its checkpoint and its environment seed
+(`episodes_record`); `incomplete_records` names the runs whose records lack either. A report written
+before it kept episodes cannot be continued: nothing is rebuilt from phase counts.
 
 Either layout of results.json is read (`SCHEMA_VERSION`): the held-out curves of a report written before
 it are unwrapped for a one-task preset (`offline_by_task`).
@@ -24,19 +24,21 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
-from lerobot_focal.bench.presets import BenchPreset, Run, train_scene_of
+from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.report import Rewards
 from lerobot_focal.bench.runner import Benchmark
 from lerobot_focal.constants import task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
-from lerobot_focal.envs.phases import PHASES
 from lerobot_focal.errors import UserError
 
 # The stage kinds that roll a run out; a report that finished all of them for a run finished the run.
 ROLLOUT_STAGE_KINDS = ("train", "eval", "curve", "eval-severity")
 # Every stage kind named after the run it belongs to ("<kind>/<run label>/...").
 RUN_STAGE_KINDS = (*ROLLOUT_STAGE_KINDS, "offline", "offline-shift")
-RECONSTRUCTED = "reconstructed from the report's phase counts (nested phases: exact for every rate)"
+# What an earlier version's report says of the runs whose episodes it rebuilt from phase counts.
+REBUILT = (
+    "episode order, checkpoint split and environment seeds (rebuilt from phase counts by an earlier version)"
+)
 # results.json's layout (docs/benchmarks/README.md). Version 2 keys "offline", "offline_shift" and
 # "offline_seeds" by gym id whatever the number of tasks; a report without "schema_version" holds them
 # unwrapped for a one-task preset and by short task name for several.
@@ -130,108 +132,99 @@ def continued_runs(bench: Benchmark, included: list[dict]) -> set[str]:
     }
 
 
-def episodes_record(
-    pooled: Rewards, budget: Rewards, by_severity: Mapping[float, Rewards], reconstructed: set[str]
-) -> dict:
-    """results.json's "episodes": every evaluated episode's highest reward, as lists of
-    {"run", "task", "scene", "max_rewards"}: over all evaluated checkpoints of each run ("checkpoints"),
-    its budget checkpoint alone ("budget") and at each robustness severity ("severity": {"0.5": [...]});
-    "reconstructed_runs" names the runs whose episodes were rebuilt from phase counts, if any."""
+# What a complete episode record holds besides its highest reward (`episodes_record`).
+RECORD_FIELDS = ("checkpoints", "env_seeds")
 
-    def rows(rewards: Rewards) -> list[dict]:
-        return [
-            {"run": label, "task": task, "scene": scene, "max_rewards": [float(r) for r in episodes]}
-            for (label, task, scene), episodes in sorted(rewards.items())
-        ]
+
+def episodes_record(
+    pooled: Rewards,
+    budget: Rewards,
+    by_severity: Mapping[float, Rewards],
+    meta: tuple[dict, dict, Mapping[float, dict]],
+) -> dict:
+    """results.json's "episodes": every evaluated episode, as rows of {"run", "task", "scene",
+    "max_rewards", "checkpoints", "env_seeds"} (lists in episode order; an entry None where it was not
+    recorded): over all evaluated checkpoints of each run ("checkpoints"), its budget checkpoint alone
+    ("budget") and at each robustness severity ("severity": {"0.5": [...]}). `meta` holds each pool's
+    per-episode {"checkpoint", "env_seed"} (`Collected.meta`)."""
+    pooled_meta, budget_meta, severity_meta = meta
+
+    def rows(rewards: Rewards, metas: dict) -> list[dict]:
+        out = []
+        for key, episodes in sorted(rewards.items()):
+            label, task, scene = key
+            known = metas.get(key) or [{"checkpoint": None, "env_seed": None}] * len(episodes)
+            out.append(
+                {
+                    "run": label,
+                    "task": task,
+                    "scene": scene,
+                    "max_rewards": [float(r) for r in episodes],
+                    "checkpoints": [m["checkpoint"] for m in known],
+                    "env_seeds": [m["env_seed"] for m in known],
+                }
+            )
+        return out
 
     return {
-        "checkpoints": rows(pooled),
-        "budget": rows(budget),
-        "severity": {f"{severity:g}": rows(rewards) for severity, rewards in sorted(by_severity.items())},
-        **({"reconstructed_runs": sorted(reconstructed)} if reconstructed else {}),
+        "checkpoints": rows(pooled, pooled_meta),
+        "budget": rows(budget, budget_meta),
+        "severity": {
+            f"{severity:g}": rows(rewards, severity_meta.get(severity, {}))
+            for severity, rewards in sorted(by_severity.items())
+        },
     }
 
 
-def reconstructed_runs(report: dict) -> set[str]:
-    """The runs of a report whose episodes are rebuilt from phase counts: every run of a report written
-    before it held episodes, else those its "episodes" name (taken from such a report in turn)."""
-    if "episodes" not in report:
-        return {e["run"] for e in episodes_from_phase_counts(report)["checkpoints"]}
-    return set(report["episodes"].get("reconstructed_runs", []))
+def incomplete_records(episodes: dict) -> dict[str, list[str]]:
+    """Run label -> what its episode records lack ("checkpoints", "env_seeds", or REBUILT for the runs
+    an earlier version rebuilt, which "rebuilt_runs" names), over every pool of a results.json
+    "episodes"; runs with complete records are absent."""
+    lacking: dict[str, set[str]] = {label: {REBUILT} for label in episodes.get("rebuilt_runs", [])}
+    pools = [episodes.get("checkpoints", []), episodes.get("budget", [])]
+    pools += list(episodes.get("severity", {}).values())
+    for row in (r for pool in pools for r in pool):
+        for field in RECORD_FIELDS:
+            values = row.get(field)
+            if values is None or any(v is None for v in values):
+                lacking.setdefault(row["run"], set()).add(field)
+    return {label: sorted(fields) for label, fields in sorted(lacking.items())}
+
+
+def rebuilt_runs(report: dict) -> set[str]:
+    """The runs whose episodes an earlier version rebuilt from phase counts, as a report names them
+    ("rebuilt_runs", or "reconstructed_runs" in reports of that version)."""
+    held = report.get("episodes", {})
+    return set(held.get("rebuilt_runs", held.get("reconstructed_runs", [])))
 
 
 def read_episodes(report: dict) -> dict:
-    """A report's "episodes" (`episodes_record`'s layout), rebuilt from its phase counts when it was
-    written before it held them (then marked "source": RECONSTRUCTED)."""
-    return report["episodes"] if "episodes" in report else episodes_from_phase_counts(report)
-
-
-def episodes_from_phase_counts(report: dict) -> dict:
-    """The "episodes" of a report that holds only phase counts: for each cell, as many episodes ending at
-    each phase as the counts imply, each with that phase's reward threshold as its highest reward.
-
-    "checkpoints" comes from the per-run phase rows; "budget" is the same for the cells where only the
-    budget checkpoint was evaluated (a run's secondary scenes) and, for a normal-trained run's normal
-    scene, the robustness curves' severity-0 point; "severity" their points between 0 and 1."""
-
-    def ending(task: str, reached: list[int], episodes: int) -> list[float]:
-        thresholds = [threshold for _, threshold in PHASES[task]]
-        counts = [episodes, *reached, 0]
-        rewards: list[float] = []
-        for level, threshold in enumerate([0, *thresholds]):
-            rewards += [float(threshold)] * (counts[level] - counts[level + 1])
-        return rewards
-
-    checkpoints, budget, severity = [], [], {}
-    for row in report.get("phase_success", []):
-        label = row["policy"]
-        for task, phases in row["tasks"].items():
-            if not phases:
-                continue
-            episodes = next(iter(phases.values()))["episodes"]
-            reached = [phases[name]["successes"] for name, _ in PHASES[task]]
-            entry = {
-                "run": label,
-                "task": task,
-                "scene": row["scene"],
-                "max_rewards": ending(task, reached, episodes),
-            }
-            checkpoints.append(entry)
-            if row["scene"] != train_scene_of(label):
-                budget.append(entry)
-    for task, parts in report.get("protocol", {}).items():
-        for curve in parts.get("robustness", []):
-            for point in curve["points"]:
-                scene = "normal" if point["severity"] == 0.0 else curve["scene"]
-                if point["severity"] == 1.0:
-                    continue  # the secondary cell itself, from the phase rows
-                phases = point["phases"]
-                first = next(iter(phases.values()))
-                for i, seed in enumerate(first["seeds"]):
-                    episodes = first["episodes_per_seed"][i]
-                    reached = [
-                        round(phases[name]["per_seed_percent"][i] * episodes / 100)
-                        for name, _ in PHASES[task]
-                    ]
-                    label = Run(task, "normal", curve["contender"], (), seed).label
-                    entry = {
-                        "run": label,
-                        "task": task,
-                        "scene": scene,
-                        "max_rewards": ending(task, reached, episodes),
-                    }
-                    target = (
-                        budget
-                        if point["severity"] == 0.0
-                        else severity.setdefault(f"{point['severity']:g}", [])
-                    )
-                    if not any((e["run"], e["task"], e["scene"]) == (label, task, scene) for e in target):
-                        target.append(entry)
-    return {"checkpoints": checkpoints, "budget": budget, "severity": severity, "source": RECONSTRUCTED}
+    """A report's "episodes" (`episodes_record`'s layout). A report written before it held them cannot
+    be continued: its episodes are not rebuilt from its phase counts."""
+    if "episodes" not in report:
+        raise UserError(
+            f"--include-report {report['path']} holds no episode records (it was written before reports "
+            "kept them), so its runs cannot join another work dir's analysis. Continue from a report "
+            "written by this version, or rerun those runs."
+        )
+    return report["episodes"]
 
 
 def _as_rewards(rows: list[dict], labels: set[str]) -> dict[tuple[str, str, str], list[float]]:
     return {(r["run"], r["task"], r["scene"]): list(r["max_rewards"]) for r in rows if r["run"] in labels}
+
+
+def _as_meta(rows: list[dict], labels: set[str]) -> dict[tuple[str, str, str], list[dict]]:
+    """The rows' per-episode {"checkpoint", "env_seed"} (None where a row does not record them)."""
+    meta = {}
+    for r in rows:
+        if r["run"] in labels:
+            n = len(r["max_rewards"])
+            checkpoints, seeds = r.get("checkpoints") or [None] * n, r.get("env_seeds") or [None] * n
+            meta[(r["run"], r["task"], r["scene"])] = [
+                {"checkpoint": c, "env_seed": e} for c, e in zip(checkpoints, seeds, strict=True)
+            ]
+    return meta
 
 
 def merge_included(
@@ -245,6 +238,7 @@ def merge_included(
     offline: dict,
     offline_shift: dict,
     episodes: tuple[dict, dict, dict[float, dict]],
+    meta: tuple[dict, dict, dict[float, dict]],
     provenance: dict,
 ) -> dict[str, set[str]]:
     """Fill in, in place, the runs the work dir does not have from the `included` reports: their phase
@@ -255,6 +249,7 @@ def merge_included(
     among reports, the first that has a run gives all of it. Returns each report path's runs taken."""
 
     pooled, budget, by_severity = episodes
+    pooled_meta, budget_meta, severity_meta = meta
     taken = set(own_runs)
     taken_from: dict[str, set[str]] = {}
     for report in included:
@@ -285,9 +280,12 @@ def merge_included(
         if "focal_cvae" in new:
             measurements["attention"] += held.get("attention", [])
         pooled.update(_as_rewards(held_episodes["checkpoints"], new))
+        pooled_meta.update(_as_meta(held_episodes["checkpoints"], new))
         budget.update(_as_rewards(held_episodes["budget"], new))
+        budget_meta.update(_as_meta(held_episodes["budget"], new))
         for severity, held_rows in held_episodes["severity"].items():
             by_severity.setdefault(float(severity), {}).update(_as_rewards(held_rows, new))
+            severity_meta.setdefault(float(severity), {}).update(_as_meta(held_rows, new))
         for key, record in report.get("provenance", {}).items():
             if key.partition("/")[0] in new and record is not None:
                 provenance[key] = {**record, "from": record.get("from", report["path"])}

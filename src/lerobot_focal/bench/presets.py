@@ -142,6 +142,10 @@ class BenchPreset:
     # episodes' (from 100000).
     heldout_demos: int = 10
     heldout_seed: int = 10_000
+    # Which training attempt of a run the pre-registered analysis uses when a run was trained more than
+    # once (a lost work dir): "first complete", the first attempt whose every declared evaluation ran.
+    # The report shows every attempt (`attempts.json` beside results.json) whatever the rule.
+    attempt_rule: str = "first complete"
     # Two claims, two budgets. `steps` is the declared budget of the tables: success there measures
     # learning speed. `convergence_steps`, declared beside it, is the budget of final success: a run
     # trained to it (`lerobot-train --resume` from `steps`) measures what the policy reaches, not how fast.

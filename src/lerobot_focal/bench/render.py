@@ -15,7 +15,7 @@ from pathlib import Path
 from lerobot_focal.bench.analysis import ALPHA, Analysis
 from lerobot_focal.bench.collect import Collected
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.included import RECONSTRUCTED, SCHEMA_VERSION, episodes_record, reconstructed_runs
+from lerobot_focal.bench.included import SCHEMA_VERSION, episodes_record, incomplete_records, rebuilt_runs
 from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.plots import (
     plot_attention,
@@ -215,9 +215,11 @@ def results_markdown(
     """results.md's text; its plots are written to `out`."""
     md = _header(preset, results, analysis, command)
     md += protocol_section(analysis.protocol, out, TASK_LABELS, claim_line(preset))
+    md += _attempts_section(preset, analysis)
     md += _per_run_sections(preset, results, analysis, out)
     md += _heldout_section(preset, results, out)
     md += _attention_section(results.measurements.get("attention", []), out)
+    md += _records_section(results)
     md += _unfinished_section(results)
     return "\n".join(md)
 
@@ -241,11 +243,6 @@ def _header(preset: BenchPreset, results: Collected, analysis: Analysis, command
         ),
         *(
             f"- run(s) taken whole from `{path}`: {', '.join(f'`{label}`' for label in sorted(labels))}"
-            + (
-                f"; episodes of {', '.join(f'`{label}`' for label in sorted(rebuilt))} {RECONSTRUCTED}"
-                if (rebuilt := labels & reconstructed_runs(report))
-                else ""
-            )
             for report in results.included
             if (labels := results.taken_from.get(path := report["path"]))
         ),
@@ -377,6 +374,60 @@ def _attention_section(episodes: list[dict], out: Path) -> list[str]:
     ]
 
 
+def _attempts_section(preset: BenchPreset, analysis: Analysis) -> list[str]:
+    """Every earlier attempt of a run trained again, and the pre-registered rows it touches computed with
+    it in place of the attempt the analysis uses (the preset's `attempt_rule`)."""
+    if not analysis.attempts:
+        return []
+    md = [
+        "## Every attempt",
+        "",
+        f"Runs trained more than once. The pre-registered analysis above uses the {preset.attempt_rule} "
+        "attempt of each, a rule declared before the campaign; the earlier attempts, and the rows with "
+        "them in its place, are shown here.",
+        "",
+        "| run | attempt | status | rolled out in | checkpoints | episodes | phases reached | source |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for a in analysis.attempts:
+        phases = ", ".join(f"{name} {n}" for name, n in a["phases"].items())
+        md.append(
+            f"| {a['run']} | {a['attempt']} | {a['status']} | {a['scene']} | "
+            f"{', '.join(map(str, a['checkpoints']))} | {a['episodes']} | {phases} | {a['source']} |"
+        )
+    for task, entries in analysis.attempt_comparisons.items():
+        md += [
+            "",
+            f"{TASK_LABELS.get(task, task)}, the rows with the earlier attempt in place (exploratory, no "
+            "Holm step):",
+            "",
+            comparisons_table(entries).rstrip("\n"),
+        ]
+    return [*md, ""]
+
+
+def _records_section(results: Collected) -> list[str]:
+    """Which runs' episode records are complete (checkpoint, environment seed and highest reward of
+    every episode), and what the others lack: they are reported as they are, never rebuilt."""
+    lacking = incomplete_records(episodes(results))
+    runs = sorted({label for label, _, _ in results.rewards})
+    if not runs:
+        return []
+    md = ["## Episode records", ""]
+    complete = [r for r in runs if r not in lacking]
+    md.append(
+        f"{len(complete)} of {len(runs)} run(s) have complete records: every episode's checkpoint, "
+        'environment seed and highest reward (its phases follow from it), in results.json\'s "episodes".'
+    )
+    if lacking:
+        md += ["", "| run | its records lack |", "|---|---|"]
+        names = {"checkpoints": "each episode's checkpoint", "env_seeds": "each episode's environment seed"}
+        md += [
+            f"| {label} | {', '.join(names.get(f, f) for f in fields)} |" for label, fields in lacking.items()
+        ]
+    return [*md, ""]
+
+
 def _unfinished_section(results: Collected) -> list[str]:
     """The stages still pending, and those that failed or were skipped."""
     md = []
@@ -427,17 +478,24 @@ def results_json(preset: BenchPreset, results: Collected, analysis: Analysis, *,
         "included_reports": [r["path"] for r in results.included],
         "provenance": results.provenance,
         "provenance_differences": analysis.provenance_differences,
-        "episodes": episodes_record(
-            results.rewards,
-            results.budget_rewards,
-            results.by_severity,
-            {
-                label
-                for report in results.included
-                for label in reconstructed_runs(report) & results.taken_from.get(report["path"], set())
-            },
-        ),
+        "episodes": episodes(results),
+        "incomplete_records": incomplete_records(episodes(results)),
+        "attempt_rule": preset.attempt_rule,
+        "attempts": analysis.attempts,
+        "attempt_comparisons": analysis.attempt_comparisons,
     }
+
+
+def episodes(results: Collected) -> dict:
+    """results.json's "episodes" (`episodes_record`), with the runs an included report marks as rebuilt
+    by an earlier version ("rebuilt_runs"), so that a continued report still says so."""
+    record = episodes_record(results.rewards, results.budget_rewards, results.by_severity, results.meta)
+    rebuilt = sorted(
+        label
+        for report in results.included
+        for label in rebuilt_runs(report) & results.taken_from.get(report["path"], set())
+    )
+    return {**record, **({"rebuilt_runs": rebuilt} if rebuilt else {})}
 
 
 def stage_seconds(status: dict) -> float:

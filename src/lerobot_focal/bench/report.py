@@ -104,9 +104,37 @@ def read_json(path: Path) -> dict:
     return value
 
 
-def write_eval_env(folder: Path, task: str, scene: str) -> None:
-    """Record beside `eval_info.json` what an evaluation ran on (`task` a gym id), for `run_key`."""
-    (folder / EVAL_ENV).write_text(json.dumps({"task": task, "scene": scene}) + "\n")
+def write_eval_env(
+    folder: Path, task: str, scene: str, *, checkpoint: int | None = None, env_seeds: list[int] | None = None
+) -> None:
+    """Record beside `eval_info.json` what an evaluation ran on (`task` a gym id), for `run_key`, and
+    what lerobot-eval's file does not keep: the checkpoint's training step and each episode's
+    environment seed, in episode order."""
+    record = {"task": task, "scene": scene, "checkpoint": checkpoint, "env_seeds": env_seeds}
+    (folder / EVAL_ENV).write_text(json.dumps(record) + "\n")
+
+
+def episode_meta(eval_info: Path) -> list[dict]:
+    """Per episode of one evaluation, in order: {"checkpoint", "env_seed"}, each None where the folder's
+    `eval_env.json` does not record it (an evaluation made outside the benchmark, or before it did)."""
+    episodes = len(max_rewards(eval_info))
+    env_file = eval_info.parent / EVAL_ENV
+    env = read_json(env_file) if env_file.is_file() else {}
+    seeds = env.get("env_seeds") or [None] * episodes
+    if len(seeds) != episodes:
+        raise UserError(
+            f"{str(env_file)!r} records {len(seeds)} environment seeds for {episodes} episodes in "
+            f"{str(eval_info)!r}: the two files are of different evaluations."
+        )
+    return [{"checkpoint": env.get("checkpoint"), "env_seed": seed} for seed in seeds]
+
+
+def collect_episode_meta(paths: list[Path]) -> dict[tuple[str, str, str], list[dict]]:
+    """`episode_meta` of every episode, keyed and ordered as `collect_rewards` returns their rewards."""
+    meta: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for eval_info in find_eval_infos(paths):
+        meta[run_key(eval_info)].extend(episode_meta(eval_info))
+    return dict(meta)
 
 
 def _check_eval_env(eval_info: Path, task: str, scene: str, source: str) -> None:

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from lerobot_focal.bench.analysis import analyse, pooled_seeds
-from lerobot_focal.bench.collect import collect, report_curves
+from lerobot_focal.bench.collect import collect, read_attempts, report_curves
 from lerobot_focal.bench.plots import plot_attention, pyplot
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.render import rollout_curve_section, write_report
@@ -95,5 +95,6 @@ def write_results(
         pending=pending,
         included=included,
     )
-    analysis = analyse(preset, results, allow_mixed_provenance=allow_mixed_provenance)
+    attempts = read_attempts(out)
+    analysis = analyse(preset, results, allow_mixed_provenance=allow_mixed_provenance, attempts=attempts)
     return write_report(preset, results, analysis, out, command=command)

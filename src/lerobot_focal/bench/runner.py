@@ -104,6 +104,20 @@ def run_logged(cmd: list[str], log: Path) -> None:
         raise StageError(f"exit code {code}; log {log}\n{tail}")
 
 
+# lerobot-eval's --seed: episode i of every evaluation runs in environment seed EVAL_SEED + i.
+EVAL_SEED = 100_000
+
+
+def _checkpoint_step(checkpoint: Path) -> int | None:
+    """The training step of a `<run>/checkpoints/<step>/pretrained_model` folder ("last" is read from
+    its training state), None when neither tells."""
+    folder = checkpoint.parent
+    if folder.name.isdigit():
+        return int(folder.name)
+    state = folder / "training_state" / "training_step.json"
+    return json.loads(state.read_text())["step"] if state.is_file() else None
+
+
 class Benchmark:
     """Plans and runs the stages of `preset` under `work_dir` (datasets, checkpoints, eval folders)."""
 
@@ -442,7 +456,7 @@ class Benchmark:
             f"--eval.batch_size={min(p.eval_batch_size, episodes)}",
             f"--eval.use_async_envs={str(p.eval_async_envs).lower()}",
             f"--output_dir={partial}",
-            "--seed=100000",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
+            f"--seed={EVAL_SEED}",  # evaluation seeds differ from the demos' (0, 1, 2, ...)
         ]
         # A rollout-curve point and a primary cell can ask for the same rollouts (one checkpoint, scene,
         # episode count and seed): the second takes a copy of the first's instead of running them again.
@@ -463,7 +477,15 @@ class Benchmark:
             run_logged(cmd, log)
         if not (partial / "eval_info.json").exists():
             raise StageError(f"lerobot-eval wrote no eval_info.json; log {log}")
-        write_eval_env(partial, TASK_IDS[run.task], scene)  # lets the report check the folder labels
+        # The folder's labels (checked by the report), the checkpoint's step and every episode's
+        # environment seed (lerobot-eval seeds episode i with --seed + i).
+        write_eval_env(
+            partial,
+            TASK_IDS[run.task],
+            scene,
+            checkpoint=_checkpoint_step(checkpoint),
+            env_seeds=[EVAL_SEED + i for i in range(episodes)],
+        )
         partial.rename(out)
         update_json(index, lambda known: known.__setitem__(rollouts, str(out)))
 
