@@ -315,3 +315,61 @@ def test_non_finite_inputs_are_named_as_the_cause():
     with pytest.raises(RuntimeError, match=r"non-finite inputs in \['observation\.state'\]") as err:
         policy.predict_action_chunk(batch)
     assert "non-finite weights" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        (
+            RGB,
+            np.zeros((*HW, 3), np.uint8),
+            r"`observation\.images\.top`: expected shape \(B, 3, 48, 64\).*got \(1, 48, 64, 3\)\. It looks channel-last",
+        ),
+        (
+            DEPTH,
+            np.full(HW, 900, np.uint16),
+            r"`observation\.images\.top_depth`.*got \(48, 64\)\. It has no channel axis",
+        ),
+        (
+            STATE,
+            np.zeros(6),
+            rf"`observation\.state`: expected shape \(B, {STATE_DIM}\).*got \(1, 6\)\. The policy was trained on {STATE_DIM} values",
+        ),
+        (
+            VELOCITY,
+            None,
+            r"`observation\.velocity` is missing: the policy was trained with it.*pass them as `observation\.velocity`",
+        ),
+    ],
+)
+def test_the_preprocessor_names_a_wrong_input_before_anything_fails_inside(key, value, message):
+    # What a robot's control loop hands over: one frame each, numpy, the robot's own layout.
+    _, pre = _setup()
+    obs = {
+        RGB: np.zeros((3, *HW), np.uint8),
+        DEPTH: np.full((1, *HW), 900, np.uint16),
+        STATE: np.zeros(STATE_DIM),
+        VELOCITY: np.zeros(STATE_DIM),
+    }
+    policy, _ = _setup()
+    policy, _ = _setup()
+    if value is None:  # missing: the preprocessor passes partial observations; the policy refuses
+        del obs[key]
+        for call in (policy.predict_action_chunk, policy.select_action):
+            policy.reset()
+            with pytest.raises(ValueError, match=message):
+                call(pre(obs))
+    else:
+        obs[key] = value
+        with pytest.raises(ValueError, match=message):
+            pre(obs)
+    # The right inputs pass.
+    fine = pre(
+        {
+            RGB: np.zeros((3, *HW), np.uint8),
+            DEPTH: np.full((1, *HW), 900, np.uint16),
+            STATE: np.zeros(STATE_DIM),
+            VELOCITY: np.zeros(STATE_DIM),
+        }
+    )
+    assert fine[RGB].shape == (1, 3, *HW)

@@ -60,6 +60,67 @@ def check_camera_frames(batch: dict[str, Tensor], expected_shapes: dict[str, tup
             )
 
 
+def check_inputs(
+    observation: dict,
+    expected: dict[str, tuple[int, ...]],
+    depth_keys: tuple[str, ...] = (),
+    *,
+    require_all: bool = True,
+) -> None:
+    """Every input the policy was trained with has shape (B, *its trained shape), checked before any step
+    that would fail on it deep inside (LeRobot's normaliser broadcasts against the trained shape).
+
+    Args:
+        observation: the batched observation (tensors, after dtype conversion and batching).
+        expected: input key -> its trained shape ((C, H, W) for a camera, (D,) for state and velocity).
+        depth_keys: the keys among them that are depth maps ((1, H, W)).
+        require_all: a missing key is an error (the policy's inference); False checks the keys given
+            (the preprocessor, which also serves partial observations).
+
+    Raises:
+        ValueError naming the key, the expected shape, the shape given and the fix.
+    """
+    for key, shape in expected.items():
+        if key not in observation and not require_all:
+            continue
+        if key not in observation:
+            fix = (
+                " The policy was trained with joint velocities: pass them as `observation.velocity`, or "
+                "train a policy without them."
+                if key.endswith("velocity")
+                else ""
+            )
+            raise ValueError(
+                f"`{key}` is missing: the policy was trained with it, shape {shape}. Got the keys "
+                f"{sorted(k for k in observation if k.startswith('observation'))}.{fix}"
+            )
+        got = tuple(getattr(observation[key], "shape", ()))
+        if len(got) == len(shape) + 1 and got[1:] == shape:
+            continue
+        if len(shape) == 3 and len(got) == 4 and got[1] == shape[0] and got[2:] != shape[1:][::-1]:
+            # Another frame size: nothing fails on it before the policy, whose own check says how to
+            # render or record at the trained size.
+            continue
+        if len(shape) == 3 and key in depth_keys and got[-2:] == shape[1:] and len(got) in (2, 3):
+            fix = "It has no channel axis: a depth map is (1, H, W); add it (x[None] for one frame)."
+        elif len(shape) == 3 and len(got) in (3, 4) and got[-3:] == (*shape[1:], shape[0]):
+            fix = "It looks channel-last (H, W, C): permute it to (C, H, W)."
+        elif len(shape) == 3:
+            fix = (
+                f"The policy does not resize: give frames of {shape[1]}x{shape[2]}, as it was trained "
+                "(resize or crop the camera, or train at its resolution)."
+            )
+        else:
+            fix = (
+                f"The policy was trained on {shape[0]} values (the dataset's joints); give the same "
+                "joints in the same order, or train on this robot's data."
+            )
+        raise ValueError(
+            f"`{key}`: expected shape (B, {', '.join(map(str, shape))}) or {shape} for one frame; got "
+            f"{got}. {fix}"
+        )
+
+
 def check_depth_matches_rgb(batch: dict[str, Tensor], depth_of: dict[str, str | None]) -> None:
     """Each depth map (B, 1, H, W) must have the H, W of its RGB frame; ValueError if not.
 

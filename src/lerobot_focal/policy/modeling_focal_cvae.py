@@ -28,6 +28,7 @@ from lerobot_focal.policy.input_checks import (
     check_action_chunk,
     check_camera_frames,
     check_depth_matches_rgb,
+    check_inputs,
     refuse_non_finite_actions,
     refuse_non_finite_loss,
 )
@@ -76,6 +77,12 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             key: tuple(config.input_features[key].shape)
             for key in (*self.model.rgb_keys, *self.model.depth_keys)
         }
+        # (D,) of the state and, if trained with it, the velocity: present at every inference call.
+        self.proprio_shapes = {
+            key: tuple(config.input_features[key].shape)
+            for key in (OBS_STATE, OBS_VELOCITY)
+            if key in config.input_features
+        }
         self.temporal_ensembler = (
             ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
             if config.temporal_ensemble_coeff is not None
@@ -120,6 +127,7 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         temporal ensembling)."""
         self.eval()
         check_camera_frames(batch, self.camera_shapes)
+        check_inputs(batch, self.proprio_shapes)
         if self.temporal_ensembler is not None:
             return self.temporal_ensembler.update(self._predict_checked(batch))
         if not self._action_queue:
@@ -136,6 +144,7 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         """
         self.eval()
         check_camera_frames(batch, self.camera_shapes)
+        check_inputs(batch, self.proprio_shapes)
         return self._predict_checked(batch)
 
     def _predict_checked(self, batch: dict[str, Tensor]) -> Tensor:

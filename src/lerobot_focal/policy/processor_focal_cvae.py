@@ -1,7 +1,7 @@
 """Pre/post-processing pipelines of the Focal-CVAE policy, built from LeRobot's processor steps.
 
-Pre-processing: Rename -> ConvertInputDtypes -> Batch (+ velocity) -> Device -> ImputeInvalidDepth ->
-Normalize (dataset stats, mean/std for RGB, depth, state, velocity and action). Post-processing:
+Pre-processing: Rename -> ConvertInputDtypes -> Batch (+ velocity) -> CheckInputs -> Device ->
+ImputeInvalidDepth -> Normalize (dataset stats, mean/std for RGB, depth, state, velocity and action). Post-processing:
 Unnormalize -> Device(cpu).
 
 `ConvertInputDtypesProcessorStep` is the one place where input dtypes are interpreted (uint8 RGB is
@@ -33,6 +33,7 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 
 from lerobot_focal.constants import MIN_VALID_DEPTH_MM, OBS_VELOCITY
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+from lerobot_focal.policy.input_checks import check_inputs
 
 
 def _as_real_tensor(key: str, value: Any) -> tuple[torch.Tensor, str]:
@@ -186,6 +187,27 @@ class AddVelocityBatchDimProcessorStep(_ValueStep):
         return observation
 
 
+@ProcessorStepRegistry.register(name="focal_cvae_check_inputs")
+@dataclass
+class CheckInputsProcessorStep(_ValueStep):
+    """Refuse, with the key, the expected and given shapes and the fix, any input that does not have its
+    trained shape, before the normaliser would fail on it with a bare broadcasting error
+    (`input_checks.check_inputs`).
+
+    Attributes:
+        shapes: input key -> its trained shape ((C, H, W) or (D,)).
+        depth_keys: the depth maps among them.
+    """
+
+    shapes: dict[str, list[int]] = field(default_factory=dict)
+    depth_keys: list[str] = field(default_factory=list)
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        expected = {key: tuple(shape) for key, shape in self.shapes.items()}
+        check_inputs(observation, expected, tuple(self.depth_keys), require_all=False)
+        return observation
+
+
 def _depth_fill_values(
     config: FocalCVAEConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None
 ) -> dict[str, float]:
@@ -231,6 +253,10 @@ def make_focal_cvae_pre_post_processors(
             convert_dtypes,
             steps.add_batch_dim,
             AddVelocityBatchDimProcessorStep(),
+            CheckInputsProcessorStep(
+                shapes={k: list(ft.shape) for k, ft in config.input_features.items()},
+                depth_keys=list(config.depth_features),
+            ),
             steps.to_device,
             impute_depth,
             steps.normalize,
