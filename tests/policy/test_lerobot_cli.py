@@ -156,8 +156,8 @@ def test_lerobot_train_on_a_real_rig_recording_then_act(tmp_path):
     [
         (
             ["--policy.chunk_size=10", "--policy.n_action_steps=20"],
-            "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions). "
-            "Got n_action_steps=20, chunk_size=10.",
+            "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions); leave it "
+            "unset to execute the whole chunk. Got n_action_steps=20, chunk_size=10.",
         ),
         (
             ["--policy.temporal_ensemble_coeff=0.01", "--policy.n_action_steps=5"],

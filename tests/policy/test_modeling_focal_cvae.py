@@ -432,3 +432,11 @@ def test_a_rig_may_mix_rgbd_and_rgb_only_cameras_of_different_sizes():
     policy.predict_action_chunk(make_batch(config, with_action=False))
     # Tokens: top RGB 3x4 + top depth (48x64 -> 2x2) + wrist RGB 2x3 = 12 + 4 + 6.
     assert policy.last_modality_attention.uniform_depth == pytest.approx(4 / 22)
+
+
+def test_n_action_steps_follows_chunk_size_unless_given():
+    from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+
+    assert FocalCVAEConfig().n_action_steps == 100
+    assert FocalCVAEConfig(chunk_size=10).n_action_steps == 10  # `--policy.chunk_size=10` alone
+    assert FocalCVAEConfig(chunk_size=10, n_action_steps=4).n_action_steps == 4

@@ -26,6 +26,8 @@ from lerobot_focal.cpu_features import emulated_bf16_warning
 # Attentions that saliency attention may replace (`saliency_sites`).
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
+# Depth units a dataset may record, and their size in mm (the unit everything after the preprocessor uses).
+DEPTH_UNITS = {"mm": 1.0, "m": 1000.0}
 
 logger = logging.getLogger(__name__)
 
@@ -78,8 +80,9 @@ class FocalCVAEConfig(PreTrainedConfig):
     n_obs_steps: int = 1
     # k in a_{t:t+k}: number of future actions predicted per call.
     chunk_size: int = 100
-    # Actions executed from each predicted chunk before the policy is queried again.
-    n_action_steps: int = 100
+    # Actions executed from each predicted chunk before the policy is queried again; None: all of them
+    # (chunk_size), so that `--policy.chunk_size` alone gives a consistent policy.
+    n_action_steps: int | None = None
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -135,11 +138,15 @@ class FocalCVAEConfig(PreTrainedConfig):
     # stride 16, 256 channels for resnet18, 2.8 M instead of 11.2 M weights). With depth_downsample=2,
     # 3 stages give the depth map the RGB map's size (H / 32) at under a fifth of the RGB trunk's FLOPs.
     depth_backbone_stages: int = 4
-    # Depth readings at or below this value (in the dataset's depth unit, mm by default) or non-finite
-    # mean "no measurement" and are imputed with the dataset mean (normalised: 0). Sensors write 0, which
-    # LeRobot's depth-video quantiser stores as its depth_min of 0.01 m, hence 10 mm.
+    # The unit of the dataset's depth streams (and of the depth a robot hands the policy): "mm" (LeRobot's
+    # RealSense recordings, uint16) or "m" (a pyrealsense2 depth scale, some sim envs). The preprocessor
+    # converts "m" to mm, the dataset statistics with it, so that everything after it is in mm.
+    depth_unit: str = "mm"
+    # Depth readings at or below this value (mm) or non-finite mean "no measurement" and are imputed with
+    # the dataset mean (normalised: 0). Sensors write 0, which LeRobot's depth-video quantiser stores as
+    # its depth_min of 0.01 m, hence 10 mm.
     depth_min_valid: float = MIN_VALID_DEPTH_MM
-    # Readings above this (same unit) are no measurement either: float overflow or sensor error codes,
+    # Readings above this (mm) are no measurement either: float overflow or sensor error codes,
     # which normalised would overflow the depth trunk. 1e6 mm = 1 km; uint16's 65535 stays valid.
     depth_max_valid: float = 1e6
 
@@ -249,9 +256,12 @@ class FocalCVAEConfig(PreTrainedConfig):
             value = getattr(self, name)
             if value not in RESNET_NAMES:
                 raise ValueError(f"`{name}` must be one of {RESNET_NAMES}. Got {value!r}.")
+        if self.n_action_steps is None:
+            self.n_action_steps = self.chunk_size
         if self.n_action_steps > self.chunk_size:
             raise ValueError(
-                "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions). "
+                "`n_action_steps` must be <= `chunk_size` (a call predicts chunk_size actions); leave it "
+                "unset to execute the whole chunk. "
                 f"Got n_action_steps={self.n_action_steps}, chunk_size={self.chunk_size}."
             )
         if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
@@ -294,6 +304,11 @@ class FocalCVAEConfig(PreTrainedConfig):
             value = getattr(self, name)
             if value not in BACKBONE_NORMS and not (name == "depth_backbone_norm" and value is None):
                 raise ValueError(f"`{name}` must be one of {list(BACKBONE_NORMS)}. Got {value!r}.")
+        if self.depth_unit not in DEPTH_UNITS:
+            raise ValueError(
+                f"`depth_unit` must be one of {list(DEPTH_UNITS)} (the unit the dataset records depth in). "
+                f"Got {self.depth_unit!r}."
+            )
         if not self.depth_max_valid > self.depth_min_valid:
             raise ValueError(
                 f"`depth_max_valid` must be > `depth_min_valid`. Got depth_max_valid={self.depth_max_valid!r}, "
@@ -410,6 +425,14 @@ class FocalCVAEConfig(PreTrainedConfig):
         if self.use_depth is None and not self.depth_features:
             logger.info(
                 "focal_cvae: the inputs have no `<cam>_depth` stream; running RGB-only (use_depth off)."
+            )
+        if self.depth_enabled and self.depth_features:
+            rgb_only = [k for k in self.rgb_features if f"{k}{DEPTH_SUFFIX}" not in self.depth_features]
+            logger.info(
+                "focal_cvae: reading depth from %s (unit %s)%s.",
+                sorted(self.depth_features),
+                self.depth_unit,
+                f"; RGB-only cameras: {rgb_only}" if rgb_only else "",
             )
         if self.depth_enabled:
             for key, ft in self.depth_features.items():

@@ -16,6 +16,7 @@ loss. Imputing the dataset's mean depth makes them exactly 0 after normalisation
 """
 
 import copy
+import logging
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -32,8 +33,10 @@ from lerobot.processor import (
 from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
 
 from lerobot_focal.constants import MIN_VALID_DEPTH_MM, OBS_VELOCITY
-from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
+from lerobot_focal.policy.configuration_focal_cvae import DEPTH_UNITS, FocalCVAEConfig
 from lerobot_focal.policy.input_checks import check_inputs
+
+logger = logging.getLogger(__name__)
 
 
 def _as_real_tensor(key: str, value: Any) -> tuple[torch.Tensor, str]:
@@ -164,13 +167,60 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
     min_valid_depth: float = MIN_VALID_DEPTH_MM
     max_valid_depth: float = 1e6
 
+    def __post_init__(self):
+        self._warned: set[str] = set()  # streams already warned about (`_warn_once`)
+
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         for key, fill in self.fill_values.items():
             depth = observation.get(key)
             if depth is None:
                 continue
             valid = torch.isfinite(depth) & (depth > self.min_valid_depth) & (depth <= self.max_valid_depth)
+            if key not in self._warned:
+                self._warn_once(key, depth, valid)
             observation[key] = torch.where(valid, depth, torch.full_like(depth, fill))
+        return observation
+
+    def _warn_once(self, key: str, depth: torch.Tensor, valid: torch.Tensor) -> None:
+        """Warn, once per stream, when its frames are (almost) all holes: because the depth looks like
+        metres (most readings in (0, min_valid], the hole band of mm), or because the camera sees
+        nothing; either way the policy would see no depth."""
+        if depth.numel() == 0 or bool(valid.float().mean() >= MIN_VALID_SHARE):
+            return
+        self._warned.add(key)
+        small = float(((depth > 0) & (depth <= self.min_valid_depth)).float().mean())
+        if small > 0.5:
+            logger.warning(
+                "focal_cvae: `%s`: %.0f%% of a frame reads between 0 and %g, the band of 'no "
+                "measurement' in mm, so all of it would be imputed as holes: this looks like depth in "
+                "metres. Train (or load) the policy with --policy.depth_unit=m, which converts metres to mm.",
+                key,
+                100 * small,
+                self.min_valid_depth,
+            )
+        else:
+            logger.warning(
+                "focal_cvae: `%s`: %.1f%% of a frame is a valid depth reading (the rest is holes: 0, "
+                "<= %g mm, > %g mm or non-finite); the policy sees almost no depth. Check the depth camera.",
+                key,
+                100 * float(valid.float().mean()),
+                self.min_valid_depth,
+                self.max_valid_depth,
+            )
+
+
+@ProcessorStepRegistry.register(name="focal_cvae_depth_to_mm")
+@dataclass
+class DepthToMillimetresProcessorStep(_ValueStep):
+    """Multiply each depth stream by `scale` (1000 for metres), so that every later step reads mm."""
+
+    depth_keys: list[str] = field(default_factory=list)
+    scale: float = 1000.0
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        for key in self.depth_keys:
+            if key in observation:
+                observation[key] = observation[key] * self.scale
         return observation
 
 
@@ -208,6 +258,37 @@ class CheckInputsProcessorStep(_ValueStep):
         return observation
 
 
+# Below this share of valid pixels in a stream's first frame, the preprocessor warns (depth in metres, or
+# a camera that sees nothing).
+MIN_VALID_SHARE = 0.05
+# Statistics LeRobot computes per feature that scale with the value (counts do not).
+_SCALED_STATS = ("mean", "std", "min", "max", "q01", "q10", "q50", "q90", "q99")
+
+
+def _scaled_stats(name: str, value: Any, scale: float) -> Any:
+    """A statistic of a depth stream in mm (`scale` x the dataset's unit); counts stay as they are."""
+    if name not in _SCALED_STATS:
+        return value
+    return value * scale if isinstance(value, torch.Tensor | np.ndarray) else np.asarray(value) * scale
+
+
+def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -> None:
+    """One line per depth stream at training start: the statistics normalisation uses, in mm."""
+    for key in config.depth_features:
+        stats = (dataset_stats or {}).get(key, {})
+        if "mean" in stats and "std" in stats:
+            mean = float(torch.as_tensor(stats["mean"]).float().mean())
+            std = float(torch.as_tensor(stats["std"]).float().mean())
+            logger.info(
+                "focal_cvae: `%s` normalised with the dataset's mean %.0f mm and std %.0f mm (holes "
+                "included); holes (<= %g mm) are imputed with the mean.",
+                key,
+                mean,
+                std,
+                config.depth_min_valid,
+            )
+
+
 def _depth_fill_values(
     config: FocalCVAEConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None
 ) -> dict[str, float]:
@@ -236,6 +317,17 @@ def make_focal_cvae_pre_post_processors(
         (preprocessor, postprocessor) pipelines with LeRobot's standard names, so they save and load
         with the checkpoint and travel to the Hub with it.
     """
+    scale = DEPTH_UNITS[config.depth_unit]
+    if scale != 1.0 and dataset_stats is not None:  # the statistics follow the depth into mm
+        dataset_stats = {
+            key: (
+                {name: _scaled_stats(name, value, scale) for name, value in stats.items()}
+                if key in config.depth_features
+                else stats
+            )
+            for key, stats in dataset_stats.items()
+        }
+    _log_depth_statistics(config, dataset_stats)
     steps = make_default_policy_processor_steps(config, dataset_stats, normalizer_device=config.device)
     convert_dtypes = ConvertInputDtypesProcessorStep(
         rgb_keys=list(config.rgb_features),
@@ -251,6 +343,7 @@ def make_focal_cvae_pre_post_processors(
         input_steps=[
             steps.rename_observations,
             convert_dtypes,
+            *([DepthToMillimetresProcessorStep(list(config.depth_features), scale)] if scale != 1.0 else []),
             steps.add_batch_dim,
             AddVelocityBatchDimProcessorStep(),
             CheckInputsProcessorStep(
