@@ -27,3 +27,36 @@ def missing_sim_extra(command: str) -> str | None:
         "pip install 'lerobot_policy_focal_cvae[sim]' (or '[bench]' for the benchmark's plots too). "
         "The policy alone (lerobot-train / lerobot-eval with --policy.type=focal_cvae) does not need it."
     )
+
+
+class ConfigError(ValueError):
+    """An invalid field of one of our configs (the env's, the policy's): a ValueError, whose message names
+    the field, the value and the valid choices."""
+
+
+def one_line_config_errors() -> None:
+    """Make an invalid field of our configs end a LeRobot CLI with one line, `<prog>: error: <message>`.
+
+    draccus turns the ConfigError raised while it builds a config into "Couldn't instantiate class ...",
+    and `lerobot-eval --env.scene=...` then dies with a 50-line traceback whose reason is in the middle.
+    The hook prints the reason alone when an uncaught exception has a ConfigError in its chain, and
+    leaves every other exception to the hook it replaces. Installed once, when our config modules load.
+    """
+    import sys
+
+    if getattr(sys.excepthook, "_lerobot_focal", False):
+        return
+    previous = sys.excepthook
+
+    def hook(exc_type, exc, tb):
+        cause = exc
+        while cause is not None and not isinstance(cause, ConfigError):
+            cause = cause.__cause__ or cause.__context__
+        if cause is None:
+            previous(exc_type, exc, tb)
+            return
+        prog = sys.argv[0].rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else "python"
+        sys.stderr.write(f"{prog}: error: {cause}\n")
+
+    hook._lerobot_focal = True
+    sys.excepthook = hook

@@ -161,3 +161,19 @@ def test_async_vector_env_renders_in_forkserver_workers():
         assert len(frames) == 2 and frames[0].shape == (48, 64, 3)
     finally:
         vec.close()
+
+
+@pytest.mark.slow
+def test_lerobot_eval_names_a_bad_env_field_in_one_line(tmp_path):
+    cmd = [
+        str(Path(sys.executable).parent / "lerobot-eval"),
+        f"--policy.path={tmp_path}",  # never read: the env config fails first
+        "--env.type=aloha_rgbd",
+        "--env.scene=bogus",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("lerobot-eval: error: `scene` must be one of ['normal', 'dim'")
+    assert last.endswith("Got 'bogus'.")

@@ -39,6 +39,9 @@ from lerobot_focal.constants import (
     TRANSFER_CUBE,
 )
 from lerobot_focal.envs.phases import check_task
+from lerobot_focal.errors import ConfigError, one_line_config_errors
+
+one_line_config_errors()  # lerobot-eval --env.<field>=<bad value>: one line, not a traceback
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -112,42 +115,45 @@ class AlohaRGBDEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        check_task(self.task)
+        try:
+            check_task(self.task)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
         if self.scene not in SCENES:
-            raise ValueError(f"`scene` must be one of {list(SCENES)}. Got {self.scene!r}.")
+            raise ConfigError(f"`scene` must be one of {list(SCENES)}. Got {self.scene!r}.")
         if not 0.0 <= self.severity <= 1.0:
-            raise ValueError(
+            raise ConfigError(
                 f"`severity` must lie in [0, 1] (0: the normal scene, 1: the scene at full strength). "
                 f"Got {self.severity!r}."
             )
         self.cameras = tuple(self.cameras)
         if not self.cameras:
-            raise ValueError(f"`cameras` must name at least one camera. Valid choices: {list(CAMERAS)}.")
+            raise ConfigError(f"`cameras` must name at least one camera. Valid choices: {list(CAMERAS)}.")
         unknown = [cam for cam in self.cameras if cam not in CAMERAS]
         if unknown or len(set(self.cameras)) != len(self.cameras):
-            raise ValueError(
+            raise ConfigError(
                 f"`cameras` must be distinct names of {list(CAMERAS)}. Got {list(self.cameras)!r}."
             )
         if self.fps != ALOHA_FPS:
-            raise ValueError(f"`fps` must be gym-aloha's control rate {ALOHA_FPS}. Got {self.fps!r}.")
+            raise ConfigError(f"`fps` must be gym-aloha's control rate {ALOHA_FPS}. Got {self.fps!r}.")
         if self.episode_length < 1:
-            raise ValueError(f"`episode_length` must be a positive step count. Got {self.episode_length!r}.")
+            raise ConfigError(f"`episode_length` must be a positive step count. Got {self.episode_length!r}.")
         if self.observation_height < 1 or self.observation_width < 1:
-            raise ValueError(
+            raise ConfigError(
                 "`observation_height` and `observation_width` must be positive. "
                 f"Got {self.observation_height!r} x {self.observation_width!r}."
             )
         if not 0 <= self.depth_min_m < self.depth_max_m <= MAX_DEPTH_MM / 1000:
-            raise ValueError(
+            raise ConfigError(
                 f"`depth_min_m` and `depth_max_m` must satisfy 0 <= min < max <= {MAX_DEPTH_MM / 1000} m "
                 f"(uint16 mm). Got {self.depth_min_m!r} and {self.depth_max_m!r}."
             )
         if self.shadow_map_size is not None and self.shadow_map_size < 1:
-            raise ValueError(f"`shadow_map_size` must be positive or None. Got {self.shadow_map_size!r}.")
+            raise ConfigError(f"`shadow_map_size` must be positive or None. Got {self.shadow_map_size!r}.")
         if self.multisampling is not None and self.multisampling < 0:
-            raise ValueError(f"`multisampling` must be >= 0 or None. Got {self.multisampling!r}.")
+            raise ConfigError(f"`multisampling` must be >= 0 or None. Got {self.multisampling!r}.")
         if self.render_mode != "rgb_array":
-            raise ValueError(f"`render_mode` must be 'rgb_array'. Got {self.render_mode!r}.")
+            raise ConfigError(f"`render_mode` must be 'rgb_array'. Got {self.render_mode!r}.")
         self.features, self.features_map = self._build_features()
 
     def _build_features(self) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
