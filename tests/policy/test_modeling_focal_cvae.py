@@ -384,6 +384,18 @@ def test_model_card_names_focal_cvae_and_cites_the_paper(tiny_config, monkeypatc
     assert "width: 128, height: 96" in card.text and "type: opencv" not in card.text
     assert card.text.count("## Citation") == 1 and "cadene2024lerobot" in card.text
     assert "linked in the description above" not in card.text
+    assert "fps: <fps of the recording>" in card.text and "fps: 30" not in card.text
+
+
+def test_model_card_writes_an_rgb_only_camera_as_an_opencv_camera(monkeypatch):
+    from huggingface_hub import ModelCard
+
+    monkeypatch.setattr(ModelCard, "validate", lambda self, repo_type=None: None)
+    config = make_config(cameras=("front", "wrist"))
+    del config.input_features["observation.images.wrist_depth"]  # an RGB-D front camera, an RGB wrist
+    text = FocalCVAEPolicy(config).generate_model_card("local/demo", "focal_cvae", None, None).text
+    assert "front: {type: intelrealsense" in text and "use_depth: true" in text
+    assert "wrist: {type: opencv, index_or_path: <index_or_path_wrist>" in text
 
 
 @pytest.mark.parametrize("stages,uniform_depth", [(4, 4 / 16), (3, 12 / 24)])

@@ -84,21 +84,27 @@ class AlohaRGBDEnvConfig(EnvConfig):
 
     # gym-aloha task id: "AlohaTransferCube-v0" or "AlohaInsertion-v0".
     task: str | None = TRANSFER_CUBE
-    # Appearance variant, one of SCENES (see lerobot_focal.envs.scenes for what each one changes).
+    # Appearance variant: normal, dim, overexposed, shadow, background_color, camouflage or depth_noise
+    # (lerobot_focal.envs.scenes says what each one changes).
     scene: str = "normal"
     # The scene's strength in [0, 1]: 0 renders `normal`, 1 the scene as described in envs.scenes, values
     # in between move every edited setting linearly between the two (`normal` has no dial).
     severity: float = 1.0
-    # Cameras rendered every step, each as RGB and depth, any of CAMERAS.
+    # Cameras rendered every step, each as RGB and depth, any of: top, angle, front_close, left_pillar,
+    # right_pillar, left_wrist, right_wrist.
     cameras: tuple[str, ...] = ("top",)
+    # Control rate, gym-aloha's 50 Hz (the only valid value).
     fps: int = ALOHA_FPS
     # Steps per episode (8 s at 50 Hz); the episode ends earlier on success.
     episode_length: int = 400
+    # Rendered frame height in pixels (a policy is evaluated at the size it was trained at).
     observation_height: int = 480
+    # Rendered frame width in pixels.
     observation_width: int = 640
     # Depth outside [depth_min_m, depth_max_m] (metres, along the optical axis) reads 0 = no measurement,
     # as a real sensor's working range; the far plane (nothing hit) is always outside it.
     depth_min_m: float = DEPTH_MIN_M
+    # The far end of that working range, metres.
     depth_max_m: float = DEPTH_MAX_M
     # Deliver each depth map as an 8-bit 3-channel image in [0, 1] (`envs.depth_codec`) instead of
     # millimetres: how LeRobot's ACT, which reads only 3-channel images, gets depth in the "ACT + depth"
@@ -110,6 +116,7 @@ class AlohaRGBDEnvConfig(EnvConfig):
     # Multisample anti-aliasing samples; None = 0 below 480 px (it more than doubles the CPU render
     # time at small sizes) and gym-aloha's 4 from 480 px up.
     multisampling: int | None = None
+    # gym's render mode; only "rgb_array" (offscreen frames) is supported.
     render_mode: str = "rgb_array"
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)

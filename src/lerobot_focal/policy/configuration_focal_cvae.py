@@ -8,7 +8,6 @@ import it while it parses the command line.
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
 from lerobot.optim import AdamWConfig
@@ -110,8 +109,9 @@ class FocalCVAEConfig(PreTrainedConfig):
     # held-out measurement behind the choice.
     saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self")
 
-    # Vision backbones: a torchvision ResNet for RGB and a separate one with a 1-channel stem for depth.
+    # The RGB trunk, a torchvision ResNet: resnet18, resnet34 or resnet50.
     vision_backbone: str = "resnet18"
+    # The depth trunk, a separate ResNet of those with a 1-channel stem.
     depth_backbone: str = "resnet18"
     # Pretrained weights of both trunks: a torchvision weights name (e.g. "ResNet18_Weights.IMAGENET1K_V1",
     # LeRobot ACT's default; downloaded once into the torch hub cache) or a local file holding a
@@ -119,6 +119,7 @@ class FocalCVAEConfig(PreTrainedConfig):
     # trunk's 1-channel stem then starts as the RGB filters summed over colour. None = random init, so
     # nothing needs the network. Loading a trained checkpoint never reads them again.
     pretrained_backbone_weights: str | None = None
+    # Dilate the trunks' last stage instead of striding it (stride 16, resnet50 only), as ACT's option.
     replace_final_stride_with_dilation: bool = False
     # Normalisation layers of both ResNet trunks, one of BACKBONE_NORMS. "auto": frozen batch norm with
     # pretrained weights (ACT's choice, it keeps ImageNet statistics), batch norm without them - a frozen
@@ -150,12 +151,18 @@ class FocalCVAEConfig(PreTrainedConfig):
     # which normalised would overflow the depth trunk. 1e6 mm = 1 km; uint16's 65535 stays valid.
     depth_max_valid: float = 1e6
 
-    # Transformer widths shared by every block.
+    # Token width of every transformer block, MFA included (ACT: 512).
     dim_model: int = 512
+    # Attention heads of every attention, focal ones included; must divide dim_model.
     n_heads: int = 8
+    # Hidden width of the feed-forward networks of the CVAE encoder, the decoder and the encoder without
+    # MFA (ACT: 3200).
     dim_feedforward: int = 3200
+    # Feed-forward activation: "relu", "gelu" or "glu" (ACT's get_activation_fn).
     feedforward_activation: str = "relu"
+    # LayerNorm before each sublayer instead of after the residual sum (ACT's default: after).
     pre_norm: bool = False
+    # Dropout on attention weights, residual branches and inside the feed-forward networks.
     dropout: float = 0.1
 
     # Mixed focal attention (III.B).
@@ -193,12 +200,15 @@ class FocalCVAEConfig(PreTrainedConfig):
 
     # CVAE. The encoder q(z | a_{t:t+k}, o_t) reads [CLS, state, action chunk]; z = 0 at inference.
     use_vae: bool = True
+    # Size of the latent z (ACT: 32).
     latent_dim: int = 32
+    # Layers of the CVAE posterior encoder over [CLS, state, action chunk] (ACT: 4).
     n_vae_encoder_layers: int = 4
     # Layers of the saliency encoder over [z, F_p, F_v] (the paper's SCS block). With MFA on, the visual
     # tokens were already refined by focal self- and cross-attention, so one layer suffices; the ACT
     # baseline (use_mfa=False) uses ACT's 4 (`n_encoder_layers_without_mfa`).
     n_encoder_layers: int = 1
+    # Layers of that encoder with `use_mfa=False` (ACT's 4).
     n_encoder_layers_without_mfa: int = 4
     # Feed-forward width of that SCS encoder when MFA is on (its tokens have had two MFA blocks already);
     # without MFA the encoder is ACT's and uses `dim_feedforward`. 1024 keeps the whole policy at under
@@ -211,10 +221,11 @@ class FocalCVAEConfig(PreTrainedConfig):
 
     # Loss (eq. 4-6): kl_weight * KL + reconstruction_weight * reconstruction, padded actions excluded.
     kl_weight: float = 10.0
+    # Weight of the reconstruction term.
     reconstruction_weight: float = 1.0
-    # "l1" (ACT's) by default: it gave a lower held-out action error than the paper's "mse" on the cpu
-    # preset's data (docs/benchmarks/log.md); the paper preset sets "mse".
-    reconstruction_loss: Literal["mse", "l1"] = "l1"
+    # Reconstruction loss, "l1" or "mse". "l1" (ACT's) by default: it gave a lower held-out action error
+    # than the paper's "mse" on the cpu preset's data (docs/benchmarks/log.md); the paper preset sets "mse".
+    reconstruction_loss: str = "l1"
     # Training only: probability, per sample, that a whole modality (all RGB cameras, or all depth
     # maps) is replaced by "no measurement" (0 after normalisation); never both at once. Makes the
     # policy use depth when colour alone would do. 0 = off (the paper).
@@ -232,8 +243,11 @@ class FocalCVAEConfig(PreTrainedConfig):
     # (`optimizer_lr`), the RGB trunk (`optimizer_lr_backbone`, as ACT) and the depth trunk
     # (`optimizer_lr_depth_backbone`; None = `optimizer_lr_backbone`).
     optimizer_lr: float = 1e-5
+    # AdamW weight decay of every group.
     optimizer_weight_decay: float = 1e-4
+    # Learning rate of the RGB trunk.
     optimizer_lr_backbone: float = 1e-5
+    # Learning rate of the depth trunk; None: the RGB trunk's.
     optimizer_lr_depth_backbone: float | None = None
 
     def __post_init__(self):

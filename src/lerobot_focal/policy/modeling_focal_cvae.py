@@ -237,9 +237,16 @@ class FocalCVAEPolicy(PreTrainedPolicy):
             if line.startswith(f"This is a **{self.config.type}** policy trained with"):
                 lines += [CARD_INTRO, "", CARD_INSTALL]
             elif line.lstrip().startswith("--robot.cameras="):
+                # A depth camera is a RealSense (LeRobot's RGB-D driver); an RGB-only one any OpenCV camera.
+                # The frame rate is the recording's, which the policy does not know.
                 specs = ", ".join(
-                    f"{cam}: {{type: intelrealsense, serial_number_or_name: <serial_{cam}>, width: {width}, "
-                    f"height: {height}, fps: 30{', use_depth: true' if depth else ''}}}"
+                    (
+                        f"{cam}: {{type: intelrealsense, serial_number_or_name: <serial_{cam}>, "
+                        f"width: {width}, height: {height}, fps: <fps of the recording>, use_depth: true}}"
+                        if depth
+                        else f"{cam}: {{type: opencv, index_or_path: <index_or_path_{cam}>, width: {width}, "
+                        f"height: {height}, fps: <fps of the recording>}}"
+                    )
                     for cam, height, width, depth in cameras
                 )
                 lines.append(f'  --robot.cameras="{{ {specs} }}" \\')
