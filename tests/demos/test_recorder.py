@@ -215,3 +215,14 @@ def test_a_recording_at_half_severity_has_the_same_demo_in_other_light(tiny_reco
     )
     assert dim[middle]["observation.images.top"].mean() < normal[middle]["observation.images.top"].mean()
     assert "at severity 0.5" in dataset_card_fields(spec, episodes=1)["dataset_description"]
+
+
+def test_a_recording_writes_its_intrinsics_beside_its_metadata(tiny_recording):
+    record = json.loads((tiny_recording.root / "meta" / "camera_intrinsics.json").read_text())
+    info = json.loads((tiny_recording.root / "meta" / "info.json").read_text())
+    depth_keys = [k for k in info["features"] if k.endswith("_depth")]
+    assert sorted(record) == sorted(depth_keys)
+    entry = record[depth_keys[0]]
+    height, width = info["features"][depth_keys[0]]["shape"][:2]
+    assert (entry["height"], entry["width"]) == (height, width)
+    assert entry["cx"] == (width - 1) / 2 and entry["fx"] == entry["fy"] > 0

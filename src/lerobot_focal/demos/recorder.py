@@ -22,6 +22,7 @@ back as exactly 0 and the 4096 codes cover only depths the env can report.
 
 from __future__ import annotations
 
+import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -171,6 +172,30 @@ def depth_quantisation_step_mm(depth_mm: np.ndarray, encoder: DepthEncoderConfig
         log_span = np.log((encoder.depth_max + encoder.shift) / (encoder.depth_min + encoder.shift))
         return 1000.0 * (depth_m + encoder.shift) * log_span / DEPTH_QMAX
     return np.full_like(depth_m, 1000.0 * (encoder.depth_max - encoder.depth_min) / DEPTH_QMAX)
+
+
+def write_intrinsics(spec: RecordingSpec, root: Path) -> Path:
+    """`<root>/meta/camera_intrinsics.json`: each depth stream's pinhole intrinsics at the recorded size
+    (`envs.intrinsics`), so that a depth frame of the dataset can be unprojected."""
+    from lerobot_focal.envs.aloha_rgbd_env import AlohaRGBDEnv
+    from lerobot_focal.envs.intrinsics import INTRINSICS_FILE, intrinsics_record
+
+    env = AlohaRGBDEnv(
+        task=spec.env_task,
+        cameras=spec.cameras,
+        height=spec.height,
+        width=spec.width,
+        render_observations=False,
+    )
+    record = intrinsics_record(
+        env.intrinsics, spec.height, spec.width, lambda cam: f"{OBS_IMAGES}.{depth_key(cam)}"
+    )
+    env.close()
+    path = Path(root) / "meta" / INTRINSICS_FILE
+    text = json.dumps(record, indent=2) + "\n"
+    if not path.exists() or path.read_text() != text:  # a finished recording is left untouched
+        path.write_text(text)
+    return path
 
 
 class EpisodeRecorder:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_focal.constants import SUCCESS_REWARD
-from lerobot_focal.demos.recorder import EpisodeRecorder, RecordingSpec
+from lerobot_focal.demos.recorder import EpisodeRecorder, RecordingSpec, write_intrinsics
 from lerobot_focal.demos.rollout import DemoGenerator
 from lerobot_focal.demos.store import RecordingStore
 
@@ -222,6 +222,7 @@ def record_dataset(
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
         store.merge(seeds[merged:], repo_id)
+        write_intrinsics(spec, Path(root))
         return RecordingResult(
             root=Path(root),
             num_episodes=store.merged_episodes(),

@@ -15,6 +15,7 @@ Observation dict (H x W image size, one entry per camera `<cam>` of `cameras`):
     {
         "pixels": {"<cam>": uint8 (H, W, 3)},   # RGB
         "<cam>_depth": uint16 (H, W, 1),          # z-depth in mm, 0 = nothing within the depth range
+        "intrinsics": {"<cam>": float32 (3, 3)},  # pinhole K at (H, W), for unprojecting depth (`intrinsics`)
         "agent_pos": float32 (14,),               # joint positions (grippers normalised 0 closed - 1 open)
         "velocity": float32 (14,),                # joint velocities (grippers normalised)
     }
@@ -58,12 +59,14 @@ from lerobot_focal.envs.configuration_aloha_rgbd import (
     ALOHA_DOF,
     ALOHA_FPS,
     CAMERAS,
+    INTRINSICS_KEY,
     PIXELS_KEY,
     STATE_KEY,
     TASK_DESCRIPTIONS,
     VELOCITY_KEY,
     depth_key,
 )
+from lerobot_focal.envs.intrinsics import camera_intrinsics
 from lerobot_focal.envs.phases import check_task, highest_phase
 from lerobot_focal.envs.rendering import RGBDRenderer, depth_to_millimetres, mask_depth_range
 from lerobot_focal.envs.scenes import build_model, corrupt_depth
@@ -194,8 +197,13 @@ class AlohaRGBDEnv(gym.Env):
         self._step_count = 0
         self._max_reward = 0
 
+        # Each camera's pinhole intrinsics at the rendered size: static, in every observation.
+        self.intrinsics = {cam: camera_intrinsics(self.model, cam, height, width) for cam in cameras}
         image_spaces: dict[str, spaces.Space] = {}
         if render_observations:
+            image_spaces[INTRINSICS_KEY] = spaces.Dict(
+                {cam: spaces.Box(-np.inf, np.inf, shape=(3, 3), dtype=np.float32) for cam in cameras}
+            )
             image_spaces[PIXELS_KEY] = spaces.Dict(
                 {cam: spaces.Box(0, 255, shape=(height, width, 3), dtype=np.uint8) for cam in cameras}
             )
@@ -271,6 +279,7 @@ class AlohaRGBDEnv(gym.Env):
         obs: dict[str, Any] = {}
         if self.render_observations:
             obs.update(self.render_images())
+            obs[INTRINSICS_KEY] = {cam: k.copy() for cam, k in self.intrinsics.items()}
         obs[STATE_KEY] = self._task.get_qpos(self.physics).astype(np.float32)
         obs[VELOCITY_KEY] = self._task.get_qvel(self.physics).astype(np.float32)
         return obs

@@ -51,6 +51,8 @@ if TYPE_CHECKING:
 STATE_KEY = "agent_pos"
 VELOCITY_KEY = "velocity"
 PIXELS_KEY = "pixels"
+# Each camera's pinhole intrinsics, as LeRobot's LIBERO depth PR (huggingface/lerobot#4709) delivers them.
+INTRINSICS_KEY = "intrinsics"
 
 SCENES = ("normal", "dim", "overexposed", "shadow", "background_color", "camouflage", "depth_noise")
 # Every camera of gym-aloha's scene (scene.xml and the two arm files).
