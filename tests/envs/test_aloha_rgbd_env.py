@@ -14,7 +14,8 @@ from tests.envs.conftest import HEIGHT, WIDTH
 def test_observation_keys_dtypes_and_shapes(env_factory, task):
     env = env_factory(task=task, cameras=("top", "left_wrist"))
     obs, info = env.reset(seed=1)
-    assert set(obs) == {"pixels", "top_depth", "left_wrist_depth", "agent_pos", "velocity"}
+    assert set(obs) == {"pixels", "top_depth", "left_wrist_depth", "intrinsics", "agent_pos", "velocity"}
+    assert set(obs["intrinsics"]) == {"top", "left_wrist"}
     assert set(obs["pixels"]) == {"top", "left_wrist"}
     for cam in ("top", "left_wrist"):
         assert obs["pixels"][cam].shape == (HEIGHT, WIDTH, 3) and obs["pixels"][cam].dtype == np.uint8
