@@ -155,3 +155,58 @@ def test_the_insertion_pilot_trains_both_to_12000_and_rolls_each_out_at_three_st
     ]
     assert preset.eval_episodes == preset.rollout_curve_episodes == 20
     assert not [n for n in stages if n.startswith("offline-shift/")]
+
+
+def test_a_fresh_work_dir_is_planned_from_the_committed_reports_calibrated_to_this_cpu(tmp_path, monkeypatch):
+    from lerobot_focal.bench import plan
+    from lerobot_focal.bench.presets import get_preset
+
+    preset = get_preset("cpu")
+    runs = preset.runs(contenders=("focal_cvae", "act"))
+    stages = Benchmark(preset, runs, tmp_path).plan()
+    reference = {
+        "train/focal_cvae/transfer_cube": {"status": "done", "seconds": 2000.0, "units": 4000, "cpu": "A"}
+    }
+    reference["train/act/transfer_cube"] = {"status": "done", "seconds": 800.0, "units": 4000, "cpu": "B"}
+    reference["eval/act/transfer_cube/normal"] = {"status": "done", "seconds": 60.0, "units": 10, "cpu": "B"}
+    monkeypatch.setattr(plan, "reference_statuses", lambda: [reference])
+    rates = plan.plan_rates(stages, [], "A", lambda contender: {"act": 0.5}.get(contender))
+    # Timed on this CPU ("A"): as it is; on another ("B"): scaled by the calibration's factor.
+    assert stage_rate("train:focal_cvae", rates) == (
+        0.5,
+        "from 1 stage(s) of the committed reports, on this CPU",
+    )
+    assert stage_rate("train:act", rates) == (
+        0.1,
+        "from 1 stage(s) of the committed reports on other CPUs, x0.50 by calibration",
+    )
+    assert stage_rate("eval:act", rates)[0] == 3.0
+    # The work dir's own measurement wins over the reports'.
+    own = {"train/act/transfer_cube": {"status": "done", "seconds": 400.0, "units": 4000, "cpu": "A"}}
+    assert stage_rate("train:act", plan.plan_rates(stages, [own], "A"))[0] == 0.1
+
+
+def test_the_shipped_reference_timings_plan_the_cpu_preset_out_of_the_box(tmp_path):
+    from lerobot_focal.bench.plan import plan_rates, reference_statuses
+    from lerobot_focal.bench.presets import get_preset
+
+    preset = get_preset("cpu")
+    runs = preset.runs()
+    stages = Benchmark(preset, runs, tmp_path).plan()
+    assert reference_statuses()  # shipped with the package (scripts/reference_timings.py)
+    rates = plan_rates(stages, [], cpu=None, speed_factor=None)
+    for contender in preset.contenders:
+        rate, how = stage_rate(f"train:{contender}", rates)
+        assert rate and 0.05 < rate < 5 and "committed reports" in how, (contender, how)
+    assert "At least" not in describe_plan(preset, runs, stages, rates)  # every kind has a rate
+
+
+def test_calibration_times_a_contender_at_the_presets_size():
+    from lerobot_focal.bench.calibrate import build_policy, seconds_per_step
+    from lerobot_focal.bench.contenders import get_contender
+
+    for name in ("focal_cvae", "act_depth_trainable_norm", "act"):
+        policy = build_policy(get_contender(name), SMALL)
+        assert policy.config.dim_model == SMALL.size.dim_model
+    seconds = seconds_per_step(get_contender("focal_cvae"), SMALL, steps=1)
+    assert 0 < seconds < 30

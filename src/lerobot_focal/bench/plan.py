@@ -9,6 +9,7 @@ from finished stages in status.json files (the work dir's own, or another work d
 
 import json
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset, Run, contender_of
@@ -65,10 +66,57 @@ def _rate_pattern(stage_name: str) -> str:
     return "/".join("*" if part in TASK_IDS else contender_of(part) for part in stage_name.split("/"))
 
 
-def stage_rate(key: str, rates: dict[str, tuple[float, int, bool]]) -> tuple[float | None, str]:
+REFERENCE_TIMINGS = Path(__file__).with_name("reference_timings.json")
+
+
+def reference_statuses() -> list[dict]:
+    """The committed reports' stage times (`reference_timings.json`, written by
+    scripts/reference_timings.py), one status dict per report."""
+    if not REFERENCE_TIMINGS.is_file():
+        return []
+    return list(json.loads(REFERENCE_TIMINGS.read_text()).values())
+
+
+def plan_rates(
+    stages: list[Stage],
+    statuses: list[dict],
+    cpu: str | None,
+    speed_factor: Callable[[str], float | None] | None = None,
+) -> dict[str, tuple]:
+    """The rates `--plan` uses: those measured in `statuses` (the work dir's, `--timings`, included
+    reports) first; for a key they lack, the committed reports' (`reference_statuses`), as they are when
+    timed on this CPU, else scaled by `speed_factor(contender)` (this CPU's seconds per step over the
+    reports', `calibrate`; None: not scaled). Each entry: (seconds per unit, stages, timed here, how)."""
+    own = measured_rates(stages, statuses, cpu)
+    rates = {key: (*value, None) for key, value in own.items()}
+    reference = measured_rates(stages, reference_statuses(), cpu)
+    # Training keys first: their calibration gives the factor the other kinds fall back on.
+    for key in sorted(reference, key=lambda k: not k.startswith("train:")):
+        rate, count, here = reference[key]
+        if key in rates:
+            continue
+        if here:
+            rates[key] = (rate, count, here, f"from {count} stage(s) of the committed reports, on this CPU")
+            continue
+        contender = key.partition(":")[2]
+        factor = speed_factor(contender) if speed_factor else None
+        if factor is None:
+            how = f"from {count} stage(s) of the committed reports on other CPUs, not calibrated"
+            rates[key] = (rate, count, here, how)
+        else:
+            how = (
+                f"from {count} stage(s) of the committed reports on other CPUs, x{factor:.2f} by calibration"
+            )
+            rates[key] = (rate * factor, count, here, how)
+    return rates
+
+
+def stage_rate(key: str, rates: dict[str, tuple]) -> tuple[float | None, str]:
     """(seconds per unit, how it was known) for `key`: measured, else the slowest of its kind."""
     if key in rates:
-        rate, count, here = rates[key]
+        rate, count, here, *how = rates[key]
+        if how and how[0]:
+            return rate, how[0]
         where = "on this CPU" if here else "on other or unrecorded CPUs"
         return rate, f"measured on {count} stage(s) {where}"
     kind = key.partition(":")[0]
@@ -224,3 +272,31 @@ def read_statuses(paths: list[Path]) -> list[dict]:
     results.json (its "status")."""
     statuses = [json.loads(p.read_text()) for p in paths if p.is_file()]
     return [s["status"] if isinstance(s.get("status"), dict) and "preset" in s else s for s in statuses]
+
+
+def speed_factors(preset: BenchPreset, stages: list[Stage]) -> Callable[[str], float | None]:
+    """`plan_rates`' speed factor: for a contender, this CPU's seconds per training step
+    (`calibrate.seconds_per_step`, timed once, on first use) over the committed reports' (the mean over
+    their training stages of it); for a non-contender key (recording, views, measurements), the median of
+    the contenders' factors measured so far, or None before any."""
+    from lerobot_focal.bench.calibrate import seconds_per_step
+    from lerobot_focal.bench.contenders import known_contenders
+
+    reference = measured_rates(stages, reference_statuses())
+    contenders = known_contenders()
+    factors: dict[str, float | None] = {}
+
+    def factor(name: str) -> float | None:
+        if name not in factors:
+            train = reference.get(f"train:{name}")
+            factors[name] = (
+                seconds_per_step(contenders[name], preset) / train[0]
+                if name in contenders and train is not None
+                else None
+            )
+        if factors[name] is None and name not in contenders:
+            measured = sorted(f for f in factors.values() if f is not None)
+            return measured[len(measured) // 2] if measured else None
+        return factors[name]
+
+    return factor

@@ -35,7 +35,7 @@ quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset v
 
 from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
-from lerobot_focal.bench.plan import describe_plan, measured_rates, read_statuses  # noqa: E402
+from lerobot_focal.bench.plan import describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
 from lerobot_focal.bench.runner import (  # noqa: E402
@@ -223,7 +223,8 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     if args.plan:
         # Rates also from the stages of continued runs, as the included reports timed them.
         statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
-        rates = measured_rates(every_stage(every_run) if continued else stages, statuses, cpu_description())
+        planned = every_stage(every_run) if continued else stages
+        rates = plan_rates(planned, statuses, cpu_description(), speed_factors(preset, planned))
         sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
