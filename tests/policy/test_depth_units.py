@@ -76,3 +76,21 @@ def test_an_all_holes_frame_warns(caplog):
 def test_an_unknown_depth_unit_is_refused_with_the_choices():
     with pytest.raises(ValueError, match=r"`depth_unit` must be one of \['mm', 'm'\].*Got 'cm'"):
         make_config(depth_unit="cm")
+
+
+def test_training_statistics_in_metres_read_as_mm_are_refused():
+    config = make_config(depth_unit="mm")
+    config.input_features = make_features(hw=HW)
+    stats = {
+        DEPTH: {
+            "mean": torch.full((1, 1, 1), 0.9),
+            "std": torch.full((1, 1, 1), 0.1),
+            "max": torch.full((1, 1, 1), 1.4),
+        }
+    }
+    with pytest.raises(ValueError, match=r"largest depth reading is 1\.4.*--policy\.depth_unit=m"):
+        make_focal_cvae_pre_post_processors(config, stats)
+    # The same statistics declared in metres: 1400 mm, accepted.
+    config = make_config(depth_unit="m")
+    config.input_features = make_features(hw=HW)
+    make_focal_cvae_pre_post_processors(config, stats)

@@ -273,9 +273,20 @@ def _scaled_stats(name: str, value: Any, scale: float) -> Any:
 
 
 def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -> None:
-    """One line per depth stream at training start: the statistics normalisation uses, in mm."""
+    """One line per depth stream at training start: the statistics normalisation uses, in mm. Refuses
+    statistics whose largest reading is a hole (at most `depth_min_valid` mm): every pixel would be
+    imputed and the policy blind, the signature of depth in metres read as mm."""
     for key in config.depth_features:
         stats = (dataset_stats or {}).get(key, {})
+        if "max" in stats and float(torch.as_tensor(stats["max"]).float().max()) <= config.depth_min_valid:
+            largest = float(torch.as_tensor(stats["max"]).float().max())
+            raise ValueError(
+                f"`{key}`: the dataset's largest depth reading is {largest:g} in the unit "
+                f"`depth_unit={config.depth_unit!r}` assumes, at or below the {config.depth_min_valid:g} mm "
+                "under which depth counts as 'no measurement': every pixel would be a hole and the policy "
+                "blind. Depth in metres needs --policy.depth_unit=m; a camera that recorded nothing needs "
+                "another recording (or --policy.use_depth=false)."
+            )
         if "mean" in stats and "std" in stats:
             mean = float(torch.as_tensor(stats["mean"]).float().mean())
             std = float(torch.as_tensor(stats["std"]).float().mean())
