@@ -78,7 +78,7 @@ def test_the_campaign_headline_is_the_reports_comparisons():
 
 def test_the_campaign_figure_is_the_reports():
     readme = (REPO / "README.md").read_text()
-    section = readme[readme.index("### Campaign 1") : readme.index("### Protocol v1")]
+    section = readme[readme.index("### Campaign 1") : readme.index("### Insertion pilot")]
     for figure in re.findall(r"\]\((docs/benchmarks/cpu/[^)]+\.png)\)", section):
         assert (REPO / figure).is_file(), figure
     assert "docs/benchmarks/cpu/severity_AlohaTransferCube-v0.png" in section

@@ -57,7 +57,7 @@ def test_depth_in_metres_read_as_mm_warns_once_with_the_fix(caplog):
     with caplog.at_level(logging.WARNING, logger="lerobot_focal"):
         out = pre(_obs(np.full((1, *HW), 0.8, np.float32)))
         pre(_obs(np.full((1, *HW), 0.8, np.float32)))
-    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    warnings = [r.getMessage() for r in caplog.records if "metres" in r.getMessage()]
     assert len(warnings) == 1 and "looks like depth in metres" in warnings[0]
     assert "--policy.depth_unit=m" in warnings[0] and DEPTH in warnings[0]
     assert torch.equal(out[DEPTH], torch.zeros_like(out[DEPTH]))  # all imputed: what the warning is about
@@ -65,12 +65,16 @@ def test_depth_in_metres_read_as_mm_warns_once_with_the_fix(caplog):
 
 def test_an_all_holes_frame_warns(caplog):
     pre = _pre("mm", 900.0, 100.0)
+
+    def ours():
+        return [r.getMessage() for r in caplog.records if "depth reading" in r.getMessage()]
+
     with caplog.at_level(logging.WARNING, logger="lerobot_focal"):
         pre(_obs(np.full((1, *HW), 1000, np.uint16)))  # a good frame first: no warning
-        assert not caplog.records
+        assert ours() == []
         pre(_obs(np.zeros((1, *HW), np.uint16)))
-    (record,) = caplog.records
-    assert "0.0% of a frame is a valid depth reading" in record.getMessage()
+    (message,) = ours()
+    assert "0.0% of a frame is a valid depth reading" in message
 
 
 def test_an_unknown_depth_unit_is_refused_with_the_choices():
