@@ -32,7 +32,7 @@ from lerobot_focal.bench.contenders import replicated_contender
 from lerobot_focal.bench.presets import BenchPreset, Comparison, contender_of, seed_of, train_scene_of
 from lerobot_focal.bench.provenance import check_comparable
 from lerobot_focal.bench.report import Rewards
-from lerobot_focal.bench.verdict import choose_budget, compare_with_rivals, pool_replicates
+from lerobot_focal.bench.verdict import ALPHA, choose_budget, compare_with_rivals, pool_replicates
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.phases import PHASES, phase_names, phases_reached
 
@@ -210,10 +210,6 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     if not pvalues:
         return []
     return [float(p) for p in multipletests(list(pvalues), method="holm")[1]]
-
-
-# A comparison's p below which it is called different (after Holm's adjustment for pre-registered ones).
-ALPHA = 0.05
 
 
 def cell_outcomes(

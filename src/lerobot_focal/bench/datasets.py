@@ -71,7 +71,7 @@ def _write_depth_rgb_view(source, depth_keys: list[str], root: Path, repo_id: st
         h, w, _ = features[key]["shape"]
         features[key] = {"dtype": "video", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
     # Read BLOCK consecutive frames per item through LeRobot's delta_timestamps: one video seek per block
-    # instead of one per frame (frame-by-frame reading took ~17 s per 400-frame episode here).
+    # instead of one per frame (docs/benchmarks/log.md has the measured difference).
     fps = source.meta.fps
     blocks = LeRobotDataset(
         source.repo_id,

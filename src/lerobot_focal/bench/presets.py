@@ -154,8 +154,7 @@ class BenchPreset:
     # Checkpoints saved per training run (--save_freq = steps // curve_points): the points of the curve.
     curve_points: int = 8
     # Held-out frames scored per checkpoint (spread evenly over every 5th frame; None = all of those).
-    # 200 frames x 50 actions x 14 joints = 140k action entries; a focal_cvae checkpoint takes about
-    # 30 s on one core at 120x160 (normal and depth-blanked).
+    # 200 frames x 50 actions x 14 joints = 140k action entries per checkpoint (normal and depth-blanked).
     offline_frames: int | None = 200
     # Held-out action error under perception deficiency: every run is also scored on held-out demos
     # recorded in each of its other evaluation scenes (same seeds, so the same trajectories under other

@@ -40,7 +40,6 @@ from lerobot_focal.bench.tables import (
     shift_table,
 )
 from lerobot_focal.bench.verdict import (
-    SIGNIFICANCE,
     comparison_table,
     curve_rival,
     pool_replicates,
@@ -283,7 +282,7 @@ def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysi
             "",
             "Same training demonstrations (`x` against `act`, `x@scene` against `act@scene`), same "
             "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "
-            f"at p < {SIGNIFICANCE}.",
+            f"at p < {ALPHA}.",
             "",
             comparison_table(cells),
         ]

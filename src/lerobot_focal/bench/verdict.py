@@ -12,8 +12,9 @@ from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_la
 from lerobot_focal.bench.report import TASK_LABELS, build_report, format_rate, phase_rate
 from lerobot_focal.envs.phases import TASKS, phase_names
 
-# p below this is called a difference in the tables' words; the p-values themselves are always printed.
-SIGNIFICANCE = 0.05
+# p below this is called a difference, in every test of the reports (after Holm's adjustment for the
+# pre-registered comparisons); the p-values themselves are always printed.
+ALPHA = 0.05
 
 
 def curve_policies(preset: BenchPreset) -> list[str]:
@@ -227,7 +228,7 @@ def _p_text(p: float) -> str:
 
 def comparison_table(cells: list[dict]) -> str:
     """One row per (contender, rival, scene, task): each phase as `contender % vs rival % (p)`, and a
-    verdict: which phases differ at p < SIGNIFICANCE, in whose favour, or that the data cannot tell."""
+    verdict: which phases differ at p < ALPHA, in whose favour, or that the data cannot tell."""
     if not cells:
         return "_No cell has both focal_cvae and a rival evaluated._\n"
     lines = [
@@ -242,7 +243,7 @@ def comparison_table(cells: list[dict]) -> str:
         differ = [
             f"{name}: {cell['contender'] if v['contender'] > v['rival'] else cell['rival']} better"
             for name, v in cell["phases"].items()
-            if v["p"] < SIGNIFICANCE
+            if v["p"] < ALPHA
         ]
         verdict = "; ".join(differ) if differ else "no phase differs (data cannot tell)"
         n = f"{cell['episodes'][0]} / {cell['episodes'][1]}"

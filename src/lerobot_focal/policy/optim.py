@@ -5,7 +5,7 @@ the same, whose `build` asks torch for its fused AdamW implementation: the same 
 it against the per-parameter loop), done in one kernel over all parameters instead of a dozen small
 ops per parameter tensor. On the CPU it runs on whatever torch supports; torch refuses fused on devices
 without the kernel, and then the default loop is used. Both focal_cvae and act_trainable_norm take it
-as their training preset, so the benchmark's contenders step their weights alike.
+as their training preset; LeRobot's `act` keeps its own AdamW preset.
 """
 
 from dataclasses import asdict, dataclass
