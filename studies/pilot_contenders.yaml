@@ -18,14 +18,6 @@
 #   rivals: the contenders its rollouts are compared with, cell by cell (Fisher test in results.md)
 
 # Variants of focal_cvae, the same everything else.
-focal_cvae_paper:  # the paper read literally
-  paper_row: Focal-CVAE, paper settings
-  policy_type: focal_cvae
-  view: rgbd
-  overrides:
-    reconstruction_loss: mse
-    saliency_sites: [vae_encoder, encoder, decoder_self, decoder_cross]
-
 focal_cvae_all_sites:  # the preset's loss, saliency in all four attentions
   paper_row: Focal-CVAE, saliency everywhere
   policy_type: focal_cvae

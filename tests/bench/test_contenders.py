@@ -114,6 +114,8 @@ EXPECTED_PILOT_FLAGS = {
         *_FOCAL_FLAGS,
         "--policy.reconstruction_loss=mse",
         "--policy.saliency_sites=[vae_encoder,encoder,decoder_self,decoder_cross]",
+        "--policy.depth_gate=false",
+        "--policy.modality_embedding=false",
     ],
 }
 
@@ -156,10 +158,10 @@ def test_presets_train_library_contenders_and_the_study_presets_resolve_their_pi
 
 def test_an_unknown_contender_lists_the_library_and_the_pilots():
     with pytest.raises(
-        ValueError, match=r"Unknown contender 'nope'\. Library contenders: \['act', .*'focal_cvae'\]; "
+        ValueError, match=r"Unknown contender 'nope'\. Library contenders: \['act', .*'focal_cvae_paper'\]; "
     ) as error:
         get_contender("nope")
-    assert f"the pilot contenders of {DEFAULT_PILOTS}: ['focal_cvae_paper'," in str(error.value)
+    assert f"the pilot contenders of {DEFAULT_PILOTS}: ['focal_cvae_all_sites'," in str(error.value)
     assert "act_seed2" in str(error.value)
 
 

@@ -11,6 +11,7 @@
 | `baseline_sat`   | baseline + SAT     | `focal_cvae`, no depth, saliency attention   | RGB-D (depth unused)      |
 | `baseline_depth` | baseline + depth   | `focal_cvae`, depth, no MFA, no saliency     | RGB-D                     |
 | `focal_cvae`     | Focal-CVAE (ours)  | `focal_cvae`, everything on                  | RGB-D                     |
+| `focal_cvae_paper` | Focal-CVAE, the paper's settings | `focal_cvae` with the paper's loss and saliency sites | RGB-D |
 
 The presets train these (`cpu_pilot` pilots too). Pilot variants (settings of `focal_cvae` chosen with
 the held-out signal, augmentations, second training seeds) are data, read by name after this table:
@@ -163,6 +164,21 @@ CONTENDERS = {
             "focal_cvae",
             "rgbd",
             rivals=("act_trainable_norm", "act_depth_trainable_norm", "act", "act_depth"),
+        ),
+        # The paper read literally at the preset's sizes: its loss (MSE), saliency in all four attentions,
+        # and none of the departures `focal_cvae`'s defaults may add (docs/policy.md). Random trunks as
+        # every contender here (the paper fine-tunes ImageNet weights; nothing is downloaded).
+        Contender(
+            "focal_cvae_paper",
+            "Focal-CVAE, the paper's settings",
+            "focal_cvae",
+            "rgbd",
+            overrides={
+                "reconstruction_loss": "mse",
+                "saliency_sites": ("vae_encoder", "encoder", "decoder_self", "decoder_cross"),
+                "depth_gate": False,
+                "modality_embedding": False,
+            },
         ),
     )
 }

@@ -553,6 +553,41 @@ INSERTION_PILOT = replace(
     attention_scenes=("normal",),
 )
 
+# Campaign 2, part 1: the paper's insertion rows (Tables 2, 3, 5, 6) under protocol v2's seed-level test.
+# The budget is the insertion pilot's by campaign 1's rule (8000 steps); 20 seeds per contender and
+# training scene is what the power simulation asks for to resolve 15 points at p 0.05 with 2 checkpoints
+# x 10 episodes per seed (`--plan` prints it for Holm's strictest step). Its focal_cvae is the default
+# the learning-speed screen settles: start the trainings once that has landed.
+INSERTION = replace(
+    CPU,
+    name="insertion",
+    description="campaign 2, part 1: insertion, Tables 2, 3, 5, 6 at 8000 steps, 20 seeds per contender and scene",
+    tasks=("insertion",),
+    contenders=("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm", "focal_cvae_paper"),
+    reference_contenders=("focal_cvae_paper",),
+    extra_train_scenes=dict.fromkeys(
+        ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm"), ("background_color",)
+    ),
+    seeds=tuple(range(1000, 21_000, 1000)),
+    steps=8000,
+    convergence_steps=None,
+    curve_points=8,
+    eval_checkpoints=3,
+    eval_episodes=10,
+    eval_batch_size=10,
+    eval_async_envs=False,
+    rollout_curve_steps=(),
+    shifted_heldout_every=None,
+    comparisons=tuple(
+        Comparison(f"Table {table}, insertion{row}", "focal_cvae", rival, scene, scene, paper=paper)
+        for rival, row, tables, papers in (
+            ("act_trainable_norm", "", (2, 3), ((58, 32), (40, 12))),
+            ("act_depth_trainable_norm", ", + depth", (5, 6), ((58, 34), (40, 12))),
+        )
+        for table, scene, paper in zip(tables, ("normal", "background_color"), papers, strict=True)
+    ),
+)
+
 # One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
 # run by `scripts/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders trained
 # side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's demos,
@@ -584,7 +619,8 @@ GPU_WINDOW = replace(
 )
 
 PRESETS = {
-    p.name: p for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, GPU, GPU_WINDOW)
+    p.name: p
+    for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, INSERTION, GPU, GPU_WINDOW)
 }
 
 
