@@ -170,3 +170,14 @@ focal_cvae_fixes:  # (a) + (b) + (d) + (e)
     n_encoder_layers: 2
     encoder_dim_feedforward: 1024
     saliency_sites: [encoder]
+
+baseline_act_like:  # (f) `baseline` made equal to LeRobot ACT where the shared code differs
+  paper_row: baseline, ACT's proprioception projection and final decoder norm
+  policy_type: focal_cvae
+  view: rgbd
+  use_depth: false
+  use_mfa: false
+  use_saliency: false
+  overrides:
+    proprio_projection: linear
+    decoder_final_norm: true

@@ -452,3 +452,18 @@ def test_n_action_steps_follows_chunk_size_unless_given():
     assert FocalCVAEConfig().n_action_steps == 100
     assert FocalCVAEConfig(chunk_size=10).n_action_steps == 10  # `--policy.chunk_size=10` alone
     assert FocalCVAEConfig(chunk_size=10, n_action_steps=4).n_action_steps == 4
+
+
+def test_the_act_like_switches_give_acts_proprioception_and_final_norm():
+    policy = FocalCVAEPolicy(make_config(proprio_projection="linear", decoder_final_norm=True))
+    assert isinstance(policy.model.proprio_mlp, torch.nn.Linear)
+    assert policy.model.proprio_mlp.in_features == 2 * STATE_DIM  # [state, velocity]
+    assert isinstance(policy.model.decoder_norm, torch.nn.LayerNorm)
+    default = FocalCVAEPolicy(make_config())
+    assert isinstance(default.model.proprio_mlp, torch.nn.Sequential)
+    assert isinstance(default.model.decoder_norm, torch.nn.Identity)
+    loss, _ = policy(make_batch(policy.config))
+    loss.backward()
+    assert policy.model.proprio_mlp.weight.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match=r"`proprio_projection` must be one of \['mlp', 'linear'\]"):
+        make_config(proprio_projection="conv")

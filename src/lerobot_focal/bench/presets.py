@@ -506,6 +506,7 @@ CPU_SCREEN = replace(
         "focal_cvae",
         "focal_cvae_fixes",
         "baseline",
+        "baseline_act_like",
         "baseline_depth",
         "focal_cvae_dense",
         "focal_cvae_depth_gate",

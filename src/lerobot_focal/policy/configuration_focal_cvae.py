@@ -25,6 +25,7 @@ from lerobot_focal.cpu_features import emulated_bf16_warning
 # Attentions that saliency attention may replace (`saliency_sites`).
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
+PROPRIO_PROJECTIONS = ("mlp", "linear")
 # Depth units a dataset may record, and their size in mm (the unit everything after the preprocessor uses).
 DEPTH_UNITS = {"mm": 1.0, "m": 1000.0}
 
@@ -218,6 +219,12 @@ class FocalCVAEConfig(PreTrainedConfig):
     n_decoder_layers: int = 1
     # Width of the proprioception MLP that maps [joint positions, joint velocities] to F_p.
     proprio_hidden_dim: int = 512
+    # How [joint positions, joint velocities] become F_p: "mlp" (Linear -> ReLU -> Linear, of width
+    # `proprio_hidden_dim`) or "linear" (one Linear layer, as LeRobot's ACT projects its state).
+    proprio_projection: str = "mlp"
+    # A LayerNorm on the decoder's output before the action head also under post-norm, as LeRobot's
+    # `ACTDecoder` always applies one (with pre_norm it is applied anyway).
+    decoder_final_norm: bool = False
 
     # Loss (eq. 4-6): kl_weight * KL + reconstruction_weight * reconstruction, padded actions excluded.
     kl_weight: float = 10.0
@@ -318,6 +325,10 @@ class FocalCVAEConfig(PreTrainedConfig):
             value = getattr(self, name)
             if value not in BACKBONE_NORMS and not (name == "depth_backbone_norm" and value is None):
                 raise ValueError(f"`{name}` must be one of {list(BACKBONE_NORMS)}. Got {value!r}.")
+        if self.proprio_projection not in PROPRIO_PROJECTIONS:
+            raise ValueError(
+                f"`proprio_projection` must be one of {list(PROPRIO_PROJECTIONS)}. Got {self.proprio_projection!r}."
+            )
         if self.depth_unit not in DEPTH_UNITS:
             raise ValueError(
                 f"`depth_unit` must be one of {list(DEPTH_UNITS)} (the unit the dataset records depth in). "

@@ -484,10 +484,14 @@ class FocalCVAE(nn.Module):
             )  # (1, k+2, D)
 
         self.vision = RGBDTokenizer(config)
-        self.proprio_mlp = nn.Sequential(
-            nn.Linear(proprio_dim, config.proprio_hidden_dim),
-            nn.ReLU(),
-            nn.Linear(config.proprio_hidden_dim, dim),
+        self.proprio_mlp = (
+            nn.Sequential(
+                nn.Linear(proprio_dim, config.proprio_hidden_dim),
+                nn.ReLU(),
+                nn.Linear(config.proprio_hidden_dim, dim),
+            )
+            if config.proprio_projection == "mlp"
+            else nn.Linear(proprio_dim, dim)
         )
         self.latent_proj = nn.Linear(config.latent_dim, dim)
         self.memory_1d_pos = nn.Parameter(torch.zeros(1, 2, dim))  # positions of [z, F_p]
@@ -503,7 +507,9 @@ class FocalCVAE(nn.Module):
             )
             for _ in range(config.n_decoder_layers)
         )
-        self.decoder_norm = nn.LayerNorm(dim) if config.pre_norm else nn.Identity()
+        self.decoder_norm = (
+            nn.LayerNorm(dim) if config.pre_norm or config.decoder_final_norm else nn.Identity()
+        )
         self.query_pos = nn.Parameter(torch.zeros(1, config.chunk_size, dim))
         self.action_head = nn.Linear(dim, action_dim)
         self._reset_parameters()
