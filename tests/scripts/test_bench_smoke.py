@@ -122,7 +122,11 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
         "tested",
         [1000, 2000],
     )
-    assert 0 < comparison["p"] == comparison["holm_p"] <= 1 and comparison["verdict"]
+    # 2 episodes per seed: too few for the seed-level test, so no verdict (the episode-level CMH still runs).
+    assert (
+        comparison["p"] is None and comparison["holm_p"] is None and "episode(s)" in comparison["untestable"]
+    )
+    assert comparison["verdict"] == "the data cannot tell" and 0 < comparison["p_cmh"] <= 1
     # The robustness curve: every normal-trained contender in background_color at severity 0, 0.5 and 1.
     curves = {(c["contender"], c["scene"]): c for c in protocol["robustness"]}
     assert set(curves) == {(c, "background_color") for c in contenders}

@@ -269,7 +269,7 @@ def plot_severity(curves: list[dict], task: str, path: Path) -> None:
 
 def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
     """Bars of every phase per cell (one panel per rolled-out scene), its contenders side by side in
-    distinct colours, 95% whiskers, the panel's legend beside it; a zero rate is drawn as a marker on the
+    distinct colours, 95% whiskers, one legend below the panels; a zero rate is drawn as a marker on the
     axis so that it is seen."""
     plt = pyplot()
     phases = phase_names(task)
@@ -281,9 +281,10 @@ def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
     }
     most = max(len(v) for v in in_panel.values())
     colours = plt.get_cmap("tab10")
-    # Bars about a fifth of an inch wide, and room for the legend beside the panel.
-    panel_width = 0.2 * len(phases) * most + 1.0 + 3.0
-    fig, axes = _figure(1, len(scenes), (panel_width * len(scenes), 3.4))
+    # Bars a quarter of an inch wide (the axes at least 3.5 inches) and room for the axis labels; one
+    # legend below the panels.
+    panel_width = max(3.5, 0.25 * len(phases) * most) + 1.0
+    fig, axes = _figure(1, len(scenes), (panel_width * len(scenes), 3.6 + 0.2 * -(-len(names) // 2)))
     width = 0.8 / most
     for ax, scene in zip(axes[0], scenes, strict=True):
         present = in_panel[scene]
@@ -301,7 +302,11 @@ def plot_cells(cells: list[dict], task: str, path: Path, title: str) -> None:
         ax.set_ylim(0, 100)
         ax.set_ylabel("success (%)")
         ax.set_title(f"rolled out in {scene}", fontsize=9)
-        _legend_outside(ax)
+    handles = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncols=2, fontsize=7)
     fig.suptitle(f"{title}: mean over seeds, 95% hierarchical bootstrap", fontsize=10)
     _save_figure(fig, path)
 
