@@ -164,3 +164,16 @@ def test_a_training_step_reads_one_value_set_from_the_device(variant, monkeypatc
     # The one read is the logged loss terms, fetched together (they also serve the finiteness check).
     assert reads.calls == {"tolist": 1}
     assert made_on_host == []
+
+
+def test_actions_are_float32_under_bf16_autocast():
+    # lerobot-eval of a checkpoint trained with use_amp runs the policy under autocast and hands the
+    # action to numpy, which has no bfloat16.
+    config = make_config()
+    policy = FocalCVAEPolicy(config).eval()
+    batch = make_batch(config, with_action=False)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        action = policy.select_action(batch)
+        chunk = policy.predict_action_chunk(batch)
+    assert action.dtype == torch.float32 and chunk.dtype == torch.float32
+    action.numpy()

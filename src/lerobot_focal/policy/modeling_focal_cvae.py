@@ -152,7 +152,9 @@ class FocalCVAEPolicy(PreTrainedPolicy):
         out = self.model(batch, need_attention=self.config.track_modality_attention)
         refuse_non_finite_actions(out.actions, policy=self, batch=batch)
         self.last_modality_attention = out.modality_attention
-        return out.actions
+        # float32 whatever the autocast dtype (a checkpoint trained with use_amp evaluates under
+        # autocast in lerobot-eval, whose env step converts actions to numpy, which has no bfloat16).
+        return out.actions.float()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         """Training loss (eq. 6): kl_weight * KL(q(z | a, o) || N(0, I)) + reconstruction_weight * recon.
