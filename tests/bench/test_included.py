@@ -124,6 +124,9 @@ def test_an_earlier_attempt_is_shown_and_its_rows_computed_with_it(tmp_path, cap
     (out / "attempts.json").write_text(json.dumps([attempt]))
     results = _report(work, out)
     assert results["attempts"] == [attempt] and results["attempt_rule"] == "first complete"
+    # Every episode names its run's attempt: ACT's seed 1000 is its second, the others their first.
+    attempts = {(r["run"], r["attempt"]) for r in results["episodes"]["checkpoints"]}
+    assert ("act_trainable_norm", 2) in attempts and ("focal_cvae", 1) in attempts
     (entry,) = results["attempt_comparisons"][TASK]
     assert entry["row"] == "Table 2, cube" and entry["attempt"]["attempt"] == 1
     # Seed 1000 of ACT at 90% (the earlier attempt) instead of 25%: the pre-registered row is unchanged.

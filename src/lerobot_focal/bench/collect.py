@@ -10,7 +10,7 @@ them, each phase with its 95% Wilson interval.
 """
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot_focal.bench.included import curve_contender_of, merge_included, run_label_of
@@ -49,6 +49,8 @@ class Collected:
     # Per episode of `rewards`, `budget_rewards` and each severity of `by_severity` (same keys, same
     # order): {"checkpoint", "env_seed"}, None where not recorded (`report.episode_meta`).
     meta: tuple[dict, dict, dict[float, dict]] = ({}, {}, {})
+    # The earlier training attempts of runs trained again (`read_attempts` of the report folder).
+    attempts: list[dict] = field(default_factory=list)
 
     @property
     def from_reports(self) -> dict[str, int]:

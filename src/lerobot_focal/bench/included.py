@@ -144,7 +144,7 @@ def episodes_record(
 ) -> dict:
     """results.json's "episodes": every evaluated episode, as rows of {"run", "task", "scene",
     "max_rewards", "checkpoints", "env_seeds"} (lists in episode order; an entry None where it was not
-    recorded): over all evaluated checkpoints of each run ("checkpoints"), its budget checkpoint alone
+    recorded; the report adds the run's training "attempt"): over all evaluated checkpoints of each run ("checkpoints"), its budget checkpoint alone
     ("budget") and at each robustness severity ("severity": {"0.5": [...]}). `meta` holds each pool's
     per-episode {"checkpoint", "env_seed"} (`Collected.meta`)."""
     pooled_meta, budget_meta, severity_meta = meta

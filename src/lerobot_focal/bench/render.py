@@ -489,6 +489,11 @@ def episodes(results: Collected) -> dict:
     """results.json's "episodes" (`episodes_record`), with the runs an included report marks as rebuilt
     by an earlier version ("rebuilt_runs"), so that a continued report still says so."""
     record = episodes_record(results.rewards, results.budget_rewards, results.by_severity, results.meta)
+    # Each row's training attempt: 1 + the earlier attempts of its run that attempts.json lists.
+    earlier = Counter(a["run"] for a in results.attempts)
+    for pool in (record["checkpoints"], record["budget"], *record["severity"].values()):
+        for row in pool:
+            row["attempt"] = 1 + earlier[row["run"]]
     rebuilt = sorted(
         label
         for report in results.included

@@ -95,6 +95,8 @@ def write_results(
         pending=pending,
         included=included,
     )
-    attempts = read_attempts(out)
-    analysis = analyse(preset, results, allow_mixed_provenance=allow_mixed_provenance, attempts=attempts)
+    results.attempts = read_attempts(out)
+    analysis = analyse(
+        preset, results, allow_mixed_provenance=allow_mixed_provenance, attempts=results.attempts
+    )
     return write_report(preset, results, analysis, out, command=command)

@@ -169,6 +169,7 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
 
     def __post_init__(self):
         self._warned: set[str] = set()  # streams already warned about (`_warn_once`)
+        self._logged: set[str] = set()  # streams whose valid share was logged (their first frames)
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         for key, fill in self.fill_values.items():
@@ -176,6 +177,15 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
             if depth is None:
                 continue
             valid = torch.isfinite(depth) & (depth > self.min_valid_depth) & (depth <= self.max_valid_depth)
+            if key not in self._logged:
+                self._logged.add(key)
+                logger.info(
+                    "focal_cvae: `%s`: %.1f%% of the first frames' pixels are valid depth (the rest are holes, "
+                    "imputed with %.0f mm).",
+                    key,
+                    100 * float(valid.float().mean()),
+                    fill,
+                )
             if key not in self._warned:
                 self._warn_once(key, depth, valid)
             observation[key] = torch.where(valid, depth, torch.full_like(depth, fill))
