@@ -7,6 +7,7 @@ Per report: each finished stage's seconds, units and CPU, nothing else.
 """
 
 import json
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,7 +26,7 @@ def main() -> None:
             if entry.get("status") == "done" and entry.get("seconds") and "units" in entry and "cpu" in entry
         }
     OUT.write_text(json.dumps(timings, indent=1, sort_keys=True) + "\n")
-    print(f"{OUT}: {sum(len(t) for t in timings.values())} stages from {len(timings)} reports")
+    sys.stdout.write(f"{OUT}: {sum(len(t) for t in timings.values())} stages from {len(timings)} reports\n")
 
 
 if __name__ == "__main__":
