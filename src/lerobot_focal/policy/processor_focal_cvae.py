@@ -177,25 +177,28 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
             if depth is None:
                 continue
             valid = torch.isfinite(depth) & (depth > self.min_valid_depth) & (depth <= self.max_valid_depth)
-            if key not in self._logged:
-                self._logged.add(key)
-                logger.info(
-                    "focal_cvae: `%s`: %.1f%% of the first frames' pixels are valid depth (the rest are holes, "
-                    "imputed with %.0f mm).",
-                    key,
-                    100 * float(valid.float().mean()),
-                    fill,
-                )
-            if key not in self._warned:
-                self._warn_once(key, depth, valid)
+            if key not in self._logged or key not in self._warned:
+                # One reduction (and one device sync) serves the log line and the warning.
+                share = float(valid.float().mean()) if depth.numel() else 1.0
+                if key not in self._logged:
+                    self._logged.add(key)
+                    logger.info(
+                        "focal_cvae: `%s`: %.1f%% of the first frames' pixels are valid depth (the rest are "
+                        "holes, imputed with %.0f mm).",
+                        key,
+                        100 * share,
+                        fill,
+                    )
+                if key not in self._warned:
+                    self._warn_once(key, depth, share)
             observation[key] = torch.where(valid, depth, torch.full_like(depth, fill))
         return observation
 
-    def _warn_once(self, key: str, depth: torch.Tensor, valid: torch.Tensor) -> None:
+    def _warn_once(self, key: str, depth: torch.Tensor, share: float) -> None:
         """Warn, once per stream, when its frames are (almost) all holes: because the depth looks like
         metres (most readings in (0, min_valid], the hole band of mm), or because the camera sees
-        nothing; either way the policy would see no depth."""
-        if depth.numel() == 0 or bool(valid.float().mean() >= MIN_VALID_SHARE):
+        nothing; either way the policy would see no depth. `share`: the frame's valid fraction."""
+        if depth.numel() == 0 or share >= MIN_VALID_SHARE:
             return
         self._warned.add(key)
         small = float(((depth > 0) & (depth <= self.min_valid_depth)).float().mean())
@@ -213,7 +216,7 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
                 "focal_cvae: `%s`: %.1f%% of a frame is a valid depth reading (the rest is holes: 0, "
                 "<= %g mm, > %g mm or non-finite); the policy sees almost no depth. Check the depth camera.",
                 key,
-                100 * float(valid.float().mean()),
+                100 * share,
                 self.min_valid_depth,
                 self.max_valid_depth,
             )
