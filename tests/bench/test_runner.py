@@ -8,7 +8,8 @@ import pytest
 
 from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import get_preset
-from lerobot_focal.bench.runner import Benchmark, Stage, after_their_needs
+from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.scheduler import Stage, StageError, after_their_needs, core
 from lerobot_focal.bench.stages import measurement_stages, offline_stages
 from tests.bench.curve_preset import SMALL
 
@@ -172,7 +173,7 @@ def test_heldout_recordings_and_checkpoints_of_the_curve(tmp_path, monkeypatch):
 
     assert rest(train) == rest(heldout) and "--cameras" in rest(train)  # same cameras, size and workers
 
-    with pytest.raises(runner.StageError, match="stopped at step 0"):
+    with pytest.raises(StageError, match="stopped at step 0"):
         stages["train/focal_cvae/transfer_cube"].run(tmp_path / "log")
     assert f"--save_freq={SMALL.steps // SMALL.curve_points}" in commands[-1]
     # Its record was written before lerobot-train started, beside the folder lerobot-train creates.
@@ -275,7 +276,7 @@ def test_an_interrupted_training_resumes_into_its_current_folder(tmp_path, monke
     monkeypatch.setattr(runner, "run_logged", lambda cmd, log: commands.append(cmd))
     stage = {s.name: s for s in bench.plan()}["train/act/transfer_cube"]
     assert not stage.done() and stage.progress() == 2  # the steps it resumes from
-    with pytest.raises(runner.StageError, match="stopped at step 2 of 4"):
+    with pytest.raises(StageError, match="stopped at step 2 of 4"):
         stage.run(tmp_path / "log")
     (cmd,) = commands
     assert "--resume=true" in cmd and f"--steps={SMALL.steps}" in cmd
@@ -459,11 +460,11 @@ def test_a_claim_left_by_a_dead_process_is_taken_over(tmp_path):
     )
     try:
         assert holder.stdout.readline() == "held\n"
-        assert runner._held(claim) and not bench._claim("train/a")
+        assert core._held(claim) and not bench._claim("train/a")
     finally:
         holder.kill()
         holder.wait()
-    assert not runner._held(claim) and bench._claim("train/a")
+    assert not core._held(claim) and bench._claim("train/a")
     assert not bench._held_elsewhere(["train/a"])  # this process's own claim
     bench._release("train/a")
     assert not claim.exists()
@@ -484,7 +485,7 @@ def test_robustness_points_roll_the_budget_checkpoint_out_at_each_severity(tmp_p
         "eval-severity/act/transfer_cube/background_color/0.5",
         "eval/act/transfer_cube/background_color",
     ):
-        with pytest.raises(runner.StageError):
+        with pytest.raises(StageError):
             stages[name].run(bench.log(name))
     assert "--env.severity=0.5" in commands["eval-severity_act_transfer_cube_background_color_0.5"]
     assert not any(

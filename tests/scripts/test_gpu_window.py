@@ -17,7 +17,8 @@ from lerobot.configs.default import EvalConfig
 from lerobot_focal.bench import runner, stages
 from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.presets import CPU, GPU, GPU_WINDOW, BenchPreset, get_preset
-from lerobot_focal.bench.runner import Benchmark, StageError
+from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.scheduler import StageError
 from lerobot_focal.bench.stages import offline_stages
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -6,11 +6,6 @@ same env and policy processors as in the evaluation.
 """
 
 import dataclasses
-import fcntl
-import json
-import os
-import threading
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -115,23 +110,3 @@ def attention_pair(checkpoint: Path, env_config, seeds: range) -> list[dict]:
         if len(found) == 2:
             break
     return [found[o] for o in ("success", "failure") if o in found]
-
-
-def write_json(path: Path, payload: dict) -> None:
-    """Write `payload` atomically: into a temporary file of this process and thread, then renamed."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    tmp.write_text(json.dumps(payload, indent=2))
-    tmp.replace(path)
-
-
-def update_json(path: Path, update: Callable[[dict], None]) -> dict:
-    """Read `path` (or {}), apply `update` to it in place and write it back, as one step under an exclusive
-    lock: bench processes scoring at the same time each keep the others' results. Returns what was written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.with_name(f"{path.name}.lock").open("a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        data = json.loads(path.read_text()) if path.exists() else {}
-        update(data)
-        write_json(path, data)
-    return data

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset, Run, contender_of
-from lerobot_focal.bench.runner import Stage
+from lerobot_focal.bench.scheduler import Stage
 from lerobot_focal.constants import TASK_IDS
 
 
@@ -182,6 +182,27 @@ def describe_plan(
             )
         lines += ["", *_power_lines(preset), ""]
     lines += _cost_table(stages, rates, processes)
+    return "\n".join(lines) + "\n"
+
+
+def describe_jobs(stages: list[Stage], executor) -> str:
+    """The jobs of the stages not yet done, by kind, with what each asks of the cluster (`executor`)."""
+    pending = [s for s in stages if not s.done()]
+    lines = [
+        "",
+        f"## Jobs ({len(pending)} of {len(stages)} stages still to run, one job each)",
+        "",
+        "| stage kind | jobs | each job requests |",
+        "|---|---|---|",
+    ]
+    for kind in dict.fromkeys(s.kind for s in pending):
+        its = [s for s in pending if s.kind == kind]
+        lines.append(f"| {kind} | {len(its)} | {executor.describe(its[0])} |")
+    lines += [
+        "",
+        f"At most {executor.slots} jobs are queued or running at once; an evaluation or scoring job is "
+        "submitted once the checkpoint it needs exists.",
+    ]
     return "\n".join(lines) + "\n"
 
 

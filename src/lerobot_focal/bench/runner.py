@@ -13,8 +13,6 @@ stage that was cut. A stage that fails is recorded with its log and the benchmar
 that do not depend on it.
 """
 
-import fcntl
-import fnmatch
 import json
 import logging
 import os
@@ -22,18 +20,19 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-
-from tqdm import tqdm
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
-from lerobot_focal.bench.measure import update_json
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.provenance import run_provenance, write_provenance, write_training_provenance
 from lerobot_focal.bench.report import write_eval_env
+from lerobot_focal.bench.scheduler import (
+    Scheduler,
+    Stage,
+    StageError,
+    update_json,
+)
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.cpu_features import cpu_description, emulates_bf16
 from lerobot_focal.errors import UserError
@@ -61,29 +60,6 @@ def console_script(name: str) -> str:
             "(`pip install -e '.[bench]'`), or put an installed wheel set's bin folders on PATH."
         )
     return found
-
-
-@dataclass
-class Stage:
-    name: str
-    kind: str  # record | view | train | eval (final checkpoint or a rollout-curve point) | measure
-    done: Callable[[], bool]
-    run: Callable[[Path], None]  # gets its log path
-    needs: list[str] = field(default_factory=list)
-    # Whether its inputs exist (e.g. checkpoints to score). A stage that is not ready stays pending
-    # instead of failing, so `--only` selections can run before the stages they depend on.
-    ready: Callable[[], bool] | None = None
-    # What its time scales with, for `--plan`: a rate key ("train:focal_cvae", "eval:act", ...) and the
-    # units of work (steps, episodes, checkpoints) it holds.
-    rate_key: str = ""
-    units: float = 1.0
-    # The units it has done so far (a training's saved steps), for a stage that resumes: its status then
-    # records the units of this invocation beside its seconds (else `units`), so its rate stays true.
-    progress: Callable[[], float] | None = None
-
-
-class StageError(RuntimeError):
-    """A stage ended without producing what it should (its message names the log)."""
 
 
 # {lerobot-eval arguments but the output folder: the finished folder of those rollouts}.
@@ -118,18 +94,14 @@ def _checkpoint_step(checkpoint: Path) -> int | None:
     return json.loads(state.read_text())["step"] if state.is_file() else None
 
 
-class Benchmark:
-    """Plans and runs the stages of `preset` under `work_dir` (datasets, checkpoints, eval folders)."""
+class Benchmark(Scheduler):
+    """Plans the stages of `preset` under `work_dir` (datasets, checkpoints, eval folders) as LeRobot
+    commands; `Scheduler.execute` runs them."""
 
     def __init__(self, preset: BenchPreset, runs: list[Run], work_dir: Path):
+        super().__init__(work_dir, name=preset.name)
         self.preset = preset
         self.runs = runs
-        self.work = work_dir
-        self.status_file = work_dir / "status.json"
-        self.status: dict[str, dict] = (
-            json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
-        )
-        self._claims: dict[str, int] = {}  # stage -> the locked claim file's descriptor
 
     # Paths -------------------------------------------------------------------------------------------
     def recording(self, task: str, scene: str) -> Path:
@@ -156,9 +128,6 @@ class Benchmark:
     def eval_dir(self, run: Run, scene: str) -> Path:
         # <policy>/<task>/<scene>: the layout lerobot-focal-report reads.
         return self.work / "eval" / run.label / TASK_IDS[run.task] / scene
-
-    def log(self, name: str) -> Path:
-        return self.work / "logs" / f"{name.replace('/', '_')}.log"
 
     # Stages ------------------------------------------------------------------------------------------
     def plan(self) -> list[Stage]:
@@ -488,206 +457,6 @@ class Benchmark:
         )
         partial.rename(out)
         update_json(index, lambda known: known.__setitem__(rollouts, str(out)))
-
-    # Execution ---------------------------------------------------------------------------------------
-    def claim_file(self, name: str) -> Path:
-        return self.work / "claims" / f"{name.replace('/', '_')}.pid"
-
-    def _claim(self, name: str) -> bool:
-        """Take stage `name` for this process; False when a live process holds it.
-
-        A claim is an exclusive `flock` on the stage's claim file, held while the stage runs: the kernel
-        drops it when its process ends, however it ends, so a killed benchmark's claim is free at once,
-        and taking a claim is one atomic step (a file's content, e.g. a pid, can be read half-written)."""
-        path = self.claim_file(name)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        while True:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                return False
-            try:
-                # The holder before us may have released and removed the file between our open and our
-                # lock: then we locked a file nobody else can see, and try again on the path's new one.
-                same = os.path.samestat(os.fstat(fd), os.stat(path))
-            except FileNotFoundError:
-                same = False
-            if same:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())  # for a person looking; the lock decides
-                self._claims[name] = fd
-                return True
-            os.close(fd)
-
-    def _tell(self, name: str, line: str) -> None:
-        if name not in self._told:
-            self._told.add(name)
-            tqdm.write(line, file=sys.stderr)
-
-    def _release(self, name: str) -> None:
-        fd = self._claims.pop(name)
-        self.claim_file(name).unlink(missing_ok=True)  # removed while still locked, then unlocked
-        os.close(fd)
-
-    def _held_elsewhere(self, names: list[str]) -> bool:
-        return any(_held(self.claim_file(n)) for n in names if n not in self._claims)
-
-    def execute(self, stages: list[Stage], only: list[str] | None = None, poll_s: float = 30.0) -> None:
-        """Run every stage not yet done, in order, with a progress bar; failures are recorded, not fatal.
-
-        `only` (globs) selects the stages to run, those matching any of them; the others in `stages` are
-        still consulted, so a selected stage whose inputs are neither done nor selected stays pending
-        instead of failing.
-
-        Several processes may execute one work dir at once (e.g. one pinned to each core): each stage is
-        claimed before it runs, so each runs once, and a process whose remaining stages wait on stages
-        another process is running waits `poll_s` and looks again, until nothing is left that it could
-        run."""
-        by_name = {s.name: s for s in stages}
-        stages = selected(stages, only)
-        for s in stages:
-            if s.done() and self.status.get(s.name, {}).get("status") != "done":
-                self._set(s.name, **{**self.status.get(s.name, {}), "status": "done"})
-        # The stage lines (`tqdm.write`) go to stderr, the bar's stream, so tqdm can clear and redraw it.
-        bar = tqdm(
-            total=sum(not s.done() for s in stages),
-            desc=f"bench {self.preset.name}",
-            unit="stage",
-            dynamic_ncols=True,
-        )
-        attempted: set[str] = set()  # run (or skipped) by this process in this invocation
-        self._told: set[str] = set()  # stages whose wait was reported
-        while True:
-            waiting_on_others = False
-            progressed = False
-            for stage in stages:
-                if stage.name in attempted or stage.done():
-                    continue
-                outcome = self._try(stage, by_name, bar)
-                if outcome == "elsewhere":
-                    waiting_on_others = True
-                elif outcome is not None:
-                    attempted.add(stage.name)
-                    progressed = True
-                    bar.update(1)
-                    # Look again from the first stage: one that became ready meanwhile (a curve point
-                    # whose checkpoint another process saved) comes before later ones.
-                    break
-            if progressed:
-                continue
-            if not waiting_on_others:
-                break
-            time.sleep(poll_s)
-        bar.close()
-
-    def _try(self, stage: Stage, by_name: dict[str, Stage], bar: tqdm) -> str | None:
-        """Run `stage` if it can run now: "done", "failed" or "skipped"; "elsewhere" when it or what it
-        waits on is another live process's; None when it waits on stages nobody is running."""
-        failed = {n for n, s in self.status.items() if s.get("status") in ("failed", "skipped")}
-        blocked = [n for n in stage.needs if n in failed]
-        if blocked:
-            self._set(stage.name, status="skipped", reason=f"needs failed stage(s) {blocked}")
-            return "skipped"
-        unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
-        if stage.ready is not None and not stage.ready():
-            if self._held_elsewhere(unmet):
-                return "elsewhere"
-            self._tell(stage.name, f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
-            return None
-        # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
-        if stage.ready is None and unmet:
-            if self._held_elsewhere(unmet):
-                return "elsewhere"
-            self._tell(stage.name, f"waiting: {stage.name} needs {unmet}, not done (it stays pending)")
-            return None
-        if not self._claim(stage.name):
-            return "elsewhere"
-        try:
-            # Another process may have finished it between our look and our claim.
-            if stage.done():
-                return "done"
-            bar.set_postfix_str(stage.name)
-            log = self.log(stage.name)
-            start = time.time()
-            done_before = stage.progress() if stage.progress else None
-            try:
-                stage.run(log)
-            except Exception as err:  # a failed contender is reported, not silently dropped
-                logger.error("stage %s failed: %s", stage.name, err)
-                self._set(
-                    stage.name,
-                    status="failed",
-                    log=str(log),
-                    error=str(err)[-2000:],
-                    seconds=round(time.time() - start, 1),
-                )
-                return "failed"
-            # The units its seconds cover (a resumed stage's: those of this invocation) and the CPU they
-            # were timed on, so `--plan` can read a rate from any work dir, of any preset's sizes.
-            self._set(
-                stage.name,
-                status="done",
-                log=str(log),
-                seconds=round(time.time() - start, 1),
-                units=stage.units if done_before is None else stage.progress() - done_before,
-                cpu=cpu_description(),
-            )
-            tqdm.write(f"done: {stage.name} in {time.time() - start:.0f} s", file=sys.stderr)
-            return "done"
-        finally:
-            self._release(stage.name)
-
-    def _set(self, name: str, **fields) -> None:
-        """Record one stage's status; re-reads the file first, so benchmark processes running disjoint
-        stage selections (`--only`) at the same time keep each other's entries."""
-        self.status[name] = fields
-        # One locked read-modify-write: two processes finishing stages at the same moment would otherwise
-        # each write the file they read, and one entry would be lost.
-        self.status = update_json(self.status_file, lambda on_disk: on_disk.__setitem__(name, fields))
-
-
-def _held(claim: Path) -> bool:
-    """Whether a live process holds the claim `claim` (its flock; see `Benchmark._claim`)."""
-    try:
-        fd = os.open(claim, os.O_RDONLY)
-    except FileNotFoundError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    finally:
-        os.close(fd)
-    return False
-
-
-def after_their_needs(plan: list[Stage], scoring: list[Stage]) -> list[Stage]:
-    """`plan` with each stage of `scoring` (offline scoring, measurements) placed right after the last
-    `plan` stage it needs, in their given order; one that needs none of them goes at the end.
-
-    The runner takes the first stage that can run, so a run's checkpoints are scored as soon as its
-    training ends, before the next run trains: a work dir lost mid-campaign then costs the unfinished
-    runs alone, not the held-out curves of every finished one."""
-    position = {stage.name: index for index, stage in enumerate(plan)}
-    after: dict[int, list[Stage]] = {}
-    for stage in scoring:
-        anchor = max((position[n] for n in stage.needs if n in position), default=len(plan) - 1)
-        after.setdefault(anchor, []).append(stage)
-    ordered = []
-    for index, stage in enumerate(plan):
-        ordered.append(stage)
-        ordered.extend(after.pop(index, []))
-    # With an empty plan every scoring stage is anchored at -1.
-    return ordered + [stage for stages in after.values() for stage in stages]
-
-
-def selected(stages: list[Stage], only: list[str] | None) -> list[Stage]:
-    """The stages whose name matches one of the `only` globs (`--only`); all of them without."""
-    if only is None:
-        return stages
-    return [s for s in stages if any(fnmatch.fnmatch(s.name, glob) for glob in only)]
 
 
 def refuse_emulated_bf16(preset: BenchPreset, stages: list[Stage]) -> None:

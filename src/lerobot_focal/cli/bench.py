@@ -35,13 +35,16 @@ quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset v
 
 from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
-from lerobot_focal.bench.plan import describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
+from lerobot_focal.bench.plan import describe_jobs, describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
-from lerobot_focal.bench.runner import (  # noqa: E402
-    Benchmark,
+from lerobot_focal.bench.runner import Benchmark, refuse_emulated_bf16  # noqa: E402
+from lerobot_focal.bench.scheduler import (  # noqa: E402
+    InProcess,
+    LocalProcesses,
+    SlurmExecutor,
+    SlurmResources,
     after_their_needs,
-    refuse_emulated_bf16,
     selected,
 )
 from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
@@ -167,7 +170,71 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace a report in --output even if it holds finished stages this work dir lacks (refused "
         "otherwise, so a committed report is never silently replaced by an emptier one)",
     )
+    where = parser.add_argument_group("where stages run")
+    where.add_argument(
+        "--executor",
+        choices=("local", "slurm"),
+        default="local",
+        help="local: this machine (--workers stages at once); slurm: one SLURM job per stage, through "
+        "submitit, the work dir on a filesystem the nodes share (docs/benchmarks/README.md#on-a-cluster)",
+    )
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local: stages run at once, each in a process pinned to its share of the cores with as many "
+        "torch threads (default 1: one stage at a time, in this process)",
+    )
+    where.add_argument("--max-jobs", type=int, default=8, help="slurm: jobs queued or running at once")
+    where.add_argument("--slurm-partition", default=None, help="slurm: partition (default: the cluster's)")
+    where.add_argument(
+        "--slurm-gpus-per-job",
+        type=int,
+        default=None,
+        help="slurm: GPUs of a training, evaluation or measurement job (default 1 for a preset on cuda, "
+        "else 0); recording and view jobs get none",
+    )
+    where.add_argument("--slurm-cpus-per-job", type=int, default=4, help="slurm: CPUs of each job")
+    where.add_argument(
+        "--slurm-time", type=int, default=240, metavar="MINUTES", help="slurm: time limit of each job"
+    )
+    where.add_argument(
+        "--slurm-setup",
+        action="append",
+        default=[],
+        metavar="LINE",
+        help="slurm: a shell line each job runs first, e.g. 'module load cuda' or 'source .venv/bin/activate' "
+        "(repeatable)",
+    )
     return parser
+
+
+def executor_for(parser: argparse.ArgumentParser, args: argparse.Namespace, preset, work: Path):
+    """The executor the flags ask for (see `lerobot_focal.bench.scheduler`)."""
+    if args.executor == "slurm":
+        if args.workers != 1:
+            parser.error("--workers is for --executor local; SLURM runs up to --max-jobs jobs at once.")
+        if args.max_jobs < 1 or args.slurm_cpus_per_job < 1 or args.slurm_time < 1:
+            parser.error("--max-jobs, --slurm-cpus-per-job and --slurm-time must be at least 1.")
+        gpus = args.slurm_gpus_per_job
+        if gpus is None:
+            gpus = 1 if preset.device.startswith("cuda") else 0
+        resources = SlurmResources(
+            partition=args.slurm_partition,
+            gpus_per_job=gpus,
+            cpus_per_job=args.slurm_cpus_per_job,
+            time_min=args.slurm_time,
+            setup=tuple(args.slurm_setup),
+        )
+        return SlurmExecutor(work / "slurm", resources, max_jobs=args.max_jobs)
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}.")
+    if args.workers == 1:
+        return InProcess()
+    try:
+        return LocalProcesses(args.workers, work / "claims" / "errors")
+    except ValueError as error:
+        parser.error(str(error))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -220,12 +287,15 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
 
     bench = Benchmark(preset, runs, work)
     stages = every_stage(bench)
+    executor = executor_for(parser, args, preset, work)
     if args.plan:
         # Rates also from the stages of continued runs, as the included reports timed them.
         statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
         planned = every_stage(every_run) if continued else stages
         rates = plan_rates(planned, statuses, cpu_description(), speed_factors(preset, planned))
         sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
+        if args.executor == "slurm":
+            sys.stdout.write(describe_jobs(stages, executor))
         return 0
     out = args.output or (Path("docs/benchmarks") / preset.name if preset.publish else work / "report")
     # Now, not after hours of stages.
@@ -235,7 +305,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     start = time.time()
     logger.info("preset %s: %d runs, %d stages; work dir %s", preset.name, len(runs), len(stages), work)
     if not args.report_only:
-        bench.execute(stages, only=args.only)
+        bench.execute(stages, only=args.only, executor=executor)
     status = merged_status(bench.status, included)
     pending = [s.name for s in stages if not s.done() and status.get(s.name, {}).get("status") != "done"]
     measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}

@@ -1,0 +1,38 @@
+"""The bench's generic stage scheduler and its executors; it knows nothing of LeRobot (an import-linter
+contract says so): `bench.runner.Benchmark` plans LeRobot's commands as stages, and this runs them.
+
+    stages (done? ready? needs) --Scheduler.execute--> executor.start(stage)
+        InProcess        one at a time, in this process (the default)
+        LocalProcesses   `--workers N`: forked processes, each pinned to its share of the cores
+        SlurmExecutor    `--executor slurm`: one SLURM job per stage, through submitit
+"""
+
+from lerobot_focal.bench.scheduler.core import (
+    Executor,
+    Handle,
+    Scheduler,
+    Stage,
+    StageError,
+    after_their_needs,
+    selected,
+    update_json,
+    write_json,
+)
+from lerobot_focal.bench.scheduler.local import InProcess, LocalProcesses
+from lerobot_focal.bench.scheduler.slurm import SlurmExecutor, SlurmResources
+
+__all__ = [
+    "Executor",
+    "Handle",
+    "InProcess",
+    "LocalProcesses",
+    "Scheduler",
+    "SlurmExecutor",
+    "SlurmResources",
+    "Stage",
+    "StageError",
+    "after_their_needs",
+    "selected",
+    "update_json",
+    "write_json",
+]
