@@ -34,6 +34,10 @@ ACTIVE_STATES = frozenset(
 )
 
 
+# How many times a job may reach its time limit and be requeued: a 100k-step training in 4-hour jobs.
+MAX_TIME_LIMITS = 50
+
+
 def job_state(job_id: str) -> str | None:
     """SLURM's state of job `job_id` (squeue also lists ended jobs for `MinJobAge`, 300 s by default);
     None when squeue no longer knows it. squeue, not sacct: sacct needs accounting storage, which a
@@ -151,7 +155,10 @@ class SlurmExecutor:
             job_id = json.loads(job_file.read_text())["job_id"]
             if job_state(job_id) in ACTIVE_STATES:
                 return _Job(submitit.SlurmJob(folder=self.folder / "%j", job_id=job_id))
-        executor = submitit.AutoExecutor(folder=self.folder / "%j", cluster="slurm")
+        # A training longer than --slurm-time goes on in the same job, requeued at each time limit.
+        executor = submitit.AutoExecutor(
+            folder=self.folder / "%j", cluster="slurm", slurm_max_num_timeout=MAX_TIME_LIMITS
+        )
         executor.update_parameters(**self.resources.for_stage(stage))
         job = executor.submit(StageJob(stage, log))
         write_json(job_file, {"job_id": str(job.job_id), "stage": stage.name})
