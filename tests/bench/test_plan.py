@@ -116,6 +116,30 @@ def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
     assert not (tmp_path / "status.json").exists()  # it ran nothing
 
 
+def test_a_slurm_plan_lists_the_jobs_and_what_each_requests(tmp_path):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_focal.cli.bench",
+            *("--preset", "smoke", "--plan", "--work-dir", str(tmp_path), "--executor", "slurm"),
+            *("--slurm-partition", "gpu", "--slurm-gpus-per-job", "2", "--slurm-cpus-per-job", "3"),
+            *("--slurm-time", "90", "--max-jobs", "5"),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = result.stdout
+    # The smoke preset: 6 runs (two rivals with two seeds, ACT + depth in two training scenes); 4
+    # recordings (demos and held-out demos, in both training scenes), which ask for no GPU.
+    assert "| train | 6 | a SLURM job on partition gpu: 3 CPU(s), 2 GPU(s), 90 min |" in out
+    assert "| record | 4 | a SLURM job on partition gpu: 3 CPU(s), 0 GPU(s), 90 min |" in out
+    assert "At most 5 jobs are queued or running at once" in out
+    assert "with 5 processes" in out  # the wall time of 5 jobs side by side
+    assert not (tmp_path / "status.json").exists() and not (tmp_path / "slurm").exists()
+
+
 def test_a_seed_selection_keeps_the_preset_order_of_those_seeds():
     from lerobot_focal.bench.presets import get_preset
 

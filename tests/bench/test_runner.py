@@ -493,3 +493,70 @@ def test_robustness_points_roll_the_budget_checkpoint_out_at_each_severity(tmp_p
     )
     with pytest.raises(ValueError, match="robustness_severities"):
         replace(SMALL, robustness_severities=(1.0,))
+
+
+def _pinned_stages(tmp_path, names):
+    """Stages that record, in their log, the cores and thread count they ran with and when."""
+    import os
+    import time as time_module
+
+    def stage(name):
+        marker = tmp_path / f"{name.replace('/', '_')}.done"
+
+        def run(log):
+            start = time_module.time()
+            time_module.sleep(0.6)
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.write_text(
+                json.dumps(
+                    {
+                        "cores": sorted(os.sched_getaffinity(0)),
+                        "threads": os.environ.get("OMP_NUM_THREADS"),
+                        "pid": os.getpid(),
+                        "start": start,
+                        "end": time_module.time(),
+                    }
+                )
+            )
+            if name.endswith("broken"):
+                raise StageError("broken on purpose")
+            marker.write_text("ok")
+
+        return Stage(name, "train", marker.exists, run)
+
+    return [stage(n) for n in names]
+
+
+def test_workers_run_stages_at_once_each_pinned_to_its_own_cores(tmp_path):
+    import os
+
+    from lerobot_focal.bench.scheduler import LocalProcesses
+
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        pytest.skip("needs two CPUs")
+    bench = Benchmark(SMALL, SMALL.runs(), tmp_path / "work")
+    stages = _pinned_stages(tmp_path, ["train/a", "train/b", "train/c", "train/broken"])
+    bench.execute(stages, poll_s=0.1, executor=LocalProcesses(2, cpus=cpus[:2]))
+    ran = {s.name: json.loads(bench.log(s.name).read_text()) for s in stages}
+    assert {tuple(r["cores"]) for r in ran.values()} == {(cpus[0],), (cpus[1],)}
+    assert {r["threads"] for r in ran.values()} == {"1"}
+    assert len({r["pid"] for r in ran.values()}) == 4 and os.getpid() not in {r["pid"] for r in ran.values()}
+    a, b = ran["train/a"], ran["train/b"]
+    assert a["start"] < b["end"] and b["start"] < a["end"]  # side by side
+    status = json.loads((tmp_path / "work" / "status.json").read_text())
+    assert {n: s["status"] for n, s in status.items()} == {
+        "train/a": "done",
+        "train/b": "done",
+        "train/c": "done",
+        "train/broken": "failed",
+    }
+    assert "broken on purpose" in status["train/broken"]["error"]
+    assert not list((tmp_path / "work" / "claims").iterdir())
+
+
+def test_workers_refuse_more_workers_than_cpus(tmp_path):
+    from lerobot_focal.bench.scheduler import LocalProcesses
+
+    with pytest.raises(ValueError, match=r"--workers 3 needs at least 3 CPUs.*choose --workers 1 to 2"):
+        LocalProcesses(3, cpus=[0, 1])

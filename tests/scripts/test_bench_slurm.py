@@ -109,7 +109,9 @@ def test_a_preempted_job_is_requeued_and_resumes_where_it_stopped(slurm, tmp_pat
     executor = SlurmExecutor(tmp_path / "work" / "slurm", SlurmResources(cpus_per_job=1), max_jobs=1)
     handle = executor.start(stage, scheduler.log(stage.name))
     deadline = time.time() + 120
-    while not (tmp_path / "train_long.count").exists() or int((tmp_path / "train_long.count").read_text()) < 3:
+    while (
+        not (tmp_path / "train_long.count").exists() or int((tmp_path / "train_long.count").read_text()) < 3
+    ):
         assert time.time() < deadline and not handle.finished(), scheduler.log(stage.name).read_text()
         time.sleep(0.2)
     # SLURM's pre-emption warning (the signal submitit's jobs are sent before a pre-emption or their
@@ -137,5 +139,71 @@ def test_a_job_still_running_is_adopted_by_the_next_invocation(slurm, tmp_path):
     # The bench process that submitted it is gone; the next one takes its job over.
     Scheduler(work).execute([stage], poll_s=0.5, executor=SlurmExecutor(work / "slurm", SlurmResources()))
     assert stage.done()
-    starts = [line for line in (work / "logs" / "train_adopted.log").read_text().splitlines()]
+    starts = (work / "logs" / "train_adopted.log").read_text().splitlines()
     assert len(starts) == 1 and job_state(handle.job_id) not in ACTIVE_STATES
+
+
+def _bench(work: Path, *flags: str) -> list[str]:
+    return [str(BIN / "lerobot-focal-bench"), "--preset", "smoke", "--work-dir", str(work), *flags]
+
+
+def _tables(report: Path) -> dict:
+    """The parts of a report that say what the runs did (not how long they took, nor where)."""
+    results = json.loads((report / "results.json").read_text())
+    episodes = [{k: v for k, v in e.items() if k not in ("folder", "path")} for e in results["episodes"]]
+    return {
+        "phase_success": results["phase_success"],
+        "protocol": results["protocol"],
+        "comparisons": results["comparisons"],
+        "offline": results["offline"],
+        "episodes": episodes,
+    }
+
+
+def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_run(slurm, tmp_path):
+    env = dict(os.environ)
+    local = subprocess.run(
+        [*_bench(tmp_path / "local", "--output", str(tmp_path / "local-report")), "--workers", "2"],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        env=env,
+    )
+    assert local.returncode == 0, local.stderr[-4000:]
+    work, report = tmp_path / "slurm", tmp_path / "slurm-report"
+    flags = ["--output", str(report), "--executor", "slurm", "--slurm-cpus-per-job", "1", "--max-jobs", "2"]
+    # The first invocation: one training is cancelled with scancel while its lerobot-train runs.
+    first = subprocess.Popen(
+        _bench(work, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    victim = "train_act_trainable_norm_transfer_cube"
+    job_file, log = work / "slurm" / "jobs" / f"{victim}.json", work / "logs" / f"{victim}.log"
+    deadline = time.time() + 900
+    while not (job_file.exists() and log.exists() and "lerobot-train" in log.read_text()):
+        assert first.poll() is None, first.stderr.read()[-4000:]
+        assert time.time() < deadline, "the training job never started"
+        time.sleep(0.2)
+    cancelled = json.loads(job_file.read_text())["job_id"]
+    subprocess.run(["scancel", cancelled], check=True)
+    _, stderr = first.communicate(timeout=1200)
+    assert first.returncode == 1, stderr[-4000:]
+    status = json.loads((work / "status.json").read_text())
+    assert status["train/act_trainable_norm/transfer_cube"]["status"] == "failed"
+    assert "run the bench again to resume" in status["train/act_trainable_norm/transfer_cube"]["error"]
+    assert status["eval/act_trainable_norm/transfer_cube/normal"]["status"] == "skipped"
+    finished = {
+        path.name: json.loads(path.read_text())["job_id"]
+        for path in (work / "slurm" / "jobs").iterdir()
+        if path.name != f"{victim}.json"
+    }
+    # The next invocation resumes it, and runs nothing that had finished.
+    second = subprocess.run(_bench(work, *flags), capture_output=True, text=True, timeout=1200, env=env)
+    assert second.returncode == 0, second.stderr[-4000:]
+    jobs = {path.name: json.loads(path.read_text())["job_id"] for path in (work / "slurm" / "jobs").iterdir()}
+    assert jobs[f"{victim}.json"] != cancelled
+    resubmitted = [name for name, job in finished.items() if jobs[name] != job]
+    skipped_before = {
+        f"{name.replace('/', '_')}.json" for name, s in status.items() if s["status"] in ("skipped", "failed")
+    }
+    assert set(resubmitted) <= skipped_before, resubmitted
+    assert _tables(report) == _tables(tmp_path / "local-report")

@@ -13,6 +13,10 @@ from lerobot_focal.constants import TASK_IDS, task_name
         (["--scenes", "foggy"], "--scenes must be among"),
         (["--tasks", "cube"], "Valid choices: transfer_cube (AlohaTransferCube-v0)"),
         (["--seeds", "1000", "7"], "--seeds [7] are not seeds of preset 'smoke'; choose from [1000, 2000]"),
+        (["--workers", "0"], "--workers must be at least 1, got 0."),
+        (["--workers", "4096"], "--workers 4096 needs at least 4096 CPUs"),
+        (["--executor", "slurm", "--workers", "2"], "--workers is for --executor local"),
+        (["--executor", "slurm", "--slurm-time", "0"], "--slurm-time must be at least 1"),
     ],
 )
 def test_bench_selection_errors_are_argparse_errors(flags, message, tmp_path, capsys):

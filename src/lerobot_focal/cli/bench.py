@@ -232,7 +232,7 @@ def executor_for(parser: argparse.ArgumentParser, args: argparse.Namespace, pres
     if args.workers == 1:
         return InProcess()
     try:
-        return LocalProcesses(args.workers, work / "claims" / "errors")
+        return LocalProcesses(args.workers)
     except ValueError as error:
         parser.error(str(error))
 
@@ -293,7 +293,9 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
         planned = every_stage(every_run) if continued else stages
         rates = plan_rates(planned, statuses, cpu_description(), speed_factors(preset, planned))
-        sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=args.processes))
+        # On SLURM the wall time is that of --max-jobs jobs side by side.
+        processes = executor.slots if args.executor == "slurm" else args.processes
+        sys.stdout.write(describe_plan(preset, runs, stages, rates, processes=processes))
         if args.executor == "slurm":
             sys.stdout.write(describe_jobs(stages, executor))
         return 0

@@ -69,7 +69,9 @@ class _Child:
         if self.process.exitcode == 0:
             return None
         if self.error_file.exists():
-            return self.error_file.read_text()[-2000:]
+            error = self.error_file.read_text()[-2000:]
+            self.error_file.unlink()
+            return error
         return f"its process ended with exit code {self.process.exitcode}"
 
 
@@ -96,10 +98,9 @@ class LocalProcesses:
 
     tick_s = 0.5
 
-    def __init__(self, workers: int, error_dir: Path, cpus: list[int] | None = None):
+    def __init__(self, workers: int, cpus: list[int] | None = None):
         self.shares = core_shares(sorted(cpus or os.sched_getaffinity(0)), workers)
         self.slots = workers
-        self.error_dir = error_dir
         self._children: dict[int, _Child] = {}  # share index -> its running child
         # Forked: the child has this process's imports and the stage's closures as they are.
         self._context = multiprocessing.get_context("fork")
@@ -111,8 +112,9 @@ class LocalProcesses:
                 f"no free worker for {stage.name}: the scheduler started more than {self.slots}"
             )
         share = free[0]
-        self.error_dir.mkdir(parents=True, exist_ok=True)
-        error_file = self.error_dir / f"{stage.name.replace('/', '_')}.error"
+        # The child's exception, beside its log: the parent reads it back when the child has ended.
+        log.parent.mkdir(parents=True, exist_ok=True)
+        error_file = log.with_name(f"{log.name}.error")
         error_file.unlink(missing_ok=True)
         process = self._context.Process(
             target=_run_pinned, args=(stage, log, self.shares[share], error_file), name=stage.name
