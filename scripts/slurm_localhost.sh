@@ -13,6 +13,14 @@ cmd=${1:?usage: slurm_localhost.sh up|down DIR}
 DIR=$(mkdir -p "${2:?usage: slurm_localhost.sh up|down DIR}" && cd "$2" && pwd)
 
 stop() {
+  # Jobs first, while the daemons that end them still run (this cluster's own: SLURM_CONF is its file).
+  if [ -f "$DIR/slurm.conf" ] && [ -f "$DIR/slurmctld.pid" ]; then
+    SLURM_CONF="$DIR/slurm.conf" scancel --full --user="$(id -un)" 2>/dev/null || true
+    for _ in $(seq 50); do
+      [ -z "$(SLURM_CONF="$DIR/slurm.conf" squeue --noheader 2>/dev/null)" ] && break
+      sleep 0.2
+    done
+  fi
   for name in slurmd slurmctld munged; do
     if [ -f "$DIR/$name.pid" ]; then kill "$(cat "$DIR/$name.pid")" 2>/dev/null || true; fi
   done

@@ -145,6 +145,14 @@ focal_cvae_modality_embed:  # (b) a learned RGB / depth embedding on the memory'
   overrides:
     modality_embedding: true
 
+focal_cvae_gate_embed:  # (a) + (b): the two fixes that did not cost rollouts alone on seeds 1000 and 2000
+  paper_row: Focal-CVAE, depth gate + modality embedding
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    depth_gate: true
+    modality_embedding: true
+
 focal_cvae_equal_encoder:  # (d) the SCS encoder of `baseline`'s size (2 layers, feed-forward 1024)
   paper_row: Focal-CVAE, encoder as without MFA
   policy_type: focal_cvae
