@@ -216,7 +216,7 @@ class DemoGenerator:
         self._joint = JointSim(self.spec)
 
     def __call__(self, seed: int, episode_length: int = EPISODE_LENGTH) -> ScriptedDemo:
-        """Builds and screens the demonstration of `seed` (about 1 s on one core, nothing rendered)."""
+        """Builds and screens the demonstration of `seed` (nothing rendered)."""
         object_poses = self.spec.sample_object_poses(seed)  # float64 already
         actions = self._ee.rollout(object_poses, episode_length)
         max_reward = self._joint.replay(object_poses, actions)
