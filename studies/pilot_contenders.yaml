@@ -153,6 +153,14 @@ focal_cvae_gate_embed:  # (a) + (b): the two fixes that did not cost rollouts al
     depth_gate: true
     modality_embedding: true
 
+focal_cvae_act_like:  # (f) on the paper's model: ACT's proprioception projection and final decoder norm
+  paper_row: Focal-CVAE, ACT's proprioception projection and final decoder norm
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    proprio_projection: linear
+    decoder_final_norm: true
+
 focal_cvae_equal_encoder:  # (d) the SCS encoder of `baseline`'s size (2 layers, feed-forward 1024)
   paper_row: Focal-CVAE, encoder as without MFA
   policy_type: focal_cvae

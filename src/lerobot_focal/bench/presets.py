@@ -512,6 +512,7 @@ CPU_SCREEN = replace(
         "focal_cvae_depth_gate",
         "focal_cvae_modality_embed",
         "focal_cvae_gate_embed",
+        "focal_cvae_act_like",
         "focal_cvae_equal_encoder",
         "focal_cvae_saliency_scs",
     ),
