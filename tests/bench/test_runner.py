@@ -560,3 +560,51 @@ def test_workers_refuse_more_workers_than_cpus(tmp_path):
 
     with pytest.raises(ValueError, match=r"--workers 3 needs at least 3 CPUs.*choose --workers 1 to 2"):
         LocalProcesses(3, cpus=[0, 1])
+
+
+def test_with_workers_a_scoring_stage_waits_for_its_training_and_a_curve_point_does_not(tmp_path):
+    """Both are ready once a first checkpoint exists; only the curve point (`starts_early`) starts while
+    the training still runs, so the scoring sees every checkpoint."""
+    import os
+    import time as time_module
+
+    from lerobot_focal.bench.scheduler import LocalProcesses
+
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two CPUs")
+    checkpoints = tmp_path / "checkpoints"
+
+    def train(log):
+        for step in range(1, 7):
+            time_module.sleep(0.5)
+            checkpoints.mkdir(exist_ok=True)
+            (checkpoints / str(step)).write_text("")
+
+    def seen(name):
+        def run(log):
+            (tmp_path / f"{name}.seen").write_text(" ".join(sorted(p.name for p in checkpoints.iterdir())))
+
+        return run
+
+    def saw(name):
+        return (tmp_path / f"{name}.seen").exists
+
+    def has_checkpoint():
+        return checkpoints.is_dir() and any(checkpoints.iterdir())
+
+    stages = [
+        Stage("train/a", "train", lambda: (checkpoints / "6").exists(), train),
+        Stage(
+            "curve/a/1",
+            "eval",
+            saw("curve"),
+            seen("curve"),
+            ["train/a"],
+            ready=has_checkpoint,
+            starts_early=True,
+        ),
+        Stage("offline/a", "measure", saw("offline"), seen("offline"), ["train/a"], ready=has_checkpoint),
+    ]
+    Benchmark(SMALL, SMALL.runs(), tmp_path / "work").execute(stages, poll_s=0.1, executor=LocalProcesses(2))
+    assert (tmp_path / "offline.seen").read_text() == "1 2 3 4 5 6"
+    assert "6" not in (tmp_path / "curve.seen").read_text()  # while training went on

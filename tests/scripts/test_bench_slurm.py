@@ -164,14 +164,8 @@ def _bench(work: Path, *flags: str) -> list[str]:
 def _tables(report: Path) -> dict:
     """The parts of a report that say what the runs did (not how long they took, nor where)."""
     results = json.loads((report / "results.json").read_text())
-    episodes = [{k: v for k, v in e.items() if k not in ("folder", "path")} for e in results["episodes"]]
-    return {
-        "phase_success": results["phase_success"],
-        "protocol": results["protocol"],
-        "comparisons": results["comparisons"],
-        "offline": results["offline"],
-        "episodes": episodes,
-    }
+    kept = ("phase_success", "protocol", "comparisons", "rollout_curve", "offline", "episodes")
+    return {key: results[key] for key in kept}
 
 
 def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_run(slurm, tmp_path):

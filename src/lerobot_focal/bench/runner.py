@@ -384,6 +384,7 @@ class Benchmark(Scheduler):
             ),
             needs=[f"train/{run.label}/{run.task}"],
             ready=(checkpoint / "config.json").exists,
+            starts_early=True,
             rate_key=f"eval:{run.contender}",
             units=self.preset.rollout_curve_episodes,
         )

@@ -35,6 +35,9 @@ class Stage:
     # Whether its inputs exist (e.g. checkpoints to score). A stage that is not ready stays pending
     # instead of failing, so `--only` selections can run before the stages they depend on.
     ready: Callable[[], bool] | None = None
+    # Whether it may start, once ready, while a stage it needs still runs (a rollout-curve point, as soon
+    # as its checkpoint is saved); otherwise it waits for them (the offline scoring of every checkpoint).
+    starts_early: bool = False
     # What its time scales with, for `--plan`: a rate key ("train:focal_cvae", "eval:act", ...) and the
     # units of work (steps, episodes, checkpoints) it holds.
     rate_key: str = ""
@@ -232,12 +235,15 @@ class Scheduler:
             return "skipped"
         unmet = [n for n in stage.needs if n in by_name and not by_name[n].done()]
         busy = any(n in running for n in unmet) or self._held_elsewhere(unmet)
+        if busy and not stage.starts_early:
+            return "elsewhere"
         if stage.ready is not None and not stage.ready():
             if busy:
                 return "elsewhere"
             self._tell(stage.name, f"waiting: {stage.name} (its inputs do not exist yet; it stays pending)")
             return None
-        # A stage with its own readiness test (e.g. a curve point) may start before its needs end.
+        # A stage with its own readiness test starts once ready, even with needs not done (scoring
+        # selected by `--only` with checkpoints on disk); one without waits for its needs.
         if stage.ready is None and unmet:
             if busy:
                 return "elsewhere"

@@ -34,6 +34,11 @@ ACTIVE_STATES = frozenset(
 )
 
 
+# States of a job SLURM ended before its function did.
+INTERRUPTED_STATES = frozenset(
+    {"CANCELLED", "PREEMPTED", "NODE_FAIL", "TIMEOUT", "DEADLINE", "BOOT_FAIL", "OUT_OF_MEMORY"}
+)
+
 # How many times a job may reach its time limit and be requeued: a 100k-step training in 4-hour jobs.
 MAX_TIME_LIMITS = 50
 
@@ -78,21 +83,26 @@ class _Job:
         return str(self.job.job_id)
 
     def finished(self) -> bool:
-        if self.job.paths.result_pickle.exists():
-            return True
-        state = job_state(self.job_id)
-        return state is None or state not in ACTIVE_STATES
+        # By SLURM's state, not by the result file alone: a cancelled job may write its stage's error
+        # before SLURM has marked it CANCELLED, and `error` tells a cancelled job by that state.
+        return job_state(self.job_id) not in ACTIVE_STATES
 
     def error(self) -> str | None:
+        state = job_state(self.job_id)
         if self.job.paths.result_pickle.exists():
             exception = self.job.exception()
             if exception is None:
                 return None
-            return f"SLURM job {self.job_id} failed: {exception}"[-2000:]
-        state = job_state(self.job_id) or "and left the queue"
+            # A job SLURM ended (scancel, a node failure) may still write its stage's error: its command
+            # was killed.
+            if state not in INTERRUPTED_STATES:
+                return f"SLURM job {self.job_id} failed: {str(exception)[-1800:]}"
+            why = f"its command was stopped ({str(exception)[-300:]})"
+        else:
+            why = f"job log: {self.job.paths.stderr}"
         return (
-            f"SLURM job {self.job_id} ended {state} before its stage finished (job log: "
-            f"{self.job.paths.stderr}); run the bench again to resume the stage from what it saved"
+            f"SLURM job {self.job_id} ended {state or 'and left the queue'} before its stage finished "
+            f"({why}); run the bench again to resume the stage from what it saved"
         )
 
 
