@@ -9,7 +9,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,9 +16,9 @@ import pytest
 
 from lerobot_focal.bench.scheduler import Scheduler, SlurmExecutor, SlurmResources, Stage
 from lerobot_focal.bench.scheduler.slurm import ACTIVE_STATES, job_state
+from tests.scripts.test_bench_smoke import smoke_cmd
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
 
 pytestmark = pytest.mark.heavy
 
@@ -149,16 +148,8 @@ def test_a_job_still_running_is_adopted_by_the_next_invocation(slurm, tmp_path):
 SELECTION = ("--contenders", "focal_cvae", "act_trainable_norm", "--scenes", "normal")
 
 
-def _bench(work: Path, *flags: str) -> list[str]:
-    return [
-        str(BIN / "lerobot-focal-bench"),
-        "--preset",
-        "smoke",
-        "--work-dir",
-        str(work),
-        *SELECTION,
-        *flags,
-    ]
+def _bench(work: Path, out: Path, *flags: str) -> list[str]:
+    return [*smoke_cmd(work, out), *SELECTION, *flags]
 
 
 def _tables(report: Path) -> dict:
@@ -171,7 +162,7 @@ def _tables(report: Path) -> dict:
 def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_run(slurm, tmp_path):
     env = dict(os.environ)
     local = subprocess.run(
-        [*_bench(tmp_path / "local", "--output", str(tmp_path / "local-report")), "--workers", "2"],
+        _bench(tmp_path / "local", tmp_path / "local-report", "--workers", "2"),
         capture_output=True,
         text=True,
         timeout=1200,
@@ -179,10 +170,10 @@ def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_ru
     )
     assert local.returncode == 0, local.stderr[-4000:]
     work, report = tmp_path / "slurm", tmp_path / "slurm-report"
-    flags = ["--output", str(report), "--executor", "slurm", "--slurm-cpus-per-job", "1", "--max-jobs", "2"]
+    flags = ["--executor", "slurm", "--slurm-cpus-per-job", "1", "--max-jobs", "2"]
     # The first invocation: one training is cancelled with scancel while its lerobot-train runs.
     first = subprocess.Popen(
-        _bench(work, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        _bench(work, report, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
     victim = "train_act_trainable_norm_transfer_cube"
     job_file, log = work / "slurm" / "jobs" / f"{victim}.json", work / "logs" / f"{victim}.log"
@@ -205,7 +196,9 @@ def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_ru
         if path.name != f"{victim}.json"
     }
     # The next invocation resumes it, and runs nothing that had finished.
-    second = subprocess.run(_bench(work, *flags), capture_output=True, text=True, timeout=1200, env=env)
+    second = subprocess.run(
+        _bench(work, report, *flags), capture_output=True, text=True, timeout=1200, env=env
+    )
     assert second.returncode == 0, second.stderr[-4000:]
     jobs = {path.name: json.loads(path.read_text())["job_id"] for path in (work / "slurm" / "jobs").iterdir()}
     assert jobs[f"{victim}.json"] != cancelled

@@ -10,6 +10,7 @@ contract says so): `bench.runner.Benchmark` plans LeRobot's commands as stages, 
 from lerobot_focal.bench.scheduler.core import (
     Executor,
     Handle,
+    InProcess,
     Scheduler,
     Stage,
     StageError,
@@ -18,7 +19,7 @@ from lerobot_focal.bench.scheduler.core import (
     update_json,
     write_json,
 )
-from lerobot_focal.bench.scheduler.local import InProcess, LocalProcesses
+from lerobot_focal.bench.scheduler.local import LocalProcesses
 from lerobot_focal.bench.scheduler.slurm import SlurmExecutor, SlurmResources
 
 __all__ = [

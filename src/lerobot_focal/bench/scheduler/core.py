@@ -72,6 +72,34 @@ class Executor(Protocol):
         """The resources `stage` gets, in words, for `--plan`."""
 
 
+class _Finished:
+    def __init__(self, error: str | None):
+        self._error = error
+
+    def finished(self) -> bool:
+        return True
+
+    def error(self) -> str | None:
+        return self._error
+
+
+class InProcess:
+    """Runs a stage in this process, to its end, when it is started."""
+
+    slots = 1
+    tick_s = 0.0
+
+    def start(self, stage: Stage, log: Path) -> _Finished:
+        try:
+            stage.run(log)
+        except Exception as err:  # a failed contender is reported, not silently dropped
+            return _Finished(str(err)[-2000:])
+        return _Finished(None)
+
+    def describe(self, stage: Stage) -> str:
+        return "this process"
+
+
 def write_json(path: Path, payload: dict) -> None:
     """Write `payload` atomically: into a temporary file of this process and thread, then renamed."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,8 +201,6 @@ class Scheduler:
         claimed before it runs, so each runs once, and a process whose remaining stages wait on stages
         another process is running waits `poll_s` and looks again, until nothing is left that it could
         run."""
-        from lerobot_focal.bench.scheduler.local import InProcess
-
         executor = executor or InProcess()
         by_name = {s.name: s for s in stages}
         stages = selected(stages, only)

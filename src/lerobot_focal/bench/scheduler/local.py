@@ -1,5 +1,6 @@
-"""Executors on this machine: in this process, one stage at a time (the default), or up to `workers` stages
-at once, each in a process of its own pinned to its share of the cores with a matching thread count."""
+"""The executor of `--workers N`: up to N stages at once on this machine, each in a process of its own pinned
+to its share of the cores with a matching thread count (the default, one stage at a time in this process,
+is `core.InProcess`)."""
 
 import multiprocessing
 import os
@@ -10,34 +11,6 @@ from pathlib import Path
 from lerobot_focal.bench.scheduler.core import Stage
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-
-
-class _Finished:
-    def __init__(self, error: str | None):
-        self._error = error
-
-    def finished(self) -> bool:
-        return True
-
-    def error(self) -> str | None:
-        return self._error
-
-
-class InProcess:
-    """Runs a stage in this process, to its end, when it is started."""
-
-    slots = 1
-    tick_s = 0.0
-
-    def start(self, stage: Stage, log: Path) -> _Finished:
-        try:
-            stage.run(log)
-        except Exception as err:  # a failed contender is reported, not silently dropped
-            return _Finished(str(err)[-2000:])
-        return _Finished(None)
-
-    def describe(self, stage: Stage) -> str:
-        return "this process"
 
 
 def core_shares(cpus: list[int], workers: int) -> list[list[int]]:
