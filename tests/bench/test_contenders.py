@@ -32,8 +32,12 @@ def test_flags_build_the_intended_policy(name):
     contender = get_contender(name)
     policy = _parse(contender.train_flags(CPU)).policy
     assert policy.type == contender.policy_type
-    assert policy.dim_model == CPU.size.dim_model and policy.chunk_size == CPU.size.chunk_size
-    assert policy.optimizer_lr == CPU.lr and policy.pretrained_backbone_weights is None
+    assert (policy.dim_model, policy.chunk_size, policy.optimizer_lr) == (
+        256,
+        50,
+        1e-4,
+    )  # focal_cvae_cpu.yaml
+    assert policy.pretrained_backbone_weights is None
     if contender.policy_type == "focal_cvae":
         assert (policy.use_depth, policy.use_mfa, policy.use_saliency) == (
             contender.use_depth,
@@ -41,10 +45,10 @@ def test_flags_build_the_intended_policy(name):
             contender.use_saliency,
         )
         # Without MFA the encoder is exactly as deep as ACT's.
-        assert policy.n_encoder_layers_without_mfa == CPU.size.n_encoder_layers
+        assert policy.n_encoder_layers_without_mfa == 2
         assert policy.rpe_table_size is None  # derived from the frames by validate_features()
     else:
-        assert policy.n_encoder_layers == CPU.size.n_encoder_layers
+        assert policy.n_encoder_layers == 2
 
 
 def test_photometric_augmentation_is_lerobots_default_less_the_warp():
@@ -62,7 +66,7 @@ def test_photometric_augmentation_is_lerobots_default_less_the_warp():
 
 
 # The cpu preset's `lerobot-train` flags of three pilots, written out: the policy fields every contender
-# shares, then ACT's encoder depth or focal_cvae's fields, then each pilot's own flags.
+# shares, then ACT's or the rest of focal_cvae_cpu.yaml's with the ablation switches, then each pilot's own.
 _SHARED_FLAGS = [
     "--policy.push_to_hub=false",
     "--policy.device=cpu",
@@ -74,21 +78,18 @@ _SHARED_FLAGS = [
     "--policy.n_vae_encoder_layers=2",
     "--policy.latent_dim=32",
     "--policy.chunk_size=50",
-    "--policy.n_action_steps=50",
     "--policy.optimizer_lr=0.0001",
     "--policy.optimizer_lr_backbone=0.0001",
     "--policy.vision_backbone=resnet18",
 ]
 _FOCAL_FLAGS = [
-    "--policy.depth_backbone=resnet18",
+    "--policy.depth_backbone_stages=3",
+    "--policy.mfa_dim_feedforward=512",
+    "--policy.encoder_dim_feedforward=512",
+    "--policy.n_encoder_layers_without_mfa=2",
     "--policy.use_depth=true",
     "--policy.use_mfa=true",
     "--policy.use_saliency=true",
-    "--policy.n_encoder_layers_without_mfa=2",
-    "--policy.mfa_dim_feedforward=512",
-    "--policy.encoder_dim_feedforward=512",
-    "--policy.depth_downsample=2",
-    "--policy.depth_backbone_stages=3",
 ]
 _PHOTOMETRIC_FLAG = (
     '--dataset.image_transforms.tfs={"brightness": {"weight": 1.0, "type": "ColorJitter", "kwargs": '
@@ -102,20 +103,24 @@ EXPECTED_PILOT_FLAGS = {
         "--policy.type=focal_cvae",
         *_SHARED_FLAGS,
         *_FOCAL_FLAGS,
-        "--policy.reconstruction_loss=l1",
-        "--policy.saliency_sites=[vae_encoder,encoder,decoder_self]",
         "--dataset.image_transforms.enable=true",
         _PHOTOMETRIC_FLAG,
     ],
-    "act_seed2": ["--policy.type=act", *_SHARED_FLAGS, "--policy.n_encoder_layers=2", "--seed=2000"],
+    "act_seed2": [
+        "--policy.type=act",
+        *_SHARED_FLAGS,
+        "--policy.n_action_steps=50",
+        "--policy.n_encoder_layers=2",
+        "--seed=2000",
+    ],
     "focal_cvae_paper": [
         "--policy.type=focal_cvae",
         *_SHARED_FLAGS,
         *_FOCAL_FLAGS,
-        "--policy.reconstruction_loss=mse",
         "--policy.saliency_sites=[vae_encoder,encoder,decoder_self,decoder_cross]",
         "--policy.depth_gate=false",
         "--policy.modality_embedding=false",
+        "--policy.reconstruction_loss=mse",
     ],
 }
 

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 from lerobot_focal.bench.plan import describe_plan, measured_rates, stage_rate
 from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.policy.presets import resolved_policy_fields
 from tests.bench.curve_preset import SMALL
 
 
@@ -231,6 +232,6 @@ def test_calibration_times_a_contender_at_the_presets_size():
 
     for name in ("focal_cvae", "act_depth_trainable_norm", "act"):
         policy = build_policy(get_contender(name), SMALL)
-        assert policy.config.dim_model == SMALL.size.dim_model
+        assert policy.config.dim_model == resolved_policy_fields(SMALL.policy_preset)["dim_model"] == 32
     seconds = seconds_per_step(get_contender("focal_cvae"), SMALL, steps=1)
     assert 0 < seconds < 30

@@ -11,6 +11,7 @@ from lerobot_focal.bench.provenance import (
     preset_hash,
     run_provenance,
     stream_fingerprints,
+    training_settings,
     trajectory_fingerprint,
 )
 from lerobot_focal.errors import UserError
@@ -52,10 +53,13 @@ def test_a_run_record_names_its_recording_and_its_view(tmp_path):
 
 def test_the_preset_hash_changes_with_training_settings_only():
     assert preset_hash(SMOKE) == preset_hash(dataclasses.replace(SMOKE))
-    assert preset_hash(SMOKE) != preset_hash(dataclasses.replace(SMOKE, lr=2e-4))
-    assert preset_hash(SMOKE) != preset_hash(
-        dataclasses.replace(SMOKE, size=dataclasses.replace(SMOKE.size, dim_model=64))
-    )
+    assert preset_hash(SMOKE) != preset_hash(dataclasses.replace(SMOKE, batch_size=3))
+    # Another model: the cpu preset's, and the paper's (which sets a loss and saliency sites the hash's
+    # size keys hold, and trunk weights they do not).
+    hashes = {preset_hash(dataclasses.replace(SMOKE, policy_preset=p)) for p in (None, "focal_cvae_cpu")}
+    assert preset_hash(SMOKE) not in hashes and len(hashes) == 2
+    paper = training_settings(dataclasses.replace(SMOKE, policy_preset="focal_cvae_paper"))["size"]
+    assert paper["reconstruction_loss"] == "mse" and "pretrained_backbone_weights" in paper
     # Which runs exist and how they are evaluated leave the trained runs comparable.
     evaluation = dataclasses.replace(
         SMOKE, eval_episodes=7, eval_scenes=("normal",), seeds=(5,), name="other"

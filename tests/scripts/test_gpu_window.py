@@ -44,7 +44,12 @@ def test_gpu_window_preset_is_act_vs_focal_cvae_at_the_cpu_sizes():
     assert p.tasks == ("transfer_cube",) and set(p.contenders) == {"act", "focal_cvae"}
     assert p.eval_scenes == ("normal", "background_color") and p.extra_train_scenes == {}
     # The cpu preset's data and widths, so the two presets' rows compare.
-    assert (p.num_demos, p.height, p.width, p.size) == (CPU.num_demos, CPU.height, CPU.width, CPU.size)
+    assert (p.num_demos, p.height, p.width, p.policy_preset) == (
+        CPU.num_demos,
+        CPU.height,
+        CPU.width,
+        CPU.policy_preset,
+    )
     assert p.device == "cuda" and p.batch_size > CPU.batch_size
     assert p.eval_episodes >= 50 and p.eval_batch_size > 1 and p.eval_async_envs
     assert p.steps % p.curve_points == 0

@@ -36,9 +36,24 @@ import yaml
 from lerobot.transforms.transforms import ImageTransformsConfig
 
 from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
+from lerobot_focal.policy.presets import preset_policy_fields, resolved_policy_fields
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
 PolicyType = Literal["act", "act_trainable_norm", "focal_cvae"]
+# The fields ACT (LeRobot's ACTConfig) shares with focal_cvae, given the values of the preset's model.
+SHARED_WITH_ACT = (
+    "dim_model",
+    "n_heads",
+    "dim_feedforward",
+    "n_vae_encoder_layers",
+    "latent_dim",
+    "chunk_size",
+    "optimizer_lr",
+    "optimizer_lr_backbone",
+    "vision_backbone",
+)
+# The fields that make focal_cvae the paper's method rather than a variant of it (`focal_cvae_paper`).
+PAPER_METHOD_FIELDS = ("reconstruction_loss", "saliency_sites", "depth_gate", "modality_embedding")
 AUGMENTATION = "--dataset.image_transforms.enable=true"
 # LeRobot's default augmentation less its geometric warp: the colour frame stays aligned with the
 # (never augmented) depth map and with the actions. draccus takes the transform dict as JSON.
@@ -61,7 +76,7 @@ class Contender:
     use_depth: bool = True
     use_mfa: bool = True
     use_saliency: bool = True
-    # focal_cvae settings that differ from the preset's (`ModelSize`): field name -> value.
+    # focal_cvae settings that differ from the preset's policy preset: field name -> value.
     overrides: dict[str, object] = field(default_factory=dict)
     # Further `lerobot-train` flags of this variant (e.g. LeRobot's image augmentation).
     extra_flags: tuple[str, ...] = ()
@@ -71,42 +86,35 @@ class Contender:
     rivals: tuple[str, ...] = ()
 
     def policy_fields(self, preset: BenchPreset) -> dict[str, object]:
-        """Config fields of this contender's policy: same widths, chunk, learning rate and device for
-        every contender (also what `studies/efficiency.py --preset` builds)."""
-        size = preset.size
-        fields: dict[str, object] = {
-            "device": preset.device,
-            "use_amp": preset.use_amp,
-            "pretrained_backbone_weights": None,
-            "dim_model": size.dim_model,
-            "n_heads": size.n_heads,
-            "dim_feedforward": size.dim_feedforward,
-            "n_vae_encoder_layers": size.n_vae_encoder_layers,
-            "latent_dim": size.latent_dim,
-            "chunk_size": size.chunk_size,
-            "n_action_steps": size.chunk_size,
-            "optimizer_lr": preset.lr,
-            "optimizer_lr_backbone": preset.lr,
-            "vision_backbone": size.backbone,
+        """Config fields of this contender's policy (also what `studies/efficiency.py --preset` builds).
+
+        focal_cvae: the preset's policy preset (`BenchPreset.policy_preset`) as it is, then the ablation
+        switches and this contender's overrides. ACT: that model's transformer widths, chunk and learning
+        rates, its encoder as deep as focal_cvae's without MFA. Every contender: the preset's device and
+        precision, random trunk weights (nothing is downloaded)."""
+        model = resolved_policy_fields(preset.policy_preset)
+        machine = {"device": preset.device, "use_amp": preset.use_amp, "pretrained_backbone_weights": None}
+        shared = {name: model[name] for name in SHARED_WITH_ACT}
+        if self.policy_type == "focal_cvae":
+            return {
+                **machine,
+                **shared,
+                **{k: v for k, v in preset_policy_fields(preset.policy_preset).items() if k != "push_to_hub"},
+                **machine,
+                "use_depth": self.use_depth,
+                "use_mfa": self.use_mfa,
+                "use_saliency": self.use_saliency,
+                **self.overrides,
+            }
+        act = {
+            **machine,
+            **shared,
+            "n_action_steps": model["chunk_size"],
+            "n_encoder_layers": model["n_encoder_layers_without_mfa"],
         }
-        if self.policy_type == "act":
-            return {**fields, "n_encoder_layers": size.n_encoder_layers}
         if self.policy_type == "act_trainable_norm":  # its trunk norm follows focal_cvae's rule ("auto")
-            return {**fields, "n_encoder_layers": size.n_encoder_layers, "backbone_norm": "auto"}
-        return {
-            **fields,
-            "depth_backbone": size.backbone,
-            "use_depth": self.use_depth,
-            "use_mfa": self.use_mfa,
-            "use_saliency": self.use_saliency,
-            # Without MFA the encoder is ACT's, with ACT's layer count; with MFA one SCS layer.
-            "n_encoder_layers_without_mfa": size.n_encoder_layers,
-            "mfa_dim_feedforward": size.mfa_dim_feedforward,
-            "encoder_dim_feedforward": size.encoder_dim_feedforward,
-            "depth_downsample": size.depth_downsample,
-            "depth_backbone_stages": size.depth_backbone_stages,
-            **self.focal_settings(preset),
-        }
+            return {**act, "backbone_norm": "auto"}
+        return act
 
     def train_flags(self, preset: BenchPreset) -> list[str]:
         """`lerobot-train` flags: the policy type and `policy_fields` as `--policy.*`, then extra flags."""
@@ -116,12 +124,6 @@ class Contender:
             *(f"--policy.{name}={_flag_value(value)}" for name, value in self.policy_fields(preset).items()),
             *self.extra_flags,
         ]
-
-    def focal_settings(self, preset: BenchPreset) -> dict[str, object]:
-        """Loss and saliency sites of this focal_cvae run: the preset's, then this variant's overrides."""
-        size = preset.size
-        settings = {"reconstruction_loss": size.reconstruction_loss, "saliency_sites": size.saliency_sites}
-        return {**settings, **self.overrides}
 
 
 def _flag_value(value: object) -> str:
@@ -165,19 +167,19 @@ CONTENDERS = {
             "rgbd",
             rivals=("act_trainable_norm", "act_depth_trainable_norm", "act", "act_depth"),
         ),
-        # The paper read literally at the preset's sizes: its loss (MSE), saliency in all four attentions,
-        # and none of the departures `focal_cvae`'s defaults may add (docs/policy.md). Random trunks as
-        # every contender here (the paper fine-tunes ImageNet weights; nothing is downloaded).
+        # The paper's method at the preset's sizes: the settings of the paper's policy preset
+        # (configs/policy/focal_cvae_paper.yaml) that are not sizes, weights or machine, so none of the
+        # departures `focal_cvae`'s defaults may add (docs/policy.md). Random trunks as every contender here
+        # (the paper fine-tunes ImageNet weights; nothing is downloaded).
         Contender(
             "focal_cvae_paper",
             "Focal-CVAE, the paper's settings",
             "focal_cvae",
             "rgbd",
             overrides={
-                "reconstruction_loss": "mse",
-                "saliency_sites": ("vae_encoder", "encoder", "decoder_self", "decoder_cross"),
-                "depth_gate": False,
-                "modality_embedding": False,
+                name: value
+                for name, value in resolved_policy_fields("focal_cvae_paper").items()
+                if name in PAPER_METHOD_FIELDS
             },
         ),
     )

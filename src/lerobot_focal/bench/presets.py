@@ -77,31 +77,6 @@ class Comparison:
 
 
 @dataclass(frozen=True)
-class ModelSize:
-    """Transformer widths shared by ACT and focal_cvae (LeRobot ACT's field names)."""
-
-    dim_model: int = 512
-    n_heads: int = 8
-    dim_feedforward: int = 3200
-    n_encoder_layers: int = 4
-    n_vae_encoder_layers: int = 4
-    latent_dim: int = 32
-    chunk_size: int = 100
-    # focal_cvae only: widths of the MFA blocks and of its SCS encoder when MFA is on.
-    mfa_dim_feedforward: int = 1024
-    encoder_dim_feedforward: int = 1024
-    # focal_cvae only: depth area-downsampling before its ResNet and the ResNet's stages (see
-    # FocalCVAEConfig.depth_downsample and .depth_backbone_stages).
-    depth_downsample: int = 2
-    depth_backbone_stages: int = 4
-    backbone: str = "resnet18"
-    # focal_cvae only: reconstruction loss and saliency sites of the `focal_cvae` contender (the paper:
-    # MSE, saliency in every attention; pilot variants in studies/pilot_contenders.yaml override them).
-    reconstruction_loss: str = "mse"
-    saliency_sites: tuple[str, ...] = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
-
-
-@dataclass(frozen=True)
 class BenchPreset:
     name: str
     description: str
@@ -115,7 +90,6 @@ class BenchPreset:
     width: int = 160
     steps: int = 5000
     batch_size: int = 8
-    lr: float = 1e-4
     eval_episodes: int = 20
     eval_batch_size: int = 1
     # The between-seed SD of a run's success rate, in points, that `--plan` assumes to say which
@@ -132,7 +106,10 @@ class BenchPreset:
     # Mixed precision in training, for every contender alike (`lerobot-train --policy.use_amp`: bf16
     # autocast on the CPU, Accelerate's default half type on CUDA). Evaluation always runs in fp32.
     use_amp: bool = False
-    size: ModelSize = field(default_factory=ModelSize)
+    # The model every contender is sized by: a policy preset of configs/policy/ (`focal_cvae_cpu` for
+    # configs/policy/focal_cvae_cpu.yaml), None for FocalCVAEConfig's defaults. focal_cvae trains it as it
+    # is; ACT gets its transformer widths, chunk and learning rates (`Contender.policy_fields`).
+    policy_preset: str | None = None
     # Scenes of the Fig. 5 modality-attention episode (focal_cvae trained on normal demos).
     attention_scenes: tuple[str, ...] = ("normal", "background_color")
     # Processes that record demonstrations in parallel (lerobot-focal-record-sim --num-workers).
@@ -322,17 +299,7 @@ SMOKE = BenchPreset(
     eval_episodes=1,
     episode_length=40,
     num_workers=0,
-    size=ModelSize(
-        dim_model=32,
-        n_heads=4,
-        dim_feedforward=64,
-        n_encoder_layers=1,
-        n_vae_encoder_layers=1,
-        latent_dim=8,
-        chunk_size=10,
-        mfa_dim_feedforward=64,
-        encoder_dim_feedforward=64,
-    ),
+    policy_preset="focal_cvae_smoke",
     attention_scenes=("normal", "background_color"),
     robustness_severities=(0.5,),
     heldout_demos=1,
@@ -391,24 +358,7 @@ CPU = BenchPreset(
     rollout_curve_compared=("focal_cvae",),
     rollout_curve_episodes=20,
     batch_size=8,
-    lr=1e-4,
-    size=ModelSize(
-        dim_model=256,
-        n_heads=8,
-        dim_feedforward=1024,
-        n_encoder_layers=2,
-        n_vae_encoder_layers=2,
-        chunk_size=50,
-        mfa_dim_feedforward=512,
-        encoder_dim_feedforward=512,
-        # At 120x160 the RGB ResNet map is 4x5. Depth at half resolution through layer4 would give 2x3
-        # (6 depth tokens against 20); through layer3 only it gives 4x5, as many tokens as RGB, at under
-        # a fifth of the RGB trunk's FLOPs.
-        depth_downsample=2,
-        depth_backbone_stages=3,
-        reconstruction_loss="l1",
-        saliency_sites=("vae_encoder", "encoder", "decoder_self"),
-    ),
+    policy_preset="focal_cvae_cpu",
     record_workers=2,
 )
 
@@ -432,7 +382,6 @@ GPU = BenchPreset(
     width=640,
     steps=100_000,
     batch_size=8,
-    lr=1e-5,
     eval_episodes=50,
     eval_batch_size=10,
     num_workers=4,
@@ -594,7 +543,7 @@ INSERTION = replace(
 # One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
 # run by `scripts/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders trained
 # side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's demos,
-# image size and widths (ModelSize), so its rows compare with the cpu preset's; only the batch, the steps and
+# image size and model (`policy_preset`), so its rows compare with the cpu preset's; only the batch, the steps and
 # the evaluation grow. The rates its plan assumes, and their basis, are in scripts/gpu_window_rates.toml.
 GPU_WINDOW = replace(
     CPU_ONE_SEED,
@@ -607,7 +556,6 @@ GPU_WINDOW = replace(
     # curve_points, so checkpoints fall every 400 steps.
     steps=2400,
     batch_size=32,
-    lr=1e-4,
     eval_episodes=50,
     # 5 rounds of 10 worker processes per scene and contender, both contenders side by side on the 16 cores.
     eval_batch_size=10,

@@ -15,7 +15,6 @@ A run's record holds the fingerprint of the recording it came from (the one its 
 the view it trained on (the recording itself, or its RGB or depth-as-RGB view).
 """
 
-import dataclasses
 import hashlib
 import json
 import platform
@@ -28,6 +27,7 @@ import numpy as np
 from lerobot_focal.bench.presets import BenchPreset, train_scene_of
 from lerobot_focal.cpu_features import cpu_description
 from lerobot_focal.errors import UserError
+from lerobot_focal.policy.presets import preset_policy_fields, resolved_policy_fields
 
 PROVENANCE_FILE = "provenance.json"
 TRAINING_SUFFIX = ".training-provenance.json"
@@ -77,13 +77,47 @@ def demo_fingerprint(dataset_root: Path) -> str:
 # The preset fields a training depends on. The others say which runs exist and how they are evaluated
 # (contenders, seeds, scenes, episodes, comparisons, checkpoint frequency), so a preset that adds an
 # evaluation keeps its trained runs comparable, and so does a new evaluation field of BenchPreset.
-TRAINING_FIELDS = ("num_demos", "height", "width", "steps", "batch_size", "lr", "device", "use_amp", "size")
+TRAINING_FIELDS = ("num_demos", "height", "width", "steps", "batch_size", "device", "use_amp")
+# The model's settings in the hash, by key: the field of the preset's model (`policy_preset`) it is read
+# from. These keys are the ones the hash has always had, so runs trained before the model moved into
+# policy presets keep their hash; any other field the policy preset sets joins them.
+MODEL_KEYS = {
+    "dim_model": "dim_model",
+    "n_heads": "n_heads",
+    "dim_feedforward": "dim_feedforward",
+    "n_encoder_layers": "n_encoder_layers_without_mfa",
+    "n_vae_encoder_layers": "n_vae_encoder_layers",
+    "latent_dim": "latent_dim",
+    "chunk_size": "chunk_size",
+    "mfa_dim_feedforward": "mfa_dim_feedforward",
+    "encoder_dim_feedforward": "encoder_dim_feedforward",
+    "depth_downsample": "depth_downsample",
+    "depth_backbone_stages": "depth_backbone_stages",
+    "backbone": "vision_backbone",
+    "reconstruction_loss": "reconstruction_loss",
+    "saliency_sites": "saliency_sites",
+}
+# Policy-preset fields that are not training settings of the model: the machine, and the preset's own
+# Hub switch (the bench's precision and device are TRAINING_FIELDS).
+_NOT_MODEL = ("device", "push_to_hub", "use_amp")
+
+
+def training_settings(preset: BenchPreset) -> dict:
+    """What a training under `preset` depends on: `TRAINING_FIELDS`, the learning rate and the model."""
+    model = resolved_policy_fields(preset.policy_preset)
+    size = {key: model[name] for key, name in MODEL_KEYS.items()}
+    lr = model["optimizer_lr"]
+    read = {*MODEL_KEYS.values(), *_NOT_MODEL, "optimizer_lr"}
+    for name, value in preset_policy_fields(preset.policy_preset).items():
+        if name not in read and not (name == "optimizer_lr_backbone" and value == lr):
+            size[name] = value
+    return {**{name: getattr(preset, name) for name in TRAINING_FIELDS}, "lr": lr, "size": size}
 
 
 def preset_hash(preset: BenchPreset) -> str:
-    """sha256 (16 hex digits) of the preset's training settings (`TRAINING_FIELDS`): equal hashes, equal
+    """sha256 (16 hex digits) of the preset's training settings (`training_settings`): equal hashes, equal
     training settings."""
-    settings = {name: dataclasses.asdict(preset)[name] for name in TRAINING_FIELDS}
+    settings = training_settings(preset)
     return hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
