@@ -2,7 +2,7 @@
 colour vision fails - the paper's Tables 2-7 and Fig. 5 from one command.
 
     lerobot-focal-bench --preset smoke                 # minutes: proves the pipeline, not the numbers
-    lerobot-focal-bench --preset cpu                   # hours on 2 cores, in resumable stages
+    lerobot-focal-bench --preset cpu                   # hours on a CPU, in resumable stages
     lerobot-focal-bench --preset gpu                   # the paper's full grid, for a machine with a GPU
     lerobot-focal-bench --preset cpu --contenders act focal_cvae --scenes normal dim
     lerobot-focal-bench --preset cpu --plan            # the campaign and its core-hours, running nothing

@@ -81,7 +81,7 @@ class AlohaRGBDEnvConfig(EnvConfig):
     """gym-aloha transfer cube / insertion with colour + depth cameras and perception-deficiency scenes.
 
     The default size is LeRobot's `aloha` env's 480 x 640; the presets in `configs/env/` also give
-    120 x 160, which renders about 6x faster and is what the project's demos are recorded at.
+    120 x 160 (a sixteenth of the pixels: it renders much faster), what the project's demos are recorded at.
     """
 
     # gym-aloha task id: "AlohaTransferCube-v0" or "AlohaInsertion-v0".

@@ -1,7 +1,7 @@
 """Colour and depth from one MuJoCo render pass, and depth in a real sensor's encoding.
 
 `mujoco.Renderer.render()` reads either colour or depth, so RGB-D through its public API costs two
-full passes (the colour pass, with its shadow pass, dominates: about 40 ms at 120x160 on these CPUs).
+full passes (the colour pass, with its shadow pass, costs the most).
 `RGBDRenderer` draws the scene once and reads both buffers from it, which also guarantees that colour
 and depth show the same instant.
 
@@ -27,7 +27,7 @@ UINT16_MAX = np.iinfo(np.uint16).max
 # gym-aloha's scene.xml sets 4096 / 4x for its 480x640 views; these bounds keep that at full size.
 MIN_SHADOW_MAP, MAX_SHADOW_MAP = 512, 4096
 SHADOW_TEXELS_PER_PIXEL = 4
-# Multisampling more than doubles the software render time at 120x160, so it only starts where
+# Multisampling makes software rendering much slower at small sizes, so it only starts where
 # gym-aloha's own images start (480 px) and aliasing shows most on thin robot links.
 MULTISAMPLING_FROM_PX, DEFAULT_MULTISAMPLING = 480, 4
 

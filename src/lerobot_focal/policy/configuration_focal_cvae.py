@@ -116,9 +116,11 @@ class FocalCVAEConfig(PreTrainedConfig):
     depth_backbone: str = "resnet18"
     # Pretrained weights of both trunks: a torchvision weights name (e.g. "ResNet18_Weights.IMAGENET1K_V1",
     # LeRobot ACT's default; downloaded once into the torch hub cache) or a local file holding a
-    # torchvision ResNet state dict (.pt, .pth, .bin or .safetensors; no network needed). The depth
-    # trunk's 1-channel stem then starts as the RGB filters summed over colour. None = random init, so
-    # nothing needs the network. Loading a trained checkpoint never reads them again.
+    # torchvision ResNet state dict (.pt, .pth, .bin or .safetensors; no network needed). With weights,
+    # the depth trunk loads them too and its 1-channel stem starts as their stem's RGB filters summed
+    # over colour. None = random init of both trunks, nothing needs the network, and the depth stem is
+    # initialised as torchvision initialises a ResNet conv (Kaiming normal), nothing summed. Loading a
+    # trained checkpoint never reads the weights again.
     pretrained_backbone_weights: str | None = None
     # Dilate the trunks' last stage instead of striding it (stride 16, resnet50 only), as ACT's option.
     replace_final_stride_with_dilation: bool = False

@@ -4,8 +4,10 @@
 the same, whose `build` asks torch for its fused AdamW implementation: the same update rule (torch tests
 it against the per-parameter loop), done in one kernel over all parameters instead of a dozen small
 ops per parameter tensor. On the CPU it runs on whatever torch supports; torch refuses fused on devices
-without the kernel, and then the default loop is used. Both focal_cvae and act_trainable_norm take it
-as their training preset; LeRobot's `act` keeps its own AdamW preset.
+without the kernel, and then the default loop is used. The policy types focal_cvae and
+act_trainable_norm take it as their training preset, so the bench's `focal_cvae`, `act_trainable_norm`
+and `act_depth_trainable_norm` train with it; LeRobot's `act` keeps its own preset, LeRobot's plain
+AdamW, and so do the bench's `act` and `act_depth`.
 """
 
 from dataclasses import asdict, dataclass
