@@ -6,8 +6,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$ROOT/scripts/setup.sh"
 cd "$ROOT"
-ruff check src tests studies scripts
-ruff format --check src tests studies scripts
+ruff check src tests studies scripts dev
+ruff format --check src tests studies scripts dev
 lint-imports
 # One test process per core (pytest-xdist); a module's tests stay in one process, so a module-scoped
 # fixture (the smoke benchmark) runs once. Modules go out in the order tests/conftest.py sorts them

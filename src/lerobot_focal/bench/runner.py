@@ -45,7 +45,7 @@ BIN = Path(sys.executable).parent
 def console_script(name: str) -> str:
     """The path of the console script `name`: the one beside this interpreter (its virtualenv), else the
     one on PATH (a wheel set installed with `pip install --target` puts its scripts in a folder of their
-    own, which `scripts/gpu_window.sh` puts on PATH).
+    own, which `dev/gpu_window/gpu_window.sh` puts on PATH).
 
     Raises:
         StageError: neither place has it.

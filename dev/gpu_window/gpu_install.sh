@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Install the carries of a wheel set (scripts/gpu_wheels.py prepare) that are here and not installed yet,
+# Install the carries of a wheel set (gpu_wheels.py prepare, beside this file) here and not installed yet,
 # offline, with the `python3` on PATH: each into a folder of its own under the site, <site>/carry-N (pip's
 # --target --upgrade replaces a folder an earlier install made, bin/ among them, so two carries never
 # share one), recorded in <site>/installed.txt, so a later call skips it. The GL loaders a carry brings
 # (<carry>/gl/*.deb) are unpacked into / when the system has no libEGL (the lent machine, as root).
 #
-#   bash scripts/gpu_install.sh [--wheels DIR] [--site DIR]     # defaults .whl and .gpu-site
+#   bash dev/gpu_window/gpu_install.sh [--wheels DIR] [--site DIR]     # defaults .whl and .gpu-site
 #
 # Exit 0: every carry of the set is installed; 3: carries are still to come (it names them: carry each in
 # a call of its own); 2: bad arguments or no wheel set; 1: an install failed.
@@ -28,7 +28,7 @@ manifest=""
 for candidate in "$wheels/manifest.json" "$wheels"/carry-*/manifest.json; do
   if [ -f "$candidate" ]; then manifest="$candidate"; break; fi
 done
-[ -n "$manifest" ] || die "no wheel set in '$wheels': expected $wheels/carry-N/manifest.json (scripts/gpu_wheels.py prepare)"
+[ -n "$manifest" ] || die "no wheel set in '$wheels': expected $wheels/carry-N/manifest.json (dev/gpu_window/gpu_wheels.py prepare)"
 set_id="$(sha256sum "$manifest" | cut -c1-16)"
 mapfile -t carries < <(python3 -c 'import json, sys; print(*(c["name"] for c in json.load(open(sys.argv[1]))["carries"]), sep="\n")' "$manifest")
 mkdir -p "$site"

@@ -1,4 +1,5 @@
-"""The gpu_window preset and `scripts/gpu_window.sh`: one 15-minute GPU window, contenders side by side."""
+"""The gpu_window preset and `dev/gpu_window/gpu_window.sh`: one 15-minute GPU window, contenders side by
+side."""
 
 import importlib.util
 import json
@@ -21,12 +22,14 @@ from lerobot_focal.bench.runner import Benchmark
 from lerobot_focal.bench.scheduler import StageError
 from lerobot_focal.bench.stages import offline_stages
 
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "scripts" / "gpu_window.sh"
+ROOT = Path(__file__).resolve().parents[3]
+SCRIPT = ROOT / "dev" / "gpu_window" / "gpu_window.sh"
 
 
 def _plan():
-    spec = importlib.util.spec_from_file_location("gpu_window_plan", ROOT / "scripts" / "gpu_window_plan.py")
+    spec = importlib.util.spec_from_file_location(
+        "gpu_window_plan", ROOT / "dev" / "gpu_window" / "gpu_window_plan.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -1,13 +1,13 @@
 """The GPU window's plan: each phase's estimated device time, the calls that run them within the device's
 limits, and the total against its 15 minutes (start-up included).
 
-    python scripts/gpu_window_plan.py --preset gpu_window [--contenders C...] [--scenes S...] [--wheels .whl]
-        [--phase-limit 480] [--skip-measurements] [--phase PHASE]
+    python dev/gpu_window/gpu_window_plan.py --preset gpu_window [--contenders C...] [--scenes S...]
+        [--wheels .whl] [--phase-limit 480] [--skip-measurements] [--phase PHASE]
 
-Without --phase it prints the plan (what `bash scripts/gpu_window.sh --dry-run` shows); with --phase one
-line, `<seconds> <what the estimate counts>`, which the window prints before it starts that phase. The
-rates come from scripts/gpu_window_rates.toml (--rates): no GPU has run this project, so the rates on the
-GPU are assumptions, each with its basis written there. The estimates are for whole phases: a phase
+Without --phase it prints the plan (what `bash dev/gpu_window/gpu_window.sh --dry-run` shows); with --phase
+one line, `<seconds> <what the estimate counts>`, which the window prints before it starts that phase. The
+rates come from gpu_window_rates.toml beside this file (--rates): no GPU has run this project, so the rates
+on the GPU are assumptions, each with its basis written there. The estimates are for whole phases: a phase
 resumed in a later call has less left.
 """
 
@@ -201,14 +201,14 @@ def describe(
     total = total_seconds(plan, rates)
     lines = [
         f"gpu_window plan: preset {preset_name}, phases of at most {limit:.0f} s per call",
-        f"  the rates are in {RATES.relative_to(HERE.parent)}: no GPU has run this project, so every GPU "
+        f"  the rates are in {RATES.relative_to(HERE.parents[1])}: no GPU has run this project, so every GPU "
         "rate there is an assumption (each with its basis); replace them with a window's measured times",
         f"  carries: {carries_from}",
         "",
         f"  {'phase':<8} {'estimate':>9}  what it counts",
     ]
     lines += [f"  {e.phase:<8} {e.seconds:>7.0f} s  {e.basis}" for e in phases]
-    lines += ["", f"  {len(plan)} calls of `bash scripts/gpu_window.sh --phase all`:"]
+    lines += ["", f"  {len(plan)} calls of `bash dev/gpu_window/gpu_window.sh --phase all`:"]
     for index, call in enumerate(plan, 1):
         parts = ", ".join(f"{phase} {seconds:.0f} s" for phase, seconds in call)
         lines.append(f"    call {index}: {parts} ({sum(s for _, s in call):.0f} s)")

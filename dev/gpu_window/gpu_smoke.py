@@ -1,7 +1,7 @@
-"""The first check of an installed wheel set (`scripts/gpu_window.sh --phase install` runs it once every carry
-is installed): what the window needs imports, the RGB-D env renders and a small focal_cvae trains.
+"""The first check of an installed wheel set (`dev/gpu_window/gpu_window.sh --phase install` runs it once
+every carry is installed): what the window needs imports, the RGB-D env renders and a small focal_cvae trains.
 
-    python3 scripts/gpu_smoke.py [--device cuda]
+    python3 dev/gpu_window/gpu_smoke.py [--device cuda]
 
 It imports lerobot, lerobot_focal, gym_aloha and mujoco and says where each was loaded from; builds the
 `aloha_rgbd` env once at the smoke preset's size (MuJoCo through `MUJOCO_GL`, EGL unless set), resets it

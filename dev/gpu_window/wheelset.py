@@ -2,11 +2,11 @@
 
 A wheel set is a folder holding `carry-1/`, `carry-2/`, ... (each small enough to travel in one call of the
 device tool, with the working tree beside it) and `manifest.json`. The machine's own packages are read
-from a machine file (`scripts/gpu_machine.toml`): a requirement is met by a wheel of the set or by a package
-the machine has, whose version is checked where the machine file gives one.
+from a machine file (`dev/gpu_window/gpu_machine.toml`): a requirement is met by a wheel of the set or by a
+package the machine has, whose version is checked where the machine file gives one.
 
 Everything here reads metadata only (a wheel's METADATA, the machine file): nothing is installed. Used by
-`scripts/gpu_wheels.py` (its CLI) and by the tests, which load this file by its path.
+`dev/gpu_window/gpu_wheels.py` (its CLI) and by the tests, which load this file by its path.
 """
 
 from __future__ import annotations
