@@ -541,10 +541,11 @@ INSERTION = replace(
 )
 
 # One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
-# run by `scripts/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders trained
-# side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's demos,
-# image size and model (`policy_preset`), so its rows compare with the cpu preset's; only the batch, the steps and
-# the evaluation grow. The rates its plan assumes, and their basis, are in scripts/gpu_window_rates.toml.
+# run by `dev/gpu_window/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders
+# trained side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's
+# demos, image size and model (`policy_preset`), so its rows compare with the cpu preset's; only the batch,
+# the steps and the evaluation grow. The rates its plan assumes, and their basis, are in
+# dev/gpu_window/gpu_window_rates.toml.
 GPU_WINDOW = replace(
     CPU_ONE_SEED,
     name="gpu_window",
@@ -552,8 +553,8 @@ GPU_WINDOW = replace(
     contenders=("act", "focal_cvae"),
     eval_scenes=("normal", "background_color"),
     extra_train_scenes={},
-    # Sized by the window's plan (`scripts/gpu_window.sh --dry-run`) to fit its 15 minutes; a multiple of
-    # curve_points, so checkpoints fall every 400 steps.
+    # Sized by the window's plan (`dev/gpu_window/gpu_window.sh --dry-run`) to fit its 15 minutes; a
+    # multiple of curve_points, so checkpoints fall every 400 steps.
     steps=2400,
     batch_size=32,
     eval_episodes=50,
