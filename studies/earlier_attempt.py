@@ -15,7 +15,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from lerobot_focal.bench.presets import get_preset, train_scene_of
+from lerobot_focal.bench.presets import find_preset, train_scene_of
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -30,7 +30,7 @@ def earlier_attempt(commit: str, report: Path, run: str, attempt: int, status: s
     scene = train_scene_of(run)
     row = next(r for r in held["phase_success"] if r["policy"] == run and r["scene"] == scene)
     task, phases = next((t, p) for t, p in row["tasks"].items() if p)
-    preset = get_preset(held["preset"])
+    preset = find_preset(held["preset"], REPO / "studies" / "presets")
     prefix = f"eval/{run}/"
     checkpoints = sorted(
         int(name.rsplit("/", 1)[1]) if name.count("/") == 4 else preset.steps

@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
-        "--preset", choices=list(PRESETS), default=None, help="contender settings of this bench preset"
+        "--preset", default=None, help=f"contender settings of this bench preset ({list(PRESETS)} or a file)"
     )
     parser.add_argument("--height", type=int, default=None, help="default 480, or the preset's")
     parser.add_argument("--width", type=int, default=None, help="default 640, or the preset's")

@@ -21,7 +21,7 @@ from lerobot_focal.errors import UserError
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("reports", type=Path, nargs="+", help="results.json files of benchmark runs")
-    parser.add_argument("--preset", required=True, choices=list(PRESETS), help="the reports' preset")
+    parser.add_argument("--preset", required=True, help=f"the reports' preset ({list(PRESETS)} or a file)")
     parser.add_argument(
         "--output", type=Path, required=True, help="folder for rollout_curves.md and the plot"
     )

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_focal.bench.analysis import seed_level_test
-from lerobot_focal.bench.presets import contender_of, get_preset, seed_of
+from lerobot_focal.bench.presets import contender_of, find_preset, seed_of
 from lerobot_focal.envs.phases import phase_names, phases_reached
 
 TASK = "AlohaTransferCube-v0"
@@ -45,7 +45,7 @@ def main() -> None:
     parser.add_argument("results", type=Path)
     args = parser.parse_args()
     results = json.loads(args.results.read_text())
-    preset = get_preset(results["preset"])
+    preset = find_preset(results["preset"], Path(__file__).resolve().parent / "presets")
     table = per_seed_outcomes(results)
     offline = results["offline"].get(TASK, {})
     steps = sorted({s for by_step in table.values() for s in by_step})

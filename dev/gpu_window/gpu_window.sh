@@ -122,11 +122,14 @@ else
 fi
 bench="${LEROBOT_FOCAL_BENCH:-lerobot-focal-bench}"
 work="${work:-outputs/bench/$preset}"
+# A library preset by name; the window's own preset is a study preset file.
+preset_arg="$preset"
+[ "$preset" = gpu_window ] && preset_arg="$ROOT/studies/presets/gpu_window.yaml"
 selection=()
 if [ "${#contenders[@]}" -gt 0 ]; then selection+=(--contenders "${contenders[@]}"); fi
 if [ "${#scenes[@]}" -gt 0 ]; then selection+=(--scenes "${scenes[@]}"); fi
 if [ "${#seeds[@]}" -gt 0 ]; then selection+=(--seeds "${seeds[@]}"); fi
-plan_args=(--preset "$preset" --wheels "$wheels" --phase-limit "$limit" "${selection[@]}")
+plan_args=(--preset "$preset_arg" --wheels "$wheels" --phase-limit "$limit" "${selection[@]}")
 if [ "$skip_measurements" -eq 1 ]; then plan_args+=(--skip-measurements); fi
 
 if [ "$dry_run" -eq 1 ]; then
@@ -203,7 +206,7 @@ while read -r kind name rest; do
   esac
 done <<<"$preflight"
 
-base=(--preset "$preset" --work-dir "$work")
+base=(--preset "$preset_arg" --work-dir "$work")
 if [ "${#scenes[@]}" -gt 0 ]; then base+=(--scenes "${scenes[@]}"); fi
 if [ "${#seeds[@]}" -gt 0 ]; then base+=(--seeds "${seeds[@]}"); fi
 common=("${base[@]}" --contenders "${contenders[@]}")

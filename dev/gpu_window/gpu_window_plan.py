@@ -1,7 +1,7 @@
 """The GPU window's plan: each phase's estimated device time, the calls that run them within the device's
 limits, and the total against its 15 minutes (start-up included).
 
-    python dev/gpu_window/gpu_window_plan.py --preset gpu_window [--contenders C...] [--scenes S...]
+    python dev/gpu_window/gpu_window_plan.py --preset studies/presets/gpu_window.yaml [--contenders C...] [--scenes S...]
         [--wheels .whl] [--phase-limit 480] [--skip-measurements] [--phase PHASE]
 
 Without --phase it prints the plan (what `bash dev/gpu_window/gpu_window.sh --dry-run` shows); with --phase
@@ -226,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--preset", default="gpu_window")
+    parser.add_argument("--preset", default=str(HERE.parents[1] / "studies" / "presets" / "gpu_window.yaml"))
     parser.add_argument("--contenders", nargs="+", default=None)
     parser.add_argument("--scenes", nargs="+", default=None)
     parser.add_argument("--seeds", nargs="+", type=int, default=None)

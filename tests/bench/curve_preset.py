@@ -2,8 +2,19 @@
 curve's tests need (the cpu preset's own curve ends at its budget)."""
 
 from dataclasses import replace
+from pathlib import Path
 
-from lerobot_focal.bench.presets import CPU_ONE_SEED, SMOKE
+from lerobot_focal.bench.presets import SMOKE, BenchPreset, get_preset
+
+STUDIES = Path(__file__).resolve().parents[2] / "studies" / "presets"
+
+
+def study_preset(name: str) -> BenchPreset:
+    """The study preset studies/presets/<name>.yaml."""
+    return get_preset(str(STUDIES / f"{name}.yaml"))
+
+
+CPU_ONE_SEED = study_preset("cpu_one_seed")
 
 CPU = replace(
     CPU_ONE_SEED,

@@ -19,6 +19,7 @@ from lerobot_focal.bench.contenders import (
     pilot_contenders,
 )
 from lerobot_focal.bench.presets import CPU, GPU, PRESETS, SMOKE, get_preset
+from tests.bench.curve_preset import STUDIES
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -151,14 +152,35 @@ def test_no_library_contender_is_a_pilot():
 
 
 def test_presets_train_library_contenders_and_the_study_presets_resolve_their_pilots():
-    studies = ("cpu_pilot", "cpu_screen")  # variants chosen from the pilot file
+    assert list(PRESETS) == ["smoke", "cpu", "gpu"]  # the library's; the rest are files in studies/
     for preset in PRESETS.values():
-        if preset.name not in studies:
-            assert set(preset.contenders) <= set(CONTENDERS), preset.name
-    for name in studies:
-        pilot = get_preset(name)
-        assert {get_contender(c).name for c in pilot.contenders} == set(pilot.contenders)
-        assert set(pilot.contenders) - set(CONTENDERS) <= set(pilot_contenders())
+        assert set(preset.contenders) <= set(CONTENDERS) and preset.contenders_file is None, preset.name
+    studies = sorted(STUDIES.glob("*.yaml"))
+    assert len(studies) >= 7
+    for path in studies:
+        study = get_preset(str(path))
+        assert study.name == path.stem
+        if set(study.contenders) - set(CONTENDERS):  # variants chosen from a pilot file it names
+            assert Path(study.contenders_file) == DEFAULT_PILOTS, path.name
+            pilots = pilot_contenders(Path(study.contenders_file))
+            assert set(study.contenders) - set(CONTENDERS) <= set(pilots)
+
+
+def test_a_preset_file_is_its_base_with_the_fields_it_sets(tmp_path):
+    (tmp_path / "a.yaml").write_text("base: cpu\nname: a\nseeds: [1, 2]\nsteps: 2000\n")
+    (tmp_path / "b.yaml").write_text(
+        "base: a.yaml\nname: b\ncomparisons: [{row: r, policy: focal_cvae, rival: act, paper: [1, 2]}]\n"
+    )
+    b = get_preset(str(tmp_path / "b.yaml"))
+    assert (b.name, b.seeds, b.steps, b.batch_size) == ("b", (1, 2), 2000, CPU.batch_size)
+    assert b.comparisons[0].paper == (1, 2) and b.comparisons[0].scene == "normal"
+    (tmp_path / "c.yaml").write_text("base: cpu\nstpes: 3\n")
+    with pytest.raises(ValueError, match=r"\['stpes'\] are not BenchPreset fields"):
+        get_preset(str(tmp_path / "c.yaml"))
+    with pytest.raises(ValueError, match=r"Preset file .*absent.yaml does not exist"):
+        get_preset(str(tmp_path / "absent.yaml"))
+    with pytest.raises(ValueError, match=r"must be one of \['smoke', 'cpu', 'gpu'\], or a preset file"):
+        get_preset("cpu_screen")
 
 
 def test_an_unknown_contender_lists_the_library_and_the_pilots():

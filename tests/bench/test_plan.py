@@ -7,7 +7,7 @@ from dataclasses import replace
 from lerobot_focal.bench.plan import describe_plan, measured_rates, stage_rate
 from lerobot_focal.bench.runner import Benchmark
 from lerobot_focal.policy.presets import resolved_policy_fields
-from tests.bench.curve_preset import SMALL
+from tests.bench.curve_preset import SMALL, study_preset
 
 
 def _smoke_stages(tmp_path):
@@ -152,9 +152,8 @@ def test_a_seed_selection_keeps_the_preset_order_of_those_seeds():
 
 
 def test_the_insertion_pilot_trains_both_to_12000_and_rolls_each_out_at_three_steps(tmp_path):
-    from lerobot_focal.bench.presets import get_preset
 
-    preset = get_preset("insertion_pilot")
+    preset = study_preset("insertion_pilot")
     runs = preset.runs()
     assert [(r.task, r.contender, r.train_scene, r.seed) for r in runs] == [
         ("insertion", "act_trainable_norm", "normal", 1000),

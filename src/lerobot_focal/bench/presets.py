@@ -5,7 +5,10 @@ widths; only the architecture differs. A run is one (task, training scene, conte
 each of its evaluation scenes.
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import yaml
 
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 
@@ -110,6 +113,9 @@ class BenchPreset:
     # configs/policy/focal_cvae_cpu.yaml), None for FocalCVAEConfig's defaults. focal_cvae trains it as it
     # is; ACT gets its transformer widths, chunk and learning rates (`Contender.policy_fields`).
     policy_preset: str | None = None
+    # Pilot contenders this preset trains beside the library's (a file as studies/pilot_contenders.yaml;
+    # `bench.contenders.pilot_contenders`), None for the library's alone or `$LEROBOT_FOCAL_PILOTS`.
+    contenders_file: str | None = None
     # Scenes of the Fig. 5 modality-attention episode (focal_cvae trained on normal demos).
     attention_scenes: tuple[str, ...] = ("normal", "background_color")
     # Processes that record demonstrations in parallel (lerobot-focal-record-sim --num-workers).
@@ -389,194 +395,62 @@ GPU = BenchPreset(
     record_workers=8,
 )
 
-# The cpu preset's size with one training seed, every run rolled out at its budget checkpoint alone and no
-# reference row and no pre-registered comparison: the base of the studies below, which are not campaigns.
-CPU_ONE_SEED = replace(
-    CPU,
-    seeds=(DEFAULT_SEED,),
-    eval_checkpoints=1,
-    reference_contenders=(),
-    comparisons=(),
-    convergence_steps=None,
-)
-
-# The ablation rows of Tables 5-6 on CPU: the cpu preset's budget, RGB ablations included.
-CPU_ABLATION = replace(
-    CPU_ONE_SEED,
-    name="cpu_ablation",
-    description="the ablation rows of Tables 5-6 at the cpu preset's budget, one seed",
-    contenders=ABLATIONS,
-    eval_scenes=("normal", "background_color"),
-    extra_train_scenes=dict.fromkeys(ABLATIONS, ("background_color",)),
-    rollout_curve_steps=(),
-)
-
-# Choosing focal_cvae's settings cheaply: the cpu preset's data and sizes, 1000 steps, variants side by
-# side, judged by the held-out action error (`offline/*` stages) before any rollout. Run it in the cpu
-# preset's work dir: the runs share its demonstrations, and `act` / `focal_cvae` trained here are
-# extended to the cpu budget by the cpu preset (`lerobot-train --resume`, same save_freq).
-CPU_PILOT = replace(
-    CPU_ONE_SEED,
-    name="cpu_pilot",
-    description="focal_cvae variants vs ACT at 1000 steps on the cpu preset's data, for the held-out signal",
-    contenders=(
-        "act",
-        "focal_cvae",
-        "focal_cvae_dense",
-        "focal_cvae_all_sites",
-        "focal_cvae_mse",
-        "focal_cvae_depth_full",
-        "focal_cvae_group_norm",
-        "focal_cvae_no_norm",
-        "focal_cvae_dense_vae",
-        # Our ACT-architecture ablation (no depth, MFA or saliency) against LeRobot's ACT: what of the gap
-        # is the shared implementation rather than the paper's parts.
-        "baseline",
-    ),
-    eval_scenes=("normal",),
-    extra_train_scenes={},
-    steps=1000,
-    curve_points=2,
-    rollout_curve_steps=(),
-)
-
-# The learning-speed screen (issue: focal_cvae that starts as a good RGB policy): the cpu preset's demos
-# and sizes, rows of focal_cvae's parts and candidate fixes against ACT with the trainable trunk norm,
-# 4 training seeds each, 2000 steps, every run rolled out in 20 normal episodes at 1000 and 2000 steps and
-# scored on the held-out demos at both. Run it in a work dir of its own; its recording is the cpu
-# preset's (the same seeds, so the same fingerprint). The rows beyond ACT and focal_cvae are pilot
-# contenders (studies/pilot_contenders.yaml).
-CPU_SCREEN = replace(
-    CPU_ONE_SEED,
-    name="cpu_screen",
-    description="learning-speed screen: focal_cvae's parts and fixes vs ACT, 4 seeds, 2000 steps",
-    contenders=(
-        "act_trainable_norm",
-        "focal_cvae",
-        "focal_cvae_fixes",
-        "baseline",
-        "baseline_act_like",
-        "baseline_depth",
-        "focal_cvae_dense",
-        "focal_cvae_depth_gate",
-        "focal_cvae_modality_embed",
-        "focal_cvae_gate_embed",
-        "focal_cvae_act_like",
-        "focal_cvae_equal_encoder",
-        "focal_cvae_saliency_scs",
-    ),
-    eval_scenes=("normal",),
-    extra_train_scenes={},
-    seeds=(1000, 2000, 3000, 4000),
-    steps=2000,
-    curve_points=2,
-    eval_checkpoints=2,
-    eval_episodes=20,
-    eval_batch_size=10,
-    eval_async_envs=False,
-    rollout_curve_steps=(),
-    shifted_heldout_every=None,
-    robustness_severities=(),
-    attention_scenes=("normal",),
-)
-
-# Campaign 1's insertion pilot, no verdict: whether insertion is learnable at the cpu preset's size and
-# budget, and what campaign 2 (insertion, Tables 2-3 and 5-6) would cost. ACT with the trainable trunk norm
-# and focal_cvae, one seed each, trained to 12000 steps on 50 insertion demos and rolled out in 20 normal
-# episodes at 4000, 8000 and 12000 steps (the rollout curves); the primary cell at 12000 is the curves' last
-# point, the same rollouts, run once.
-INSERTION_PILOT = replace(
-    CPU_ONE_SEED,
-    name="insertion_pilot",
-    description="campaign 1's insertion pilot: ACT (trainable norm) and focal_cvae, one seed, to 12000 steps",
-    tasks=("insertion",),
-    contenders=("act_trainable_norm", "focal_cvae"),
-    eval_scenes=("normal",),
-    extra_train_scenes={},
-    steps=12_000,
-    curve_points=12,
-    eval_episodes=20,
-    rollout_curve_contender="act_trainable_norm",
-    rollout_curve_steps=(4000, 8000, 12_000),
-    rollout_curve_compared=("focal_cvae",),
-    rollout_curve_episodes=20,
-    shifted_heldout_every=None,
-    robustness_severities=(),
-    attention_scenes=("normal",),
-)
-
-# Campaign 2, part 1: the paper's insertion rows (Tables 2, 3, 5, 6) under protocol v2's seed-level test.
-# The budget is the insertion pilot's by campaign 1's rule (8000 steps); 20 seeds per contender and
-# training scene is what the power simulation asks for to resolve 15 points at p 0.05 with 2 checkpoints
-# x 10 episodes per seed (`--plan` prints it for Holm's strictest step). Its focal_cvae is the default
-# the learning-speed screen settles: start the trainings once that has landed.
-INSERTION = replace(
-    CPU,
-    name="insertion",
-    description="campaign 2, part 1: insertion, Tables 2, 3, 5, 6 at 8000 steps, 20 seeds per contender and scene",
-    tasks=("insertion",),
-    contenders=("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm", "focal_cvae_paper"),
-    reference_contenders=("focal_cvae_paper",),
-    extra_train_scenes=dict.fromkeys(
-        ("focal_cvae", "act_trainable_norm", "act_depth_trainable_norm"), ("background_color",)
-    ),
-    seeds=tuple(range(1000, 21_000, 1000)),
-    steps=8000,
-    convergence_steps=None,
-    curve_points=8,
-    eval_checkpoints=3,
-    eval_episodes=10,
-    eval_batch_size=10,
-    eval_async_envs=False,
-    rollout_curve_steps=(),
-    shifted_heldout_every=None,
-    comparisons=tuple(
-        Comparison(f"Table {table}, insertion{row}", "focal_cvae", rival, scene, scene, paper=paper)
-        for rival, row, tables, papers in (
-            ("act_trainable_norm", "", (2, 3), ((58, 32), (40, 12))),
-            ("act_depth_trainable_norm", ", + depth", (5, 6), ((58, 34), (40, 12))),
-        )
-        for table, scene, paper in zip(tables, ("normal", "background_color"), papers, strict=True)
-    ),
-)
-
-# One GPU window of 15 minutes of device time in all (one H100 or H200, 16 CPU cores, start-up included),
-# run by `dev/gpu_window/gpu_window.sh` in calls of at most 8 minutes: data on the cores, both contenders
-# trained side by side on the one GPU, then 50 evaluation episodes per scene in async envs. The cpu preset's
-# demos, image size and model (`policy_preset`), so its rows compare with the cpu preset's; only the batch,
-# the steps and the evaluation grow. The rates its plan assumes, and their basis, are in
-# dev/gpu_window/gpu_window_rates.toml.
-GPU_WINDOW = replace(
-    CPU_ONE_SEED,
-    name="gpu_window",
-    description="ACT vs focal_cvae at the cpu preset's sizes in one 15-minute window of one GPU and 16 cores",
-    contenders=("act", "focal_cvae"),
-    eval_scenes=("normal", "background_color"),
-    extra_train_scenes={},
-    # Sized by the window's plan (`dev/gpu_window/gpu_window.sh --dry-run`) to fit its 15 minutes; a
-    # multiple of curve_points, so checkpoints fall every 400 steps.
-    steps=2400,
-    batch_size=32,
-    eval_episodes=50,
-    # 5 rounds of 10 worker processes per scene and contender, both contenders side by side on the 16 cores.
-    eval_batch_size=10,
-    eval_async_envs=True,
-    num_workers=6,
-    device="cuda",
-    record_workers=14,
-    curve_points=6,
-    rollout_curve_steps=(),
-    # No held-out recording of the other scenes: its recording and scoring do not fit the window.
-    shifted_heldout_every=None,
-)
-
-PRESETS = {
-    p.name: p
-    for p in (SMOKE, CPU, CPU_PILOT, CPU_ABLATION, CPU_SCREEN, INSERTION_PILOT, INSERTION, GPU, GPU_WINDOW)
-}
+# The library's presets; studies (pilots, screens, campaigns) are files a user passes by path
+# (`load_preset_file`, studies/presets/).
+PRESETS = {p.name: p for p in (SMOKE, CPU, GPU)}
+PRESET_FILE_SUFFIXES = (".yaml", ".yml")
 
 
 def get_preset(name: str) -> BenchPreset:
+    """A library preset by name, or a preset file by path (`load_preset_file`)."""
+    if name.endswith(PRESET_FILE_SUFFIXES):
+        return load_preset_file(Path(name))
     if name not in PRESETS:
-        raise ValueError(f"`--preset` must be one of {list(PRESETS)}. Got {name!r}.")
+        raise ValueError(
+            f"`--preset` must be one of {list(PRESETS)}, or a preset file (.yaml), e.g. "
+            f"studies/presets/cpu_screen.yaml. Got {name!r}."
+        )
     return PRESETS[name]
+
+
+def find_preset(name: str, folder: Path) -> BenchPreset:
+    """The preset a report names (its results.json's "preset"): a library preset, else `<folder>/<name>.yaml`."""
+    return PRESETS[name] if name in PRESETS else load_preset_file(folder / f"{name}.yaml")
+
+
+def load_preset_file(path: Path) -> BenchPreset:
+    """A preset file: `base` (a library preset's name, or another preset file's path relative to this
+    one), optionally `contenders_file` (a pilot-contender file, relative to this one), and the
+    `BenchPreset` fields that differ from the base. Lists become tuples, `comparisons` Comparisons.
+
+    Raises:
+        ValueError: no such file, no `base`, or a key that is no BenchPreset field.
+    """
+    if not path.is_file():
+        raise ValueError(f"Preset file {path} does not exist; expected a .yaml file such as {_EXAMPLE}.")
+    entries = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(entries, dict) or "base" not in entries:
+        raise ValueError(f"{path} must map `base` and BenchPreset fields to values. Got {entries!r}.")
+    base_name = str(entries.pop("base"))
+    base = get_preset(str(path.parent / base_name) if base_name.endswith(PRESET_FILE_SUFFIXES) else base_name)
+    valid = [f.name for f in fields(BenchPreset)]
+    unknown = sorted(set(entries) - set(valid))
+    if unknown:
+        raise ValueError(f"{path}: {unknown} are not BenchPreset fields; valid: ['base', *{valid}].")
+    if entries.get("contenders_file") is not None:
+        entries["contenders_file"] = str((path.parent / entries["contenders_file"]).resolve())
+    if "comparisons" in entries:
+        entries["comparisons"] = tuple(Comparison(**_tuples(c)) for c in entries["comparisons"])
+    return replace(base, **{k: v if k == "comparisons" else _tuples(v) for k, v in entries.items()})
+
+
+_EXAMPLE = "studies/presets/cpu_screen.yaml"
+
+
+def _tuples(value: object) -> object:
+    """YAML's lists as the tuples BenchPreset's fields hold, at every depth."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return value

@@ -23,6 +23,7 @@ run again, and its episodes, curves and costs join the new work dir's in one ana
 import argparse
 import json
 import logging
+import os
 import shlex
 import sys
 import time
@@ -33,7 +34,7 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 
 quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
 
-from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
+from lerobot_focal.bench.contenders import PILOTS_ENV, known_contenders  # noqa: E402
 from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_jobs, describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
@@ -82,7 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lerobot-focal-bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--preset", required=True, choices=list(PRESETS))
+    parser.add_argument(
+        "--preset",
+        required=True,
+        help=f"one of {list(PRESETS)}, or a preset file (.yaml) such as studies/presets/cpu_screen.yaml",
+    )
     parser.add_argument(
         "--tasks", nargs="+", default=None, help=f"subset of {list(TASK_IDS)} (or their gym ids)"
     )
@@ -251,7 +256,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str] | None) -> int:
     pyplot()  # the plots need the bench extra: say so now, not after hours of stages
-    preset = get_preset(args.preset)
+    try:
+        preset = get_preset(args.preset)
+    except ValueError as error:
+        parser.error(str(error))
+    if preset.contenders_file is not None:  # for this process, and the stages' and jobs' processes
+        os.environ[PILOTS_ENV] = preset.contenders_file
     if args.fp32:
         preset = replace(preset, use_amp=False)
     tasks = _tasks(parser, args.tasks)

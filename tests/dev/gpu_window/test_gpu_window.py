@@ -17,12 +17,15 @@ from lerobot.configs.default import EvalConfig
 
 from lerobot_focal.bench import runner, stages
 from lerobot_focal.bench.datasets import view_root
-from lerobot_focal.bench.presets import CPU, GPU, GPU_WINDOW, BenchPreset, get_preset
+from lerobot_focal.bench.presets import CPU, GPU, BenchPreset, get_preset
 from lerobot_focal.bench.runner import Benchmark
 from lerobot_focal.bench.scheduler import StageError
 from lerobot_focal.bench.stages import offline_stages
+from tests.bench.curve_preset import study_preset
 
 ROOT = Path(__file__).resolve().parents[3]
+GPU_WINDOW = study_preset("gpu_window")
+
 SCRIPT = ROOT / "dev" / "gpu_window" / "gpu_window.sh"
 
 
@@ -42,8 +45,8 @@ def _value(cmd: list[str], flag: str) -> str:
 
 
 def test_gpu_window_preset_is_act_vs_focal_cvae_at_the_cpu_sizes():
-    p = get_preset("gpu_window")
-    assert p is GPU_WINDOW and GPU.name == "gpu"  # the full gpu preset stays
+    p = GPU_WINDOW
+    assert p.name == "gpu_window" and GPU.name == "gpu"  # the full gpu preset stays
     assert p.tasks == ("transfer_cube",) and set(p.contenders) == {"act", "focal_cvae"}
     assert p.eval_scenes == ("normal", "background_color") and p.extra_train_scenes == {}
     # The cpu preset's data and widths, so the two presets' rows compare.
@@ -95,7 +98,8 @@ def test_async_eval_default_is_lerobots_so_other_presets_evaluate_as_before():
     # Every preset now passes --eval.use_async_envs; its default is LeRobot's own.
     default = BenchPreset.__dataclass_fields__["eval_async_envs"].default
     assert default == EvalConfig.__dataclass_fields__["use_async_envs"].default
-    assert all(get_preset(n).eval_async_envs == default for n in ("smoke", "cpu", "cpu_pilot", "gpu"))
+    assert all(get_preset(n).eval_async_envs == default for n in ("smoke", "cpu", "gpu"))
+    assert study_preset("cpu_pilot").eval_async_envs == default
 
 
 @pytest.mark.usefixtures("demos_without_files")
