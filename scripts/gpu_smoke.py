@@ -60,8 +60,8 @@ def check_policy(features: dict, device: str) -> None:
     from lerobot.configs import FeatureType
 
     from lerobot_focal.bench.contenders import get_contender
-    from lerobot_focal.bench.cost import synthetic_batch
     from lerobot_focal.bench.presets import SMOKE
+    from lerobot_focal.bench.run.cost import synthetic_batch
     from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
     from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 

@@ -28,8 +28,8 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 quiet_dataset_writing()
 
 from lerobot_focal.bench.presets import CPU_ONE_SEED as CPU  # noqa: E402
-from lerobot_focal.bench.runner import Benchmark  # noqa: E402
-from lerobot_focal.bench.stages import offline_stages  # noqa: E402
+from lerobot_focal.bench.run.runner import Benchmark  # noqa: E402
+from lerobot_focal.bench.run.stages import offline_stages  # noqa: E402
 
 CONTENDERS = ("act", "focal_cvae")
 DTYPES = ("fp32", "bf16")

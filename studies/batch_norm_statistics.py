@@ -1,6 +1,6 @@
 """Is a focal_cvae checkpoint's error in another scene its batch norms' running statistics?
 
-Scores a checkpoint's held-out action L1 (as `lerobot_focal.bench.offline`, z = 0) on held-out recordings,
+Scores a checkpoint's held-out action L1 (as `lerobot_focal.bench.run.offline`, z = 0) on held-out recordings,
 once with its batch norms on the running statistics of training (as deployed) and once on each batch's
 own statistics (test-time adaptation; the running statistics are not changed). A gap that closes with
 batch statistics is the normalisation, not what the trunk has learned.
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import torch
 
-from lerobot_focal.bench.measure import load_checkpoint
-from lerobot_focal.bench.offline import action_l1, load_heldout_frames
+from lerobot_focal.bench.run.measure import load_checkpoint
+from lerobot_focal.bench.run.offline import action_l1, load_heldout_frames
 
 
 def main() -> None:

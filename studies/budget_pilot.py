@@ -26,7 +26,7 @@ quiet_dataset_writing()
 
 from lerobot_focal.bench.presets import CPU_ONE_SEED as CPU  # noqa: E402
 from lerobot_focal.bench.provenance import read_provenance  # noqa: E402
-from lerobot_focal.bench.runner import Benchmark  # noqa: E402
+from lerobot_focal.bench.run.runner import Benchmark  # noqa: E402
 from lerobot_focal.bench.verdict import choose_budget, read_rollout_curves  # noqa: E402
 from lerobot_focal.constants import TASK_IDS  # noqa: E402
 

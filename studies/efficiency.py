@@ -22,7 +22,7 @@ that several benchmark runs left behind), with ratios against the one named `--r
         act=<work>/train/act@background_color/AlohaTransferCube-v0/checkpoints/008000/pretrained_model \
         act_depth=<...>/act_depth/... focal_cvae=<...>/focal_cvae@background_color/...
 
-How each number is taken: `lerobot_focal.bench.cost` (FLOPs from torch.utils.flop_counter plus our
+How each number is taken: `lerobot_focal.bench.run.cost` (FLOPs from torch.utils.flop_counter plus our
 grid_sample formula, median
 latency of `predict_action_chunk` at batch 1 on the CPU after a warm-up call). Inputs are random tensors
 of the policies' feature shapes; the cost does not depend on their values.
@@ -40,9 +40,9 @@ from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.cost import AUTOCAST_DTYPES, FUSED, inference_cost, train_step_times
-from lerobot_focal.bench.measure import load_checkpoint
 from lerobot_focal.bench.presets import PRESETS, get_preset
+from lerobot_focal.bench.run.cost import AUTOCAST_DTYPES, FUSED, inference_cost, train_step_times
+from lerobot_focal.bench.run.measure import load_checkpoint
 from lerobot_focal.policy.act_trainable_norm.configuration_act_trainable_norm import ACTTrainableNormConfig
 from lerobot_focal.policy.act_trainable_norm.modeling_act_trainable_norm import ACTTrainableNormPolicy
 from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig

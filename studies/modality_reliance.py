@@ -1,6 +1,6 @@
 """How much does a checkpoint's held-out error depend on its colour and its depth cameras?
 
-Scores a checkpoint's held-out action L1 (as `lerobot_focal.bench.offline`, z = 0) as recorded, with every
+Scores a checkpoint's held-out action L1 (as `lerobot_focal.bench.run.offline`, z = 0) as recorded, with every
 depth stream blanked ("no measurement") and with every colour camera blanked (black frames). A policy
 whose error does not rise without colour does not use its camera; in the dim and background_color scenes
 the colour image is nearly black, so "RGB blanked" is close to the error it makes there.
@@ -16,8 +16,8 @@ so a policy that cannot see it should lose there, however well its episode-wide 
 import argparse
 from pathlib import Path
 
-from lerobot_focal.bench.measure import load_checkpoint
-from lerobot_focal.bench.offline import action_l1_by_segment, load_heldout_frames
+from lerobot_focal.bench.run.measure import load_checkpoint
+from lerobot_focal.bench.run.offline import action_l1_by_segment, load_heldout_frames
 from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.demos.scripted_policy import TRANSFER_CUBE_SEGMENTS
 

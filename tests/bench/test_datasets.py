@@ -5,7 +5,7 @@ import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
+from lerobot_focal.bench.run.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.envs.depth_codec import depth_to_rgb8
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 

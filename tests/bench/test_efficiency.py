@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812 (torch's convention)
 from torch.utils.flop_counter import FlopCounterMode
 
-from lerobot_focal.bench.cost import EXTRA_FLOP_FORMULAS, inference_cost, synthetic_batch
+from lerobot_focal.bench.run.cost import EXTRA_FLOP_FORMULAS, inference_cost, synthetic_batch
 from lerobot_focal.policy.modeling_focal_cvae import FocalCVAEPolicy
 from tests.policy.tiny import make_config
 
@@ -118,7 +118,7 @@ def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path, c
 
 
 def test_train_step_times_interleaves_precisions_and_refuses_unknown_ones():
-    from lerobot_focal.bench.cost import train_step_times
+    from lerobot_focal.bench.run.cost import train_step_times
 
     policy = FocalCVAEPolicy(make_config())
     times = train_step_times(policy, 2, dtypes=("fp32", "bf16", "bf16+fused"), repeats=1)

@@ -10,7 +10,7 @@ import pytest
 from lerobot_focal.bench.included import REBUILT, continued_runs, run_label_of
 from lerobot_focal.bench.presets import get_preset
 from lerobot_focal.bench.report import write_eval_env
-from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.run.runner import Benchmark
 from tests.scripts.test_report import write_eval_info
 
 TASK = "AlohaTransferCube-v0"

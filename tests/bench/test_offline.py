@@ -6,8 +6,8 @@ import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_focal.bench.measure import load_checkpoint
-from lerobot_focal.bench.offline import (
+from lerobot_focal.bench.run.measure import load_checkpoint
+from lerobot_focal.bench.run.offline import (
     FRAME_STRIDE,
     HeldoutFrames,
     action_l1,

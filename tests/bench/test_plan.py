@@ -5,7 +5,7 @@ import sys
 from dataclasses import replace
 
 from lerobot_focal.bench.plan import describe_plan, measured_rates, stage_rate
-from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.run.runner import Benchmark
 from tests.bench.curve_preset import SMALL
 
 
@@ -226,8 +226,8 @@ def test_the_shipped_reference_timings_plan_the_cpu_preset_out_of_the_box(tmp_pa
 
 
 def test_calibration_times_a_contender_at_the_presets_size():
-    from lerobot_focal.bench.calibrate import build_policy, seconds_per_step
     from lerobot_focal.bench.contenders import get_contender
+    from lerobot_focal.bench.run.calibrate import build_policy, seconds_per_step
 
     for name in ("focal_cvae", "act_depth_trainable_norm", "act"):
         policy = build_policy(get_contender(name), SMALL)

@@ -261,7 +261,7 @@ def _update_500_times(who: str, path: Path) -> None:
     """A child's loop of test_two_processes_...: 500 locked read-modify-writes, started with the other's."""
     import time
 
-    from lerobot_focal.bench.scheduler import update_json
+    from lerobot_focal.bench.run.scheduler import update_json
 
     (path.parent / f"ready-{who}").touch()
     while not (path.parent / "go").exists():

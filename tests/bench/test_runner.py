@@ -8,9 +8,9 @@ import pytest
 
 from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import get_preset
-from lerobot_focal.bench.runner import Benchmark
-from lerobot_focal.bench.scheduler import Stage, StageError, after_their_needs, core
-from lerobot_focal.bench.stages import measurement_stages, offline_stages
+from lerobot_focal.bench.run.runner import Benchmark
+from lerobot_focal.bench.run.scheduler import Stage, StageError, after_their_needs, core
+from lerobot_focal.bench.run.stages import measurement_stages, offline_stages
 from tests.bench.curve_preset import SMALL
 
 # The training stages here run with `run_logged` replaced, on no recorded demos.
@@ -530,7 +530,7 @@ def _pinned_stages(tmp_path, names):
 def test_workers_run_stages_at_once_each_pinned_to_its_own_cores(tmp_path):
     import os
 
-    from lerobot_focal.bench.scheduler import LocalProcesses
+    from lerobot_focal.bench.run.scheduler import LocalProcesses
 
     cpus = sorted(os.sched_getaffinity(0))
     if len(cpus) < 2:
@@ -556,7 +556,7 @@ def test_workers_run_stages_at_once_each_pinned_to_its_own_cores(tmp_path):
 
 
 def test_workers_refuse_more_workers_than_cpus(tmp_path):
-    from lerobot_focal.bench.scheduler import LocalProcesses
+    from lerobot_focal.bench.run.scheduler import LocalProcesses
 
     with pytest.raises(ValueError, match=r"--workers 3 needs at least 3 CPUs.*choose --workers 1 to 2"):
         LocalProcesses(3, cpus=[0, 1])
@@ -568,7 +568,7 @@ def test_with_workers_a_scoring_stage_waits_for_its_training_and_a_curve_point_d
     import os
     import time as time_module
 
-    from lerobot_focal.bench.scheduler import LocalProcesses
+    from lerobot_focal.bench.run.scheduler import LocalProcesses
 
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("needs two CPUs")

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench.scheduler import Scheduler, SlurmExecutor, SlurmResources, Stage
-from lerobot_focal.bench.scheduler.slurm import ACTIVE_STATES, job_state
+from lerobot_focal.bench.run.scheduler import Scheduler, SlurmExecutor, SlurmResources, Stage
+from lerobot_focal.bench.run.scheduler.slurm import ACTIVE_STATES, job_state
 from tests.scripts.test_bench_smoke import smoke_cmd
 
 ROOT = Path(__file__).resolve().parents[2]

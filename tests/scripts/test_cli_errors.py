@@ -82,8 +82,8 @@ def test_the_bf16_check_passes_in_fp32_with_native_bf16_and_without_pending_trai
 
     from lerobot_focal import cpu_features
     from lerobot_focal.bench.presets import CPU
-    from lerobot_focal.bench.runner import Benchmark, refuse_emulated_bf16
-    from lerobot_focal.bench.scheduler import selected
+    from lerobot_focal.bench.run.runner import Benchmark, refuse_emulated_bf16
+    from lerobot_focal.bench.run.scheduler import selected
     from lerobot_focal.errors import UserError
 
     stages = Benchmark(CPU, CPU.runs(), tmp_path).plan()

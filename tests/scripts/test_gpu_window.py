@@ -15,11 +15,11 @@ import torch
 from lerobot.configs.default import EvalConfig
 
 from lerobot_focal.bench import runner, stages
-from lerobot_focal.bench.datasets import view_root
 from lerobot_focal.bench.presets import CPU, GPU, GPU_WINDOW, BenchPreset, get_preset
-from lerobot_focal.bench.runner import Benchmark
-from lerobot_focal.bench.scheduler import StageError
-from lerobot_focal.bench.stages import offline_stages
+from lerobot_focal.bench.run.datasets import view_root
+from lerobot_focal.bench.run.runner import Benchmark
+from lerobot_focal.bench.run.scheduler import StageError
+from lerobot_focal.bench.run.stages import offline_stages
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "gpu_window.sh"

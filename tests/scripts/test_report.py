@@ -10,7 +10,7 @@ import pytest
 from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.report import build_report, to_markdown, wilson_interval, write_eval_env
-from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.run.runner import Benchmark
 from lerobot_focal.cli.report import main
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.errors import UserError

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.report import Rewards
-from lerobot_focal.bench.runner import Benchmark
+from lerobot_focal.bench.run.runner import Benchmark
 from lerobot_focal.constants import task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.errors import UserError

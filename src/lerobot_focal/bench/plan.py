@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset, Run, contender_of
-from lerobot_focal.bench.scheduler import Stage
+from lerobot_focal.bench.run.scheduler import Stage
 from lerobot_focal.constants import TASK_IDS
 
 
@@ -300,8 +300,8 @@ def speed_factors(preset: BenchPreset, stages: list[Stage]) -> Callable[[str], f
     (`calibrate.seconds_per_step`, timed once, on first use) over the committed reports' (the mean over
     their training stages of it); for a non-contender key (recording, views, measurements), the median of
     the contenders' factors measured so far, or None before any."""
-    from lerobot_focal.bench.calibrate import seconds_per_step
     from lerobot_focal.bench.contenders import known_contenders
+    from lerobot_focal.bench.run.calibrate import seconds_per_step
 
     reference = measured_rates(stages, reference_statuses())
     contenders = known_contenders()

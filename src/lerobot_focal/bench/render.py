@@ -16,7 +16,6 @@ from lerobot_focal.bench.analysis import ALPHA, Analysis
 from lerobot_focal.bench.collect import Collected
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.included import SCHEMA_VERSION, episodes_record, incomplete_records, rebuilt_runs
-from lerobot_focal.bench.offline import FRAME_STRIDE
 from lerobot_focal.bench.plots import (
     plot_attention,
     plot_cells,
@@ -29,6 +28,7 @@ from lerobot_focal.bench.plots import (
 from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of
 from lerobot_focal.bench.provenance import machine_description
 from lerobot_focal.bench.report import TASK_LABELS, to_markdown
+from lerobot_focal.bench.run.offline import FRAME_STRIDE
 from lerobot_focal.bench.tables import (
     attention_table,
     cells_table,

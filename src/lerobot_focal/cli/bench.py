@@ -38,8 +38,8 @@ from lerobot_focal.bench.included import continued_runs, load_included_reports, 
 from lerobot_focal.bench.plan import describe_jobs, describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
 from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
-from lerobot_focal.bench.runner import Benchmark, refuse_emulated_bf16  # noqa: E402
-from lerobot_focal.bench.scheduler import (  # noqa: E402
+from lerobot_focal.bench.run.runner import Benchmark, refuse_emulated_bf16  # noqa: E402
+from lerobot_focal.bench.run.scheduler import (  # noqa: E402
     InProcess,
     LocalProcesses,
     SlurmExecutor,
@@ -47,7 +47,7 @@ from lerobot_focal.bench.scheduler import (  # noqa: E402
     after_their_needs,
     selected,
 )
-from lerobot_focal.bench.stages import measurement_stages, offline_stages  # noqa: E402
+from lerobot_focal.bench.run.stages import measurement_stages, offline_stages  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.cpu_features import cpu_description  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def executor_for(parser: argparse.ArgumentParser, args: argparse.Namespace, preset, work: Path):
-    """The executor the flags ask for (see `lerobot_focal.bench.scheduler`)."""
+    """The executor the flags ask for (see `lerobot_focal.bench.run.scheduler`)."""
     if args.executor == "slurm":
         if args.workers != 1:
             parser.error("--workers is for --executor local; SLURM runs up to --max-jobs jobs at once.")

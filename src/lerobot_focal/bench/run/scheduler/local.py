@@ -8,7 +8,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from lerobot_focal.bench.scheduler.core import Stage
+from lerobot_focal.bench.run.scheduler.core import Stage
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 

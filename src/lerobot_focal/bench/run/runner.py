@@ -2,7 +2,7 @@
 
 Each (task, training scene) also gets a held-out recording (`record-heldout/...`, `preset.heldout_demos`
 episodes from seed `preset.heldout_seed`) and its views, which the offline stages
-(`lerobot_focal.bench.stages.offline_stages`) score every saved checkpoint on; with
+(`lerobot_focal.bench.run.stages.offline_stages`) score every saved checkpoint on; with
 `preset.shifted_heldout_every`, so does each other evaluation scene of a run (the same seeds re-recorded
 under that scene's light).
 
@@ -23,11 +23,11 @@ import time
 from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.provenance import run_provenance, write_provenance, write_training_provenance
 from lerobot_focal.bench.report import write_eval_env
-from lerobot_focal.bench.scheduler import (
+from lerobot_focal.bench.run.datasets import ensure_view, repo_id_for, view_root
+from lerobot_focal.bench.run.scheduler import (
     Scheduler,
     Stage,
     StageError,

@@ -13,8 +13,8 @@ import logging
 from lerobot.configs import FeatureType, PolicyFeature
 
 from lerobot_focal.bench.contenders import Contender
-from lerobot_focal.bench.cost import train_step_times
 from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.run.cost import train_step_times
 
 logger = logging.getLogger(__name__)
 

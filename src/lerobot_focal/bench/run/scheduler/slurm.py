@@ -13,7 +13,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from lerobot_focal.bench.scheduler.core import Stage, write_json
+from lerobot_focal.bench.run.scheduler.core import Stage, write_json
 
 # squeue's states of a job that has not ended (a requeued job passes through several of them).
 ACTIVE_STATES = frozenset(

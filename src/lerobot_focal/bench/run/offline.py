@@ -30,8 +30,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from lerobot_focal.bench.datasets import repo_id_for
-from lerobot_focal.bench.measure import load_checkpoint
+from lerobot_focal.bench.run.datasets import repo_id_for
+from lerobot_focal.bench.run.measure import load_checkpoint
 from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.video_backend import video_backend
 

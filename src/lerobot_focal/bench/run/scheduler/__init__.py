@@ -7,7 +7,7 @@ contract says so): `bench.runner.Benchmark` plans LeRobot's commands as stages, 
         SlurmExecutor    `--executor slurm`: one SLURM job per stage, through submitit
 """
 
-from lerobot_focal.bench.scheduler.core import (
+from lerobot_focal.bench.run.scheduler.core import (
     Executor,
     Handle,
     InProcess,
@@ -19,8 +19,8 @@ from lerobot_focal.bench.scheduler.core import (
     update_json,
     write_json,
 )
-from lerobot_focal.bench.scheduler.local import LocalProcesses
-from lerobot_focal.bench.scheduler.slurm import SlurmExecutor, SlurmResources
+from lerobot_focal.bench.run.scheduler.local import LocalProcesses
+from lerobot_focal.bench.run.scheduler.slurm import SlurmExecutor, SlurmResources
 
 __all__ = [
     "Executor",

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lerobot_focal.bench.cost import inference_cost, train_step_time
+from lerobot_focal.bench.run.cost import inference_cost, train_step_time
 
 
 def load_checkpoint(path: Path, device: str = "cpu", **config_overrides):

@@ -9,12 +9,12 @@ import json
 from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.datasets import view_root
-from lerobot_focal.bench.measure import attention_pair, measure_cost
-from lerobot_focal.bench.offline import checkpoint_steps, offline_curve
 from lerobot_focal.bench.presets import Run
-from lerobot_focal.bench.runner import Benchmark
-from lerobot_focal.bench.scheduler import Stage, update_json
+from lerobot_focal.bench.run.datasets import view_root
+from lerobot_focal.bench.run.measure import attention_pair, measure_cost
+from lerobot_focal.bench.run.offline import checkpoint_steps, offline_curve
+from lerobot_focal.bench.run.runner import Benchmark
+from lerobot_focal.bench.run.scheduler import Stage, update_json
 from lerobot_focal.constants import TASK_IDS
 
 
