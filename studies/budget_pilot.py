@@ -26,8 +26,9 @@ quiet_dataset_writing()
 
 from lerobot_focal.bench.presets import CPU_ONE_SEED as CPU  # noqa: E402
 from lerobot_focal.bench.provenance import read_provenance  # noqa: E402
+from lerobot_focal.bench.report.analyse.curves import choose_budget, curve_rates  # noqa: E402
+from lerobot_focal.bench.report.collect.collected import read_rollout_curves  # noqa: E402
 from lerobot_focal.bench.run.runner import Benchmark  # noqa: E402
-from lerobot_focal.bench.verdict import choose_budget, read_rollout_curves  # noqa: E402
 from lerobot_focal.constants import TASK_IDS  # noqa: E402
 
 CURVE_STEPS = (4000, 6000, 8000, 10_000)
@@ -53,9 +54,8 @@ PILOT = replace(
 
 def decided(bench: Benchmark) -> dict | None:
     """The budget once the finished curve points decide it (a step reaching the target, or all of them)."""
-    points = (
-        read_rollout_curves(bench.work, PILOT).get("act_trainable_norm", {}).get(TASK_IDS["transfer_cube"])
-    )
+    curves = curve_rates(read_rollout_curves(bench.work, PILOT))
+    points = curves.get("act_trainable_norm", {}).get(TASK_IDS["transfer_cube"])
     if not points:
         return None
     choice = choose_budget(points, TASK_IDS["transfer_cube"], TARGET)

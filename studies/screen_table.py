@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_focal.bench.analysis import seed_level_test
 from lerobot_focal.bench.presets import contender_of, get_preset, seed_of
+from lerobot_focal.bench.report.analyse.protocol import seed_level_test
 from lerobot_focal.envs.phases import phase_names, phases_reached
 
 TASK = "AlohaTransferCube-v0"

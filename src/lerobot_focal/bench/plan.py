@@ -209,7 +209,8 @@ def describe_jobs(stages: list[Stage], executor) -> str:
 def _power_lines(preset: BenchPreset) -> list[str]:
     """What the design can resolve: the smallest difference the seed-level test detects in 80% of
     simulated campaigns at Holm's strictest level, against the paper's differences."""
-    from lerobot_focal.bench.analysis import ALPHA, detectable_difference
+    from lerobot_focal.bench.report.analyse.protocol import detectable_difference
+    from lerobot_focal.bench.report.analyse.rates import ALPHA
 
     seeds = len(preset.seeds)
     episodes = preset.eval_checkpoints * preset.eval_episodes

@@ -21,7 +21,6 @@ run again, and its episodes, curves and costs join the new work dir's in one ana
 """
 
 import argparse
-import json
 import logging
 import shlex
 import sys
@@ -34,10 +33,12 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 quiet_dataset_writing()  # before `datasets` and the encoder load (the dataset views write videos)
 
 from lerobot_focal.bench.contenders import known_contenders  # noqa: E402
-from lerobot_focal.bench.included import continued_runs, load_included_reports, merged_status  # noqa: E402
 from lerobot_focal.bench.plan import describe_jobs, describe_plan, plan_rates, read_statuses, speed_factors  # noqa: E402
 from lerobot_focal.bench.presets import PRESETS, get_preset  # noqa: E402
-from lerobot_focal.bench.results import check_report_target, pyplot, write_results  # noqa: E402
+from lerobot_focal.bench.report.collect.included import load_included_reports, merged_status  # noqa: E402
+from lerobot_focal.bench.report.render.plots import pyplot  # noqa: E402
+from lerobot_focal.bench.report.write import check_report_target, write_report  # noqa: E402
+from lerobot_focal.bench.run.continued import continued_runs  # noqa: E402
 from lerobot_focal.bench.run.runner import Benchmark, refuse_emulated_bf16  # noqa: E402
 from lerobot_focal.bench.run.scheduler import (  # noqa: E402
     InProcess,
@@ -48,6 +49,7 @@ from lerobot_focal.bench.run.scheduler import (  # noqa: E402
     selected,
 )
 from lerobot_focal.bench.run.stages import measurement_stages, offline_stages  # noqa: E402
+from lerobot_focal.bench.workdir import MEASUREMENTS_FILE, OFFLINE_FILE, OFFLINE_SHIFT_FILE, STATUS_FILE  # noqa: E402
 from lerobot_focal.constants import TASK_IDS, task_name  # noqa: E402
 from lerobot_focal.cpu_features import cpu_description  # noqa: E402
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES  # noqa: E402
@@ -276,8 +278,8 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         logger.info(
             "%d run(s) taken whole from the included report(s): %s", len(continued), sorted(continued)
         )
-    measurements_file = work / "measurements.json"
-    offline_file, shift_file = work / "offline.json", work / "offline_shift.json"
+    measurements_file = work / MEASUREMENTS_FILE
+    offline_file, shift_file = work / OFFLINE_FILE, work / OFFLINE_SHIFT_FILE
 
     def every_stage(bench: Benchmark) -> list:
         scoring = offline_stages(bench, offline_file, shift_file)
@@ -290,7 +292,7 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
     executor = executor_for(parser, args, preset, work)
     if args.plan:
         # Rates also from the stages of continued runs, as the included reports timed them.
-        statuses = read_statuses([work / "status.json", *args.timings]) + [r["status"] for r in included]
+        statuses = read_statuses([work / STATUS_FILE, *args.timings]) + [r["status"] for r in included]
         planned = every_stage(every_run) if continued else stages
         rates = plan_rates(planned, statuses, cpu_description(), speed_factors(preset, planned))
         # On SLURM the wall time is that of --max-jobs jobs side by side.
@@ -310,21 +312,14 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[s
         bench.execute(stages, only=args.only, executor=executor)
     status = merged_status(bench.status, included)
     pending = [s.name for s in stages if not s.done() and status.get(s.name, {}).get("status") != "done"]
-    measurements = json.loads(measurements_file.read_text()) if measurements_file.exists() else {}
-    offline = json.loads(offline_file.read_text()) if offline_file.exists() else {}
-    offline_shift = json.loads(shift_file.read_text()) if shift_file.exists() else {}
     command = "lerobot-focal-bench " + shlex.join(argv if argv is not None else sys.argv[1:])
-    path = write_results(
+    path = write_report(
         preset,
         work,
         out,
         command=command,
-        status=status,
-        measurements=measurements,
-        offline=offline,
-        offline_shift=offline_shift,
-        pending=pending,
         included=included,
+        pending=pending,
         allow_mixed_provenance=args.allow_mixed_provenance,
     )
     failed = [n for n, s in bench.status.items() if s.get("status") in ("failed", "skipped")]

@@ -26,7 +26,9 @@ import json
 import sys
 from pathlib import Path
 
-from lerobot_focal.bench.report import build_report, to_markdown
+from lerobot_focal.bench.report.analyse.rates import phase_rows
+from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards
+from lerobot_focal.bench.report.render.tables import phase_table
 from lerobot_focal.constants import TASK_IDS, task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.errors import UserError
@@ -65,10 +67,12 @@ def main(argv: list[str] | None = None) -> None:
     if args.policy_label is not None and args.task is None:
         parser.error("`--policy-label` needs `--task` and `--scene`.")
     try:
-        rows = build_report(args.paths, task=args.task, scene=args.scene, policy=args.policy_label)
+        check_labels(args.task, args.scene)
+        rewards = collect_rewards(args.paths, task=args.task, scene=args.scene, policy=args.policy_label)
     except UserError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
-    table = to_markdown(rows)
+    rows = phase_rows(rewards)
+    table = phase_table(rows)
     if args.markdown is None:
         sys.stdout.write(table)
     else:

@@ -32,10 +32,10 @@ import torch
 
 from lerobot_focal.bench.run.datasets import repo_id_for
 from lerobot_focal.bench.run.measure import load_checkpoint
+from lerobot_focal.bench.workdir import FRAME_STRIDE
 from lerobot_focal.constants import DEPTH_SUFFIX
 from lerobot_focal.video_backend import video_backend
 
-FRAME_STRIDE = 5
 _BATCH_NORMS = (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)
 
 

@@ -25,7 +25,6 @@ from pathlib import Path
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.provenance import run_provenance, write_provenance, write_training_provenance
-from lerobot_focal.bench.report import write_eval_env
 from lerobot_focal.bench.run.datasets import ensure_view, repo_id_for, view_root
 from lerobot_focal.bench.run.scheduler import (
     Scheduler,
@@ -33,6 +32,7 @@ from lerobot_focal.bench.run.scheduler import (
     StageError,
     update_json,
 )
+from lerobot_focal.bench.workdir import write_eval_env
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.cpu_features import cpu_description, emulates_bf16
 from lerobot_focal.errors import UserError

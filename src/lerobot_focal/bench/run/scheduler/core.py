@@ -20,6 +20,7 @@ from typing import Protocol
 
 from tqdm import tqdm
 
+from lerobot_focal.bench.workdir import STATUS_FILE
 from lerobot_focal.cpu_features import cpu_description
 
 logger = logging.getLogger(__name__)
@@ -127,7 +128,7 @@ class Scheduler:
     def __init__(self, work_dir: Path, name: str = "stages"):
         self.work = work_dir
         self.name = name
-        self.status_file = work_dir / "status.json"
+        self.status_file = work_dir / STATUS_FILE
         self.status: dict[str, dict] = (
             json.loads(self.status_file.read_text()) if self.status_file.exists() else {}
         )

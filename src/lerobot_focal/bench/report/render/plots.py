@@ -10,8 +10,8 @@ Nothing here reads a work dir or computes a statistic.
 import functools
 from pathlib import Path
 
-from lerobot_focal.bench.report import TASK_LABELS
-from lerobot_focal.bench.tables import cell_name
+from lerobot_focal.bench.report.render.protocol_tables import cell_name
+from lerobot_focal.bench.report.render.tables import TASK_LABELS
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.phases import TASKS, phase_names
 from lerobot_focal.errors import UserError

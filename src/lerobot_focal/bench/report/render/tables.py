@@ -1,18 +1,17 @@
-"""The benchmark report's Markdown tables, each a string ending in a newline (`seed_table` and
-`shift_table`: "" where they have nothing to show).
-
-Per-run tables: efficiency (`efficiency_table`), held-out action error (`offline_table`, `seed_table`,
-`shift_table`), the attention episodes (`attention_table`). Protocol v2 over training seeds: the cells
-(`cells_table`), the pre-registered comparisons (`comparisons_table`) and success against severity
-(`severity_table`), from the entries results.json holds under "protocol". Nothing here reads a work
-dir.
+"""The report's per-run Markdown tables, each a string ending in a newline (`seed_table` and
+`shift_table`: "" where they have nothing to show): phase rates in the paper's layout (`phase_table`),
+the rollout curves (`rollout_curve_table`), the exploratory per-run comparisons
+(`run_comparisons_table`), efficiency (`efficiency_table`), held-out action error (`offline_table`,
+`seed_table`, `shift_table`), the attention episodes (`attention_table`). Only formats what the analysis
+computed.
 """
 
-from lerobot_focal.bench.analysis import pooled_seeds
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.presets import same_demos_label
+from lerobot_focal.bench.presets import BenchPreset, same_demos_label
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
-from lerobot_focal.envs.phases import phase_names
+from lerobot_focal.envs.phases import TASKS, phase_names
+
+TASK_LABELS = {"AlohaTransferCube-v0": "Cube transfer", "AlohaInsertion-v0": "Insertion"}
 
 
 def efficiency_table(costs: dict[str, dict]) -> str:
@@ -77,11 +76,11 @@ def offline_table(curves: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def seed_table(curves: dict[str, dict]) -> str:
-    """Runs pooled over training seeds (`pooled_seeds`): mean [min, max] per step, and for each pooled run
-    against LeRobot ACT's pooled runs on the same demonstrations the ratio of the means [the smallest and
-    largest ratio over every pairing of one seed of each]. Empty when no run has a replicate."""
-    pooled = pooled_seeds(curves)
+def seed_table(pooled: dict[str, dict]) -> str:
+    """Runs pooled over training seeds (`analyse.curves.pooled_seeds`): mean [min, max] per step, and for
+    each pooled run against LeRobot ACT's pooled runs on the same demonstrations the ratio of the means
+    [the smallest and largest ratio over every pairing of one seed of each]. Empty when no run has a
+    replicate."""
     if not pooled:
         return ""
     steps = sorted({s for p in pooled.values() for s in p["steps"]})
@@ -159,91 +158,112 @@ def attention_table(episodes: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _rate(rate: dict | None) -> str:
-    return "-" if rate is None else f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
+def format_rate(rate: dict) -> str:
+    """A PhaseRate dict as a table cell: `percent [95% CI low, high]`."""
+    return f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
 
 
-def _design(rate: dict) -> str:
-    """ "3 x 30": seeds x episodes per seed (a range when the seeds differ)."""
-    counts = sorted(set(rate["episodes_per_seed"]))
-    per_seed = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
-    return f"{len(rate['seeds'])} x {per_seed}"
+def phase_table(rows: list[dict]) -> str:
+    """The paper's layout: per task its three phases as `rate [95% CI]`, then the episode count. A task
+    that no row was evaluated on has no columns; a row without a task some other row has shows "-"."""
+    tasks = [task for task in TASKS if any(row["tasks"][task] is not None for row in rows)] or list(TASKS)
+    header = ["policy", "scene"]
+    for task in tasks:
+        header += [f"{TASK_LABELS[task]}: {name} %" for name in phase_names(task)] + [
+            f"{TASK_LABELS[task]}: n"
+        ]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        cells = [row["policy"], row["scene"]]
+        for task in tasks:
+            rates = row["tasks"][task]
+            if rates is None:
+                cells += ["-"] * (len(phase_names(task)) + 1)
+                continue
+            cells += [format_rate(rates[name]) for name in phase_names(task)]
+            cells.append(str(next(iter(rates.values()))["episodes"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
-def cell_name(cell: dict) -> str:
-    """A protocol cell's row in the tables and its series in the plots: "contender" or
-    "contender@train_scene", marked " (reference)" for a reference contender."""
-    trained = "" if cell["train_scene"] == "normal" else f"@{cell['train_scene']}"
-    return f"{cell['contender']}{trained}" + (" (reference)" if cell["reference"] else "")
+def rollout_curve_table(
+    curve: dict[str, list[dict]],
+    preset: BenchPreset,
+    *,
+    tests: dict | None = None,
+    against_label: str | None = None,
+    target_step: dict[str, dict] | None = None,
+) -> str:
+    """Per task: one row per curve step with every phase as `rate [95% CI]`, then, with `target_step`
+    (the curve contender's `choose_budget` per task), the budget line. With `tests` (`curve_tests`
+    against another policy's curve, named `against_label`, by default the curve contender) the rows also
+    give the two-sided Fisher p per phase against it at the same step."""
+    if not curve:
+        return "_No rollout-curve point finished._\n"
+    lines = []
+    for task, points in curve.items():
+        names = phase_names(task)
+        reference = (tests or {}).get(task)
+        p_column = (
+            f" Fisher p vs {against_label or preset.rollout_curve_contender} ({' / '.join(names)}) |"
+            if reference
+            else ""
+        )
+        lines += [
+            f"| {TASK_LABELS[task]}: step | " + " | ".join(f"{n} %" for n in names) + " | n |" + p_column,
+            "|---|" + "---|" * (len(names) + 1 + bool(reference)),
+        ]
+        for point in points:
+            cells = [format_rate(point["rates"][n]) for n in names]
+            cells.append(str(point["rates"][names[0]]["episodes"]))
+            if reference:
+                p = reference.get(point["step"])
+                cells.append(" / ".join(f"{p[n]:.2g}" for n in names) if p else "-")
+            lines.append(f"| {point['step']} | " + " | ".join(cells) + " |")
+        if target_step is None:
+            lines.append("")
+            continue
+        choice = target_step[task]
+        target = f"{100 * preset.rollout_curve_target:.0f}%"
+        if choice["reached"]:
+            verdict = f"smallest step where {names[-1]} reaches {target}: **{choice['step']}**"
+        else:
+            verdict = (
+                f"no step up to {points[-1]['step']} reaches {target} {names[-1]}; the best is "
+                f"**{choice['step']}** ({choice['rate']['percent']:.0f}%)"
+            )
+        lines += ["", f"{preset.rollout_curve_contender}, {TASK_LABELS[task]}: {verdict}.", ""]
+    return "\n".join(lines)
 
 
-def cells_table(cells: list[dict], task: str) -> str:
-    """One row per cell: its seeds x episodes and every phase's rate [95% interval]."""
-    phases = phase_names(task)
+def _p_text(p: float) -> str:
+    """Two significant digits, so a small p does not print as 0.00."""
+    return "p<0.001" if p < 0.001 else f"p={p:.2g}"
+
+
+def run_comparisons_table(cells: list[dict]) -> str:
+    """One row per (contender, rival, scene, task): each phase as `contender % vs rival % (p)`, and a
+    verdict: which phases differ (`per_run.compare_cells`), in whose favour, or that the data cannot tell."""
+    if not cells:
+        return "_No cell has both focal_cvae and a rival evaluated._\n"
     lines = [
-        "| policy | rolled out in | seeds x episodes | " + " | ".join(f"{p} %" for p in phases) + " |",
-        "|" + "---|" * (3 + len(phases)),
+        "| run | rival | scene | task | phases: run % vs rival % (Fisher p) | n | verdict |",
+        "|---|---|---|---|---|---|---|",
     ]
     for cell in cells:
-        first = next(iter(cell["phases"].values()))
-        rates = [_rate(cell["phases"].get(p)) for p in phases]
+        phases = "; ".join(
+            f"{name} {v['contender']:.0f} vs {v['rival']:.0f} ({_p_text(v['p'])})"
+            for name, v in cell["phases"].items()
+        )
+        differ = [
+            f"{name}: {cell['contender'] if v['contender'] > v['rival'] else cell['rival']} better"
+            for name, v in cell["phases"].items()
+            if v["differs"]
+        ]
+        verdict = "; ".join(differ) if differ else "no phase differs (data cannot tell)"
+        n = f"{cell['episodes'][0]} / {cell['episodes'][1]}"
         lines.append(
-            f"| {cell_name(cell)} | {cell['scene']} | {_design(first)} | " + " | ".join(rates) + " |"
+            f"| {cell['contender']} | {cell['rival']} | {cell['scene']} | {TASK_LABELS[cell['task']]} | {phases} "
+            f"| {n} | {verdict} |"
         )
-    return "\n".join(lines) + "\n"
-
-
-def _p(value: float | None) -> str:
-    if value is None:
-        return "-"
-    return "< 0.001" if value < 0.001 else f"{value:.3f}"
-
-
-def _verdict(entry: dict) -> str:
-    """The verdict, marked interim while the comparison lacks some of the declared seeds."""
-    if entry.get("complete", True):
-        return entry["verdict"]
-    return f"interim, {len(entry['seeds'])} seed(s) of the design: {entry['verdict']}"
-
-
-def comparisons_table(entries: list[dict]) -> str:
-    """The paper's rows: paper values, ours with intervals, the seed-level difference in points with its
-    t interval, paired-t and Holm p, the verdict; then the episode-level CMH p (Holm) as a second view."""
-    lines = [
-        "| paper row | phase | paper: policy / rival | policy % | rival % | difference over seeds, points "
-        "[95% t] | seeds | paired t p | Holm p | verdict | episodes as replicates: CMH p (Holm) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for e in entries:
-        paper = "-" if e["paper"] is None else f"{e['paper'][0]:g} / {e['paper'][1]:g}"
-        head = f"| {e['row']}: `{e['policy']}` vs `{e['rival']}` | {e['phase']} | {paper} |"
-        if e["status"] != "tested":
-            lines.append(f"{head} - | - | - | 0 | - | - | pending: no seed with both runs evaluated | - |")
-            continue
-        diff, low, high = e["difference"]
-        interval = (
-            f"{diff:+.1f} [{low:+.1f}, {high:+.1f}]"
-            if low is not None
-            else f"{diff:+.1f} (untestable: {e['untestable']})"
-        )
-        lines.append(
-            f"{head} {_rate(e['policy_rate'])} | {_rate(e['rival_rate'])} | {interval} | "
-            f"{len(e['seeds'])} | {_p(e['p'])} | {_p(e['holm_p'])} | {_verdict(e)} | "
-            f"{_p(e['p_cmh'])} ({_p(e['holm_p_cmh'])}) |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def severity_table(curves: list[dict], task: str) -> str:
-    """One row per (contender, scene): the last phase's rate [95% interval] at each severity."""
-    final = phase_names(task)[-1]
-    severities = sorted({p["severity"] for c in curves for p in c["points"]})
-    lines = [
-        "| policy | scene | " + " | ".join(f"{final} % at {s:g}" for s in severities) + " |",
-        "|" + "---|" * (2 + len(severities)),
-    ]
-    for curve in curves:
-        by_severity = {p["severity"]: p["phases"].get(final) for p in curve["points"]}
-        cells = [_rate(by_severity.get(s)) for s in severities]
-        lines.append(f"| {curve['contender']} | {curve['scene']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -1,9 +1,8 @@
-"""Phase success rates of `lerobot-eval` runs in the paper's table layout (the `lerobot-focal-report` logic).
+"""`lerobot-eval` output folders read: every episode's highest reward and what it ran on.
 
 Each `lerobot-eval` output folder holds `eval_info.json` with every episode's highest reward
-(`max_rewards`). `build_report` maps those rewards to the paper's phases (`lerobot_focal.envs.phases`)
-and returns one row per policy x scene, with the success rate of each phase of both tasks, the episode
-count and a 95% Wilson score interval; `to_markdown` lays the rows out as the paper's table.
+(`max_rewards`); `collect_rewards` reads them into (policy, task, scene) -> rewards, the input of the
+phase rates (`report.analyse.rates`) and of every other statistic.
 
 A run is identified by the last three folders of its path, `<policy>/<task>/<scene>`, the layout that
 `examples/eval_aloha_rgbd.sh` writes. Folders given more than once for one (policy, task, scene), e.g.
@@ -24,49 +23,14 @@ import json
 import os
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lerobot_focal.bench.workdir import EVAL_ENV, EVAL_INFO
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import TASKS, phase_names, phases_reached
 from lerobot_focal.errors import UserError
 
-EVAL_INFO = "eval_info.json"
-EVAL_ENV = "eval_env.json"  # what an evaluation ran on, written beside eval_info.json by the bench
-TASK_LABELS = {"AlohaTransferCube-v0": "Cube transfer", "AlohaInsertion-v0": "Insertion"}
 Rewards = Mapping[tuple[str, str, str], Sequence[float]]  # (policy or run label, task, scene) -> max rewards
-
-
-@dataclass(frozen=True)
-class PhaseRate:
-    """Success rate of one phase: `successes` of `episodes`, in percent, with a 95% Wilson interval."""
-
-    successes: int
-    episodes: int
-    percent: float
-    ci_low: float
-    ci_high: float
-
-
-def wilson_interval(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion, as fractions in [0, 1] (scipy's `binomtest`).
-
-    Unlike the normal approximation it stays inside [0, 1] and is informative at 0% or 100% with the
-    small episode counts of simulated evaluation (e.g. 0 of 50 -> [0, 7.1%]).
-    """
-    from scipy.stats import binomtest
-
-    if episodes < 1:
-        raise ValueError(f"`episodes` must be positive. Got {episodes!r}.")
-    if not 0 <= successes <= episodes:
-        raise ValueError(f"`successes` must be in [0, {episodes}]. Got {successes!r}.")
-    interval = binomtest(successes, episodes).proportion_ci(confidence_level=confidence, method="wilson")
-    return float(interval.low), float(interval.high)
-
-
-def phase_rate(successes: int, episodes: int) -> PhaseRate:
-    low, high = wilson_interval(successes, episodes)
-    return PhaseRate(successes, episodes, 100 * successes / episodes, 100 * low, 100 * high)
 
 
 def find_eval_infos(paths: list[Path]) -> list[Path]:
@@ -102,16 +66,6 @@ def read_json(path: Path) -> dict:
     if not isinstance(value, dict):
         raise UserError(f"{str(path)!r} must hold a JSON object. Got {type(value).__name__}.")
     return value
-
-
-def write_eval_env(
-    folder: Path, task: str, scene: str, *, checkpoint: int | None = None, env_seeds: list[int] | None = None
-) -> None:
-    """Record beside `eval_info.json` what an evaluation ran on (`task` a gym id), for `run_key`, and
-    what lerobot-eval's file does not keep: the checkpoint's training step and each episode's
-    environment seed, in episode order."""
-    record = {"task": task, "scene": scene, "checkpoint": checkpoint, "env_seeds": env_seeds}
-    (folder / EVAL_ENV).write_text(json.dumps(record) + "\n")
 
 
 def episode_meta(eval_info: Path) -> list[dict]:
@@ -199,62 +153,18 @@ def collect_rewards(
     return dict(rewards)
 
 
-def build_report(
-    paths: list[Path], *, task: str | None = None, scene: str | None = None, policy: str | None = None
-) -> list[dict]:
-    """Rows (one per policy x scene, sorted) with each task's phase rates, or None where not evaluated.
-
-    `task`, `scene` and `policy` label the `eval_info.json` files outside the `<policy>/<task>/<scene>`
-    layout (see `run_key`)."""
+def check_labels(task: str | None, scene: str | None) -> None:
+    """Refuse a `task` or `scene` label (of a plain lerobot-eval folder) that is not one of ours."""
     if task is not None and task not in TASKS:
         raise UserError(f"`task` must be one of {list(TASKS)}. Got {task!r}.")
     if scene is not None and scene not in SCENES:
         raise UserError(f"`scene` must be one of {list(SCENES)}. Got {scene!r}.")
-    return phase_rows(collect_rewards(paths, task=task, scene=scene, policy=policy))
 
 
-def phase_rows(rewards: Rewards) -> list[dict]:
-    """`build_report`'s rows from rewards already read (`collect_rewards`)."""
-    rows = []
-    for policy, scene in sorted({(p, s) for p, _, s in rewards}, key=lambda k: (k[0], SCENES.index(k[1]))):
-        row = {"policy": policy, "scene": scene, "tasks": {}}
-        for task in TASKS:
-            episodes = rewards.get((policy, task, scene))
-            if not episodes:
-                row["tasks"][task] = None
-                continue
-            reached = [phases_reached(task, r) for r in episodes]
-            row["tasks"][task] = {
-                name: asdict(phase_rate(sum(r[name] for r in reached), len(episodes)))
-                for name in phase_names(task)
-            }
-        rows.append(row)
-    return rows
-
-
-def format_rate(rate: dict) -> str:
-    """A PhaseRate dict as a table cell: `percent [95% CI low, high]`."""
-    return f"{rate['percent']:.1f} [{rate['ci_low']:.1f}, {rate['ci_high']:.1f}]"
-
-
-def to_markdown(rows: list[dict]) -> str:
-    """The paper's layout: per task its three phases as `rate [95% CI]`, then the episode count. A task
-    that no row was evaluated on has no columns; a row without a task some other row has shows "-"."""
-    tasks = [task for task in TASKS if any(row["tasks"][task] is not None for row in rows)] or list(TASKS)
-    header = ["policy", "scene"]
-    for task in tasks:
-        header += [f"{TASK_LABELS[task]}: {name} %" for name in phase_names(task)] + [
-            f"{TASK_LABELS[task]}: n"
-        ]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in rows:
-        cells = [row["policy"], row["scene"]]
-        for task in tasks:
-            rates = row["tasks"][task]
-            if rates is None:
-                cells += ["-"] * (len(phase_names(task)) + 1)
-                continue
-            cells += [format_rate(rates[name]) for name in phase_names(task)]
-            cells.append(str(next(iter(rates.values()))["episodes"]))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+def phase_counts(task: str, episodes: Sequence[float]) -> dict[str, dict[str, int]]:
+    """{phase: {"successes", "episodes"}} of `task`'s phases over the episodes' highest rewards."""
+    reached = [phases_reached(task, r) for r in episodes]
+    return {
+        name: {"successes": sum(r[name] for r in reached), "episodes": len(episodes)}
+        for name in phase_names(task)
+    }

@@ -1,22 +1,25 @@
-"""results.md and results.json of a benchmark from its collected results (`bench.collect`) and their
-analysis (`bench.analysis`), with the plots beside them.
+"""results.md of a benchmark from its collected results (`collect`) and their analysis (`analyse`), with
+the plots beside it.
 
 results.md: the paper's rows over training seeds (protocol v2), the per-run phase tables (paper Tables
 2-4 and 5-6), the rollout curve, efficiency (Table 7), the held-out learning curves and the attention
-episodes (Fig. 5), then what has not finished or failed. results.json: the same data, in the layout
-docs/benchmarks/README.md documents (`SCHEMA_VERSION`). The tables come from `bench.tables`, the plots
-from `bench.plots`; nothing here reads a work dir.
+episodes (Fig. 5), then what has not finished or failed. The tables come from `tables` and
+`protocol_tables`, the plots from `plots`; nothing here reads a work dir or computes a statistic.
 """
 
 import json
 from collections import Counter
 from pathlib import Path
 
-from lerobot_focal.bench.analysis import ALPHA, Analysis
-from lerobot_focal.bench.collect import Collected
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.included import SCHEMA_VERSION, episodes_record, incomplete_records, rebuilt_runs
-from lerobot_focal.bench.plots import (
+from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of
+from lerobot_focal.bench.provenance import machine_description
+from lerobot_focal.bench.report.analyse.analysis import Analysis
+from lerobot_focal.bench.report.analyse.curves import RolloutCurves
+from lerobot_focal.bench.report.analyse.per_run import rival_pairings
+from lerobot_focal.bench.report.analyse.rates import ALPHA
+from lerobot_focal.bench.report.collect.collected import Collected
+from lerobot_focal.bench.report.render.plots import (
     plot_attention,
     plot_cells,
     plot_learning_curves,
@@ -25,28 +28,24 @@ from lerobot_focal.bench.plots import (
     plot_rollout_curve,
     plot_severity,
 )
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of
-from lerobot_focal.bench.provenance import machine_description
-from lerobot_focal.bench.report import TASK_LABELS, to_markdown
-from lerobot_focal.bench.run.offline import FRAME_STRIDE
-from lerobot_focal.bench.tables import (
-    attention_table,
+from lerobot_focal.bench.report.render.protocol_tables import (
     cells_table,
-    comparisons_table,
+    registered_comparisons_table,
+    severity_table,
+)
+from lerobot_focal.bench.report.render.record import episodes, incomplete_records, results_json, stage_seconds
+from lerobot_focal.bench.report.render.tables import (
+    TASK_LABELS,
+    attention_table,
     efficiency_table,
     offline_table,
+    phase_table,
+    rollout_curve_table,
+    run_comparisons_table,
     seed_table,
-    severity_table,
     shift_table,
 )
-from lerobot_focal.bench.verdict import (
-    comparison_table,
-    curve_rival,
-    pool_replicates,
-    rival_pairings,
-    rollout_curve_table,
-)
-from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.bench.workdir import FRAME_STRIDE
 
 
 def claim_line(preset: BenchPreset) -> str:
@@ -89,7 +88,11 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str], cla
         primary = [c for c in parts["cells"] if c["primary"]]
         secondary = [c for c in parts["cells"] if not c["primary"]]
         if parts["comparisons"]:
-            md += [f"### {label}: pre-registered comparisons", "", comparisons_table(parts["comparisons"])]
+            md += [
+                f"### {label}: pre-registered comparisons",
+                "",
+                registered_comparisons_table(parts["comparisons"]),
+            ]
         if primary:
             md += [
                 f"### {label}: primary cells (each run in its training scene)",
@@ -123,55 +126,51 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str], cla
     return md
 
 
-def rollout_curve_section(
-    curves: dict[str, dict[str, list[dict]]], preset: BenchPreset, out: Path
-) -> list[str]:
-    """results.md's budget section from `read_rollout_curves`: the curve contender's curve and budget,
-    each compared or replicate curve with Fisher p against its `curve_rival`, the curves pooled over
-    training seeds (`pool_replicates`), and rollout_curve.png."""
-    compared = dict(curves)
-    curve = compared.pop(preset.rollout_curve_contender, {})
+def rollout_curve_section(rollout: RolloutCurves, preset: BenchPreset, out: Path) -> list[str]:
+    """results.md's budget section from the analysed rollout curves (`analyse_rollout_curves`): the curve
+    contender's curve and target step, each compared or replicate curve with Fisher p against its rival,
+    the curves pooled over training seeds, and rollout_curve.png."""
+    curves = rollout.curves
+    compared = {p: c for p, c in curves.items() if p != rollout.contender}
+    curve = curves.get(rollout.contender, {})
     md = [
         "## The rollout curve (a diagnostic)",
         "",
         f"The budget is the preset's, declared before its runs: every contender trains for {preset.steps} "
         f"steps and is evaluated there. The curve is a diagnostic of learning speed, not a budget rule: "
-        f"LeRobot `{preset.rollout_curve_contender}` trained on normal-scene demos, its checkpoint at each "
+        f"LeRobot `{rollout.contender}` trained on normal-scene demos, its checkpoint at each "
         f"step rolled out in {preset.rollout_curve_episodes} normal-scene episodes (seeds from 100000); the "
         f"table names the smallest step at which it transfers in at least "
         f"{100 * preset.rollout_curve_target:.0f}% of them, or the best step if none does.",
         "",
-        rollout_curve_table(curve, preset),
+        rollout_curve_table(curve, preset, target_step=rollout.target_step),
     ]
     for other, points in compared.items():
-        rival = curve_rival(other, curves, preset)
+        rival = rollout.rivals[other]
         against = f"; Fisher p against `{rival}`" if rival in curves else f" (`{rival}` has no curve here)"
         md += [
             f"`{other}` ({get_contender(other).paper_row}) trained on the same demos, its checkpoints at "
             f"the same steps up to the budget, the same episodes{against}:",
             "",
-            rollout_curve_table(points, preset, other, against=curves.get(rival), against_label=rival),
+            rollout_curve_table(points, preset, tests=rollout.tests[other], against_label=rival),
         ]
-    pooled = pool_replicates(curves)
-    for policy, points in pooled.items():
-        rival = curve_rival(policy, curves, preset)
-        against = pooled.get(rival) if rival != policy else None
+    for policy, points in rollout.pooled.items():
+        rival = rollout.rivals[policy]
+        tests = rollout.pooled_tests[policy]
         seeds = next(iter(points.values()))[0]["seeds"]
         md += [
             f"`{policy}` pooled over its {seeds} training seeds (the episodes of every seed added up at "
             "the steps all of them reached; a rate over seeds and episodes alike)"
-            + (f", Fisher p against `{rival}` pooled likewise:" if against else ":"),
+            + (f", Fisher p against `{rival}` pooled likewise:" if tests else ":"),
             "",
-            rollout_curve_table(
-                points, preset, f"{policy}, pooled", against=against, against_label=f"{rival}, pooled"
-            ),
+            rollout_curve_table(points, preset, tests=tests, against_label=f"{rival}, pooled"),
         ]
     if curve:
         plot_rollout_curve(
             curve,
             preset.rollout_curve_target,
             out / "rollout_curve.png",
-            policy=preset.rollout_curve_contender,
+            policy=rollout.contender,
             compared={c: p for c, p in compared.items() if p.keys() <= curve.keys()},
         )
         md += ["![rollout curve](rollout_curve.png)", ""]
@@ -216,7 +215,7 @@ def results_markdown(
     md += protocol_section(analysis.protocol, out, TASK_LABELS, claim_line(preset))
     md += _attempts_section(preset, analysis)
     md += _per_run_sections(preset, results, analysis, out)
-    md += _heldout_section(preset, results, out)
+    md += _heldout_section(preset, results, analysis, out)
     md += _attention_section(results.measurements.get("attention", []), out)
     md += _records_section(results)
     md += _unfinished_section(results)
@@ -256,7 +255,7 @@ def _header(preset: BenchPreset, results: Collected, analysis: Analysis, command
 def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysis, out: Path) -> list[str]:
     """One row per run and scene (paper Tables 2-4), the exploratory per-run comparisons, the rollout
     curve, the ablations (Tables 5-6), efficiency (Table 7) and phase_success.png."""
-    rows = results.rows
+    rows = analysis.rows
     md = [
         "## Phase success per run and scene (paper Tables 2-4)",
         "",
@@ -265,7 +264,7 @@ def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysi
         "seed other than the first; its evaluated checkpoints pooled. Cells: success % [95% Wilson "
         "interval over that run's episodes].",
         "",
-        to_markdown(rows) if rows else "_No evaluation finished._\n",
+        phase_table(rows) if rows else "_No evaluation finished._\n",
     ]
     if cells := analysis.run_comparisons:
         md += [
@@ -284,13 +283,13 @@ def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysi
             "evaluation scene and seeds. Two-sided Fisher exact test per phase; a phase is called different "
             f"at p < {ALPHA}.",
             "",
-            comparison_table(cells),
+            run_comparisons_table(cells),
         ]
     if preset.rollout_curve_steps:
-        md += rollout_curve_section(results.rollout_curves, preset, out)
+        md += rollout_curve_section(analysis.rollout, preset, out)
     ablation_rows = [r for r in rows if contender_of(r["policy"]) in ABLATIONS]
     if len({contender_of(r["policy"]) for r in ablation_rows}) > 1:
-        md += ["## Ablations (paper Tables 5-6)", "", to_markdown(ablation_rows)]
+        md += ["## Ablations (paper Tables 5-6)", "", phase_table(ablation_rows)]
     md += [
         "## Efficiency (paper Table 7)",
         "",
@@ -304,7 +303,7 @@ def _per_run_sections(preset: BenchPreset, results: Collected, analysis: Analysi
     return md
 
 
-def _heldout_section(preset: BenchPreset, results: Collected, out: Path) -> list[str]:
+def _heldout_section(preset: BenchPreset, results: Collected, analysis: Analysis, out: Path) -> list[str]:
     """The held-out action error of every run, in its training scene, in the other scenes and pooled over
     training seeds, per task; learning_curves.png."""
     offline = results.offline
@@ -336,7 +335,7 @@ def _heldout_section(preset: BenchPreset, results: Collected, out: Path) -> list
                 "",
                 shifted,
             ]
-        if seeds := seed_table(offline[task]):
+        if seeds := seed_table(analysis.offline_seeds.get(task, {})):
             md += [
                 "Runs repeated with other training seeds (`<contender>_seed<k>`), pooled: mean [min, max] "
                 "over seeds, and against LeRobot ACT the ratio of the means [range over every pairing of "
@@ -400,7 +399,7 @@ def _attempts_section(preset: BenchPreset, analysis: Analysis) -> list[str]:
             f"{TASK_LABELS.get(task, task)}, the rows with the earlier attempt in place (exploratory, no "
             "Holm step):",
             "",
-            comparisons_table(entries).rstrip("\n"),
+            registered_comparisons_table(entries).rstrip("\n"),
         ]
     return [*md, ""]
 
@@ -447,67 +446,7 @@ def _unfinished_section(results: Collected) -> list[str]:
     return md
 
 
-def results_json(preset: BenchPreset, results: Collected, analysis: Analysis, *, command: str) -> dict:
-    """results.json's object (docs/benchmarks/README.md describes every key)."""
-    rollout_curves = results.rollout_curves
-    return {
-        "schema_version": SCHEMA_VERSION,
-        "preset": preset.name,
-        "command": command,
-        "machine": machine_description(),
-        "stage_seconds": stage_seconds(results.status),
-        "protocol": analysis.protocol,
-        "phase_success": results.rows,
-        "comparisons": analysis.run_comparisons,
-        "rollout_curve_contender": preset.rollout_curve_contender,
-        "rollout_curve": rollout_curves.get(preset.rollout_curve_contender, {}),
-        "rollout_curve_compared": {
-            p: c for p, c in rollout_curves.items() if p != preset.rollout_curve_contender
-        },
-        "rollout_curve_pooled": analysis.rollout_curve_pooled,
-        "budget": preset.steps,  # declared by the preset; the curve below only describes
-        "convergence_budget": preset.convergence_steps,  # the final-success claim's budget, or None
-        "curve_target_step": analysis.curve_target_step,
-        "measurements": results.measurements,
-        "offline": {TASK_IDS[task]: curves for task, curves in results.offline.items()},
-        "offline_shift": {TASK_IDS[task]: curves for task, curves in results.offline_shift.items()},
-        "offline_seeds": {TASK_IDS[task]: pooled for task, pooled in analysis.offline_seeds.items()},
-        "status": results.status,
-        "pending": list(results.pending),
-        "included_reports": [r["path"] for r in results.included],
-        "provenance": results.provenance,
-        "provenance_differences": analysis.provenance_differences,
-        "episodes": episodes(results),
-        "incomplete_records": incomplete_records(episodes(results)),
-        "attempt_rule": preset.attempt_rule,
-        "attempts": analysis.attempts,
-        "attempt_comparisons": analysis.attempt_comparisons,
-    }
-
-
-def episodes(results: Collected) -> dict:
-    """results.json's "episodes" (`episodes_record`), with the runs an included report marks as rebuilt
-    by an earlier version ("rebuilt_runs"), so that a continued report still says so."""
-    record = episodes_record(results.rewards, results.budget_rewards, results.by_severity, results.meta)
-    # Each row's training attempt: 1 + the earlier attempts of its run that attempts.json lists.
-    earlier = Counter(a["run"] for a in results.attempts)
-    for pool in (record["checkpoints"], record["budget"], *record["severity"].values()):
-        for row in pool:
-            row["attempt"] = 1 + earlier[row["run"]]
-    rebuilt = sorted(
-        label
-        for report in results.included
-        for label in rebuilt_runs(report) & results.taken_from.get(report["path"], set())
-    )
-    return {**record, **({"rebuilt_runs": rebuilt} if rebuilt else {})}
-
-
-def stage_seconds(status: dict) -> float:
-    """The time of every stage, summed across invocations (and included reports)."""
-    return sum(s.get("seconds", 0) for s in status.values())
-
-
-def write_report(
+def render_report(
     preset: BenchPreset, results: Collected, analysis: Analysis, out: Path, *, command: str
 ) -> Path:
     """Write results.md, its plots and results.json to `out` (created if missing); returns the Markdown path."""

@@ -10,34 +10,25 @@ paired t-test on the per-seed success rates, with its t interval for the differe
 stratified by seed (statsmodels) counts episodes as replicates; it stays as a secondary column, to show
 how much narrower the episode view is. The pre-registered comparisons of a preset are Holm-adjusted
 together (statsmodels' `multipletests`), each test family on its own, and each gets one of four verdicts
-(`verdict`). `detectable_difference` simulates, from a between-seed spread, the smallest difference a
+(`comparison_verdict`). `detectable_difference` simulates, from a between-seed spread, the smallest difference a
 design of seeds x episodes resolves (the plan prints it before anything runs).
 
 Input of the statistics: per seed, the 0/1 outcomes of its episodes (all checkpoints of that seed
 pooled), e.g. [[1, 0, 1, ...], [0, 0, 1, ...], ...].
 
-`analyse` gives everything a report states about a work dir's collected results (`bench.collect`):
-protocol v2 per task, the exploratory per-run comparisons and pooled rollout curves of `bench.verdict`,
-the held-out curves pooled over training seeds (`pooled_seeds`) and the provenance check. Nothing here
-reads a work dir or lays out a table.
+Nothing here reads a work dir or lays out a table; `analysis.analyse` applies this to a work dir's
+collected results.
 """
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_focal.bench.contenders import replicated_contender
 from lerobot_focal.bench.presets import BenchPreset, Comparison, contender_of, seed_of, train_scene_of
-from lerobot_focal.bench.provenance import check_comparable
-from lerobot_focal.bench.report import Rewards
-from lerobot_focal.bench.verdict import ALPHA, choose_budget, compare_with_rivals, pool_replicates
-from lerobot_focal.constants import TASK_IDS
+from lerobot_focal.bench.report.analyse.rates import ALPHA
+from lerobot_focal.bench.report.collect.evals import Rewards
 from lerobot_focal.envs.phases import PHASES, phase_names, phases_reached
-
-if TYPE_CHECKING:  # the input's type only: collecting is the layer below
-    from lerobot_focal.bench.collect import Collected
 
 Outcomes = Sequence[Sequence[int]]  # per seed, its episodes' 0/1 outcomes
 
@@ -307,7 +298,7 @@ CANNOT_TELL = "the data cannot tell"
 DIFFERENT = "different"
 
 
-def verdict(
+def comparison_verdict(
     difference: Sequence[float | None], holm_p: float | None, paper: tuple[float, float] | None
 ) -> str:
     """One of four outcomes of a paper row, from the seed-level test (Holm-adjusted p and interval):
@@ -346,7 +337,7 @@ def registered_comparisons(preset: BenchPreset, rewards: Rewards, task: str, **b
     for entry in tested:
         entry.setdefault("holm_p", None)
         entry.setdefault("holm_p_cmh", None)
-        entry["verdict"] = verdict(entry["difference"], entry["holm_p"], entry["paper"])
+        entry["verdict"] = comparison_verdict(entry["difference"], entry["holm_p"], entry["paper"])
         # The verdict is the design's only once every declared seed of both sides is in; before, interim.
         entry["complete"] = len(entry["seeds"]) == len(preset.seeds)
     return entries
@@ -423,96 +414,10 @@ def attempt_comparisons(
             entry = _compare(comparison, replaced, task, bootstrap)
             # Unadjusted: one exploratory test beside the pre-registered family.
             entry["holm_p"], entry["holm_p_cmh"] = entry.get("p"), entry.get("p_cmh")
-            entry["verdict"] = verdict(entry["difference"], entry["holm_p"], entry["paper"])
+            entry["verdict"] = comparison_verdict(entry["difference"], entry["holm_p"], entry["paper"])
             entry["attempt"] = {k: attempt[k] for k in ("run", "attempt", "status", "source")}
             entries.append(entry)
     return entries
-
-
-def pooled_seeds(curves: dict[str, dict]) -> dict[str, dict]:
-    """The held-out curves of runs that repeat one contender with other training seeds, pooled.
-
-    Returns {label: {"runs": [...], "steps": [...], "action_l1": [[one per run] per step], "mean": [...],
-    "min": [...], "max": [...]}} for every label with at least two runs (itself and its replicates, e.g.
-    `act` and `act_seed2`), at the steps every one of those runs has scored.
-    """
-    groups: dict[str, list[str]] = {}
-    for label in curves:
-        groups.setdefault(replicated_contender(label), []).append(label)
-    pooled = {}
-    for label, runs in groups.items():
-        if len(runs) < 2:
-            continue
-        by_run = [dict(zip(curves[r]["steps"], curves[r]["action_l1"], strict=True)) for r in runs]
-        steps = sorted(set.intersection(*(set(values) for values in by_run)))
-        values = [[values[s] for values in by_run] for s in steps]  # (steps, runs)
-        pooled[label] = {
-            "runs": runs,
-            "steps": steps,
-            "action_l1": values,
-            "mean": [sum(v) / len(v) for v in values],
-            "min": [min(v) for v in values],
-            "max": [max(v) for v in values],
-        }
-    return pooled
-
-
-@dataclass(frozen=True)
-class Analysis:
-    """What a report states about the collected results (`analyse`); task keys as `Collected`'s."""
-
-    protocol: dict[str, dict]  # {gym id: {"cells", "comparisons", "robustness"}}, tasks with cells only
-    run_comparisons: list[dict]  # per-run Fisher cells against each contender's rivals (exploratory)
-    offline_seeds: dict[str, dict]  # {task: `pooled_seeds` of its held-out curves}
-    rollout_curve_pooled: dict  # `pool_replicates` of the rollout curves
-    curve_target_step: dict[str, dict]  # {gym id: `choose_budget` of the curve contender's curve}
-    provenance_differences: list[str]  # `check_comparable`'s notes (only with mixed provenance allowed)
-    attempts: list[dict] = field(default_factory=list)  # earlier attempts of runs trained again
-    attempt_comparisons: dict[str, list[dict]] = field(
-        default_factory=dict
-    )  # {gym id: `attempt_comparisons`}
-
-
-def analyse(
-    preset: BenchPreset,
-    results: "Collected",
-    *,
-    allow_mixed_provenance: bool = False,
-    attempts: Sequence[dict] = (),
-) -> Analysis:
-    """Protocol v2 per task of `preset` (cells, pre-registered comparisons, robustness curves), the
-    exploratory per-run comparisons, the seed-pooled curves and the provenance check of `results`.
-
-    Raises UserError when the runs' provenance differs, unless `allow_mixed_provenance`.
-    """
-    provenance_notes = check_comparable(results.provenance, allow_mixed=allow_mixed_provenance)
-    protocol = {
-        TASK_IDS[task]: {
-            "cells": protocol_cells(preset, results.rewards, TASK_IDS[task]),
-            "comparisons": registered_comparisons(preset, results.rewards, TASK_IDS[task]),
-            "robustness": robustness_curves(
-                preset, results.budget_rewards, results.by_severity, TASK_IDS[task]
-            ),
-        }
-        for task in preset.tasks
-    }
-    curve = results.rollout_curves.get(preset.rollout_curve_contender, {})
-    return Analysis(
-        protocol={task: parts for task, parts in protocol.items() if parts["cells"]},
-        run_comparisons=compare_with_rivals(results.rows),
-        offline_seeds={task: pooled_seeds(curves) for task, curves in results.offline.items()},
-        rollout_curve_pooled=pool_replicates(results.rollout_curves),
-        curve_target_step={
-            task: choose_budget(points, task, preset.rollout_curve_target) for task, points in curve.items()
-        },
-        provenance_differences=provenance_notes,
-        attempts=list(attempts),
-        attempt_comparisons={
-            TASK_IDS[task]: entries
-            for task in preset.tasks
-            if (entries := attempt_comparisons(preset, results.rewards, attempts, TASK_IDS[task]))
-        },
-    )
 
 
 def _resampled_rates(outcomes: Outcomes, rng: np.random.Generator, draws: int) -> np.ndarray:

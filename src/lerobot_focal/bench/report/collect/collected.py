@@ -1,26 +1,47 @@
 """A benchmark's work dir read into one typed object (`collect` -> `Collected`), before any analysis.
 
-What it reads: the finished evaluation folders (`eval/<label>/<task>/<scene>`, every checkpoint under
+What it reads: the work dir's status.json, measurements.json, offline.json and offline_shift.json, the
+finished evaluation folders (`eval/<label>/<task>/<scene>`, every checkpoint under
 `eval-checkpoints/<step>/...`, each robustness severity under `eval-severity/<severity>/...`), the rollout
-curves (`curve/<step>/...`), each trained run's `provenance.json`, and what the bench CLI read from the
-work dir's status.json, measurements.json, offline.json and offline_shift.json. Reports of earlier runs
-of the preset (`--include-report`) fill in the runs the work dir lacks (`bench.included.merge_included`).
-Nothing here writes a file; the phase rows and rollout-curve points come as `lerobot-focal-report` reads
-them, each phase with its 95% Wilson interval.
+curves (`curve/<step>/...`, as phase counts), each trained run's `provenance.json`, and the earlier
+training attempts beside the report (`attempts.json`). Reports of earlier runs of the preset
+(`--include-report`) fill in the runs the work dir lacks (`included.merge_included`). Nothing here
+writes a file or computes a rate.
 """
 
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lerobot_focal.bench.included import curve_contender_of, merge_included, run_label_of
+from lerobot_focal.bench.contenders import known_contenders
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.provenance import read_provenance
-from lerobot_focal.bench.report import Rewards, collect_episode_meta, collect_rewards, phase_rows
-from lerobot_focal.bench.verdict import read_rollout_curves
+from lerobot_focal.bench.report.collect.evals import (
+    Rewards,
+    collect_episode_meta,
+    collect_rewards,
+    phase_counts,
+)
+from lerobot_focal.bench.report.collect.included import (
+    merge_included,
+    merged_status,
+    rebuilt_runs,
+    report_curves_of,
+)
+from lerobot_focal.bench.workdir import (
+    EVAL_INFO,
+    MEASUREMENTS_FILE,
+    OFFLINE_FILE,
+    OFFLINE_SHIFT_FILE,
+    STATUS_FILE,
+    run_label_of,
+)
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
+from lerobot_focal.envs.phases import TASKS
 from lerobot_focal.errors import UserError
+
+Curves = dict[str, dict[str, list[dict]]]  # {policy: {gym id: [{"step", "counts": {phase: counts}}]}}
 
 
 @dataclass
@@ -33,11 +54,10 @@ class Collected:
     """
 
     finished: list[Path]  # the work dir's finished evaluation folders (<...>/<label>/<task>/<scene>)
-    rows: list[dict]  # phase rows, one per run and scene (`report.build_report`), sorted
     rewards: Rewards  # (run label, task, scene) -> highest reward per episode, all evaluated checkpoints
     budget_rewards: Rewards  # the same at each run's budget checkpoint alone
     by_severity: dict[float, Rewards]  # the same per robustness severity
-    rollout_curves: dict[str, dict[str, list[dict]]]  # {policy: {task: points}} (`read_rollout_curves`)
+    rollout_curves: Curves  # phase counts per curve step (`read_rollout_curves`)
     offline: dict[str, dict[str, dict]]  # {task: {run label: held-out curve}}
     offline_shift: dict[str, dict[str, dict[str, dict]]]  # {task: {run label: {scene: curve}}}
     measurements: dict  # {"cost": {contender: cost}, "attention": [episodes], ...}
@@ -47,10 +67,12 @@ class Collected:
     included: list[dict]  # the included reports (`load_included_reports`)
     taken_from: dict[str, set[str]]  # included report path -> the runs taken whole from it
     # Per episode of `rewards`, `budget_rewards` and each severity of `by_severity` (same keys, same
-    # order): {"checkpoint", "env_seed"}, None where not recorded (`report.episode_meta`).
+    # order): {"checkpoint", "env_seed"}, None where not recorded (`evals.episode_meta`).
     meta: tuple[dict, dict, dict[float, dict]] = ({}, {}, {})
     # The earlier training attempts of runs trained again (`read_attempts` of the report folder).
     attempts: list[dict] = field(default_factory=list)
+    # The runs taken from included reports whose episodes an earlier version rebuilt from phase counts.
+    rebuilt: list[str] = field(default_factory=list)
 
     @property
     def from_reports(self) -> dict[str, int]:
@@ -69,39 +91,71 @@ def finished_evaluations(work: Path) -> list[Path]:
     (eval-checkpoints/<step>/<label>/<task>/<scene>)."""
     return [
         p.parent
-        for p in sorted((work / "eval").glob("*/*/*/eval_info.json"))
-        + sorted((work / "eval-checkpoints").glob("*/*/*/*/eval_info.json"))
+        for p in sorted((work / "eval").glob(f"*/*/*/{EVAL_INFO}"))
+        + sorted((work / "eval-checkpoints").glob(f"*/*/*/*/{EVAL_INFO}"))
         if p.parent.name in SCENES
     ]
+
+
+def curve_policies(preset: BenchPreset) -> list[str]:
+    """The policies with a rollout curve: the curve contender, the compared contenders, then the
+    contenders that replicate one of those with another training seed."""
+    policies = [preset.rollout_curve_contender, *preset.rollout_curve_compared]
+    return policies + [name for name, c in known_contenders().items() if c.replicates in policies]
+
+
+def read_rollout_curves(work: Path, preset: BenchPreset) -> Curves:
+    """{policy: {gym task id: [{"step": s, "counts": {phase: {"successes", "episodes"}}}, ...] by step}}
+    of the finished `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`), for each of
+    `curve_policies(preset)` that has a point (their normal-trained runs)."""
+    policies = curve_policies(preset)
+    curves: Curves = {}
+    for step_dir in sorted((work / "curve").glob("[0-9]*")):
+        if not any(step_dir.glob(f"*/*/normal/{EVAL_INFO}")):
+            continue
+        rewards = collect_rewards([step_dir])
+        order = sorted(rewards, key=lambda k: (k[0], SCENES.index(k[2]), list(TASKS).index(k[1])))
+        for policy, task, scene in order:
+            if policy in policies and (episodes := rewards[(policy, task, scene)]):
+                points = curves.setdefault(policy, {}).setdefault(task, [])
+                points.append({"step": int(step_dir.name), "counts": phase_counts(task, episodes)})
+    return {
+        policy: {task: sorted(points, key=lambda p: p["step"]) for task, points in curves[policy].items()}
+        for policy in policies
+        if policy in curves
+    }
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def collect(
     preset: BenchPreset,
     work: Path,
     *,
-    status: dict,
-    measurements: dict,
-    offline: dict | None = None,
-    offline_shift: dict | None = None,
-    pending: list[str] | None = None,
+    report_dir: Path | None = None,
     included: list[dict] | None = None,
+    pending: list[str] | None = None,
 ) -> Collected:
     """The work dir `work` of `preset` and the `included` reports (`load_included_reports`) as one object.
 
-    `status` is the work dir's stage status (`merged_status` with the included reports), `measurements`,
-    `offline` ({task: {run label: curve}}) and `offline_shift` ({task: {run label: {scene: curve}}}) the
-    contents of measurements.json, offline.json and offline_shift.json; the arguments are not modified.
+    Reads the work dir's status.json (merged with the included reports' finished stages,
+    `merged_status`), measurements.json, offline.json ({task: {run label: curve}}), offline_shift.json
+    ({task: {run label: {scene: curve}}}), its evaluation and curve folders, and the earlier attempts in
+    `report_dir` (`read_attempts`). `pending` names the stages not run yet.
     """
     included = included or []
-    offline = {task: dict(curves) for task, curves in (offline or {}).items() if curves}
-    offline_shift = {task: dict(curves) for task, curves in (offline_shift or {}).items()}
+    status = merged_status(_read_json(work / STATUS_FILE), included)
+    measurements = _read_json(work / MEASUREMENTS_FILE)
+    offline = {task: dict(curves) for task, curves in _read_json(work / OFFLINE_FILE).items() if curves}
+    offline_shift = {task: dict(curves) for task, curves in _read_json(work / OFFLINE_SHIFT_FILE).items()}
     measurements = {**measurements, "cost": dict(measurements.get("cost", {}))}
     measurements["attention"] = list(measurements.get("attention", []))
     finished = finished_evaluations(work)
-    # Every evaluated checkpoint of a run pools into its row and into "rewards".
+    # Every evaluated checkpoint of a run pools into "rewards".
     rewards = collect_rewards(finished) if finished else {}
     meta = collect_episode_meta(finished) if finished else {}
-    rows = phase_rows(rewards)
     # The robustness curve reads each run's budget checkpoint alone, at every severity.
     at_budget = [p for p in finished if (work / "eval") in p.parents]
     budget_rewards = collect_rewards(at_budget) if at_budget else {}
@@ -109,7 +163,7 @@ def collect(
     by_severity, severity_meta = {}, {}
     for severity in preset.robustness_severities:
         folders = [
-            f.parent for f in sorted((work / "eval-severity" / f"{severity:g}").glob("*/*/*/eval_info.json"))
+            f.parent for f in sorted((work / "eval-severity" / f"{severity:g}").glob(f"*/*/*/{EVAL_INFO}"))
         ]
         by_severity[severity] = collect_rewards(folders) if folders else {}
         severity_meta[severity] = collect_episode_meta(folders) if folders else {}
@@ -118,7 +172,7 @@ def collect(
     own_runs = {
         label for name, stage in status.items() if "from" not in stage and (label := run_label_of(name))
     }
-    own_runs |= {r["policy"] for r in rows} | set(rollout_curves) | set(measurements["cost"])
+    own_runs |= {label for label, _, _ in rewards} | set(rollout_curves) | set(measurements["cost"])
     own_runs |= {label for by_label in (*offline.values(), *offline_shift.values()) for label in by_label}
     # Every run trained in this work dir: its provenance.
     provenance = {
@@ -128,10 +182,8 @@ def collect(
         if (train_dir := work / "train" / label / gym_id).is_dir()
     }
     taken_from = merge_included(
-        preset,
         included,
         own_runs,
-        rows=rows,
         rollout_curves=rollout_curves,
         measurements=measurements,
         offline=offline,
@@ -140,9 +192,11 @@ def collect(
         meta=(meta, budget_meta, severity_meta),
         provenance=provenance,
     )
+    rebuilt = sorted(
+        label for report in included for label in rebuilt_runs(report) & taken_from.get(report["path"], set())
+    )
     return Collected(
         finished=finished,
-        rows=rows,
         rewards=rewards,
         budget_rewards=budget_rewards,
         by_severity=by_severity,
@@ -156,6 +210,8 @@ def collect(
         included=included,
         taken_from=taken_from,
         meta=(meta, budget_meta, severity_meta),
+        attempts=read_attempts(report_dir) if report_dir is not None else [],
+        rebuilt=rebuilt,
     )
 
 
@@ -185,21 +241,14 @@ def read_attempts(report_dir: Path) -> list[dict]:
     return attempts
 
 
-def report_curves(reports: list[Path]) -> dict[str, dict[str, list[dict]]]:
-    """{policy: {task: points}} of the rollout curves in several results.json files (`rollout_curve` and
-    `rollout_curve_compared`), e.g. a second-seed pair trained in another work dir beside the first. A
-    policy may have its curve in one report only, so that no curve is silently replaced by another's."""
+def report_curves(reports: list[Path]) -> Curves:
+    """The rollout curves in several results.json files (`included.report_curves_of`), e.g. a second-seed
+    pair trained in another work dir beside the first. A policy may have its curve in one report only, so
+    that no curve is silently replaced by another's."""
     curves: dict[str, dict[str, list[dict]]] = {}
     origin: dict[str, Path] = {}
     for report in reports:
-        results = json.loads(report.read_text())
-        found = {
-            curve_contender_of(results): results.get("rollout_curve") or {},
-            **results.get("rollout_curve_compared", {}),
-        }
-        for policy, curve in found.items():
-            if not curve:
-                continue
+        for policy, curve in report_curves_of(json.loads(report.read_text())).items():
             if policy in curves:
                 raise UserError(
                     f"Policy {policy!r} has a rollout curve in both {origin[policy]} and {report}: expected "
