@@ -38,7 +38,7 @@ def pytest_collection_modifyitems(config, items):
 def demos_without_files(monkeypatch):
     """For training stages run with `run_logged` replaced and no recorded demos, whose fingerprint a
     provenance record needs (tests/bench/test_provenance.py tests it): the record names the demos only."""
-    from lerobot_focal.bench import runner
+    from lerobot_focal.bench.run import runner
 
     monkeypatch.setattr(
         runner, "run_provenance", lambda preset, dataset, recording=None: {"demos": str(dataset)}

@@ -5,7 +5,7 @@ import json
 import re
 from pathlib import Path
 
-from lerobot_focal.bench.tables import comparisons_table
+from lerobot_focal.bench.report.render.protocol_tables import registered_comparisons_table
 
 REPO = Path(__file__).resolve().parents[1]
 BENCHMARKS = REPO / "docs/benchmarks/README.md"
@@ -70,7 +70,7 @@ def test_the_campaign_headline_is_the_reports_comparisons():
     ]
     expected = [
         [cell.strip() for cell in line.strip("|").split("|")]
-        for line in comparisons_table(comparisons).splitlines()[2:]
+        for line in registered_comparisons_table(comparisons).splitlines()[2:]
     ]
     table = _table_after(readme, "### Campaign 1")
     assert table == expected

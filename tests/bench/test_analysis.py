@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from lerobot_focal.bench.analysis import (
+from lerobot_focal.bench.report.analyse.protocol import (
     CANNOT_TELL,
     DIFFERENT,
     DIRECTION_REPRODUCED,
@@ -15,6 +15,7 @@ from lerobot_focal.bench.analysis import (
     SIZE_REPRODUCED,
     _resampled_rates,
     between_seed_sd,
+    comparison_verdict,
     detectable_difference,
     difference_interval,
     hierarchical_bootstrap,
@@ -22,7 +23,6 @@ from lerobot_focal.bench.analysis import (
     seed_level_test,
     seed_mean_rate,
     stratified_test,
-    verdict,
 )
 
 # Two seeds: one succeeds in both of its episodes, the other in one of two.
@@ -96,8 +96,12 @@ def _rewards(per_label: dict[str, list[int]], scene="normal"):
 def test_registered_comparisons_pair_seeds_adjust_by_holm_and_give_verdicts():
     from dataclasses import replace
 
-    from lerobot_focal.bench.analysis import protocol_cells, registered_comparisons, seed_level_test
     from lerobot_focal.bench.presets import CPU
+    from lerobot_focal.bench.report.analyse.protocol import (
+        protocol_cells,
+        registered_comparisons,
+        seed_level_test,
+    )
 
     task = "AlohaTransferCube-v0"
     focal = {
@@ -192,20 +196,25 @@ def test_degenerate_cells_have_no_seed_level_p(a, b, reason):
         assert result.p is not None
     else:
         assert result.p is None and result.low is None and reason in result.reason
-        assert verdict([result.difference, result.low, result.high], result.p, (94, 86)) == CANNOT_TELL
+        assert (
+            comparison_verdict([result.difference, result.low, result.high], result.p, (94, 86))
+            == CANNOT_TELL
+        )
 
 
 def test_the_four_verdicts_one_definition_each():
     paper = (94, 86)  # +8
-    assert verdict((10.0, 2.0, 18.0), 0.01, paper) == SIZE_REPRODUCED  # significant, +8 inside
-    assert verdict((40.0, 30.0, 50.0), 0.01, paper) == DIRECTION_REPRODUCED  # significant, +8 outside
-    assert verdict((-30.0, -50.0, -10.0), 0.01, paper) == OPPOSITE
-    assert verdict((5.0, -5.0, 15.0), 0.30, paper) == CANNOT_TELL
-    assert verdict((0.0, -5.0, 4.0), 0.9, (90, 72)) == CANNOT_TELL  # not significant: no verdict
-    assert verdict((5.0, 1.0, 9.0), 0.01, None) == DIFFERENT
-    assert verdict((5.0, None, None), None, paper) == CANNOT_TELL
+    assert comparison_verdict((10.0, 2.0, 18.0), 0.01, paper) == SIZE_REPRODUCED  # significant, +8 inside
+    assert (
+        comparison_verdict((40.0, 30.0, 50.0), 0.01, paper) == DIRECTION_REPRODUCED
+    )  # significant, +8 outside
+    assert comparison_verdict((-30.0, -50.0, -10.0), 0.01, paper) == OPPOSITE
+    assert comparison_verdict((5.0, -5.0, 15.0), 0.30, paper) == CANNOT_TELL
+    assert comparison_verdict((0.0, -5.0, 4.0), 0.9, (90, 72)) == CANNOT_TELL  # not significant: no verdict
+    assert comparison_verdict((5.0, 1.0, 9.0), 0.01, None) == DIFFERENT
+    assert comparison_verdict((5.0, None, None), None, paper) == CANNOT_TELL
     # Campaign 1's Table 6 (+64 [+50, +78] against the paper's +18): the direction, not the size.
-    assert verdict((64.4, 50.0, 77.8), 0.001, (90, 72)) == DIRECTION_REPRODUCED
+    assert comparison_verdict((64.4, 50.0, 77.8), 0.001, (90, 72)) == DIRECTION_REPRODUCED
 
 
 def test_the_detectable_difference_shrinks_with_seeds_and_grows_with_the_spread():

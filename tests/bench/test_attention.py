@@ -2,8 +2,9 @@
 
 from types import SimpleNamespace
 
-from lerobot_focal.bench import measure
-from lerobot_focal.bench.results import attention_table, plot_attention
+from lerobot_focal.bench.report.render.plots import plot_attention
+from lerobot_focal.bench.report.render.tables import attention_table
+from lerobot_focal.bench.run import measure
 
 
 def test_the_pair_is_the_first_success_and_the_first_failure(monkeypatch, tmp_path):

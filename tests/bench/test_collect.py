@@ -3,9 +3,9 @@ rollout and held-out curves, provenance, and what an included report fills in.""
 
 import json
 
-from lerobot_focal.bench.collect import collect
-from lerobot_focal.bench.included import merged_status
 from lerobot_focal.bench.presets import get_preset
+from lerobot_focal.bench.report.analyse.rates import phase_rows
+from lerobot_focal.bench.report.collect.collected import collect
 from lerobot_focal.constants import TRANSFER_CUBE
 from tests.scripts.test_report import write_eval_info
 
@@ -46,15 +46,13 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
             "severity": {"0.5": [{"run": "act", "task": CUBE, "scene": "dim", "max_rewards": [1.0]}]},
         },
     }
-    measurements = {"cost": {}, "attention": []}
+    # The files the run side wrote: collect reads them itself.
+    (work / "status.json").write_text(json.dumps(own_status))
+    (work / "measurements.json").write_text(json.dumps({"cost": {}, "attention": []}))
+    offline = {"transfer_cube": {"focal_cvae": _curve([0.3, 0.15])}, "insertion": {}}
+    (work / "offline.json").write_text(json.dumps(offline))
     collected = collect(
-        get_preset("cpu"),
-        work,
-        status=merged_status(own_status, [report]),
-        measurements=measurements,
-        offline={"transfer_cube": {"focal_cvae": _curve([0.3, 0.15])}, "insertion": {}},
-        pending=["eval/focal_cvae/transfer_cube/shadow"],
-        included=[report],
+        get_preset("cpu"), work, pending=["eval/focal_cvae/transfer_cube/shadow"], included=[report]
     )
 
     assert collected.finished == [
@@ -62,8 +60,9 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
         work / "eval" / "focal_cvae" / CUBE / "normal",
         work / "eval-checkpoints" / "003500" / "focal_cvae" / CUBE / "normal",
     ]
-    rows = {(r["policy"], r["scene"]): r["tasks"][CUBE]["transferred"] for r in collected.rows}
+    rows = {(r["policy"], r["scene"]): r["tasks"][CUBE]["transferred"] for r in phase_rows(collected.rewards)}
     assert {key: (r["successes"], r["episodes"]) for key, r in rows.items()} == {
+        ("act", "normal"): (1, 2),  # the included report's run, from its episodes
         ("focal_cvae", "normal"): (3, 6),  # both checkpoints pooled
         ("focal_cvae", "dim"): (0, 2),
     }
@@ -82,13 +81,14 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
         0.5: {("focal_cvae", CUBE, "dim"): [4.0, 1.0, 0.0], ("act", CUBE, "dim"): [1.0]}
     }
     points = collected.rollout_curves["act_trainable_norm"][CUBE]
-    assert [(p["step"], p["rates"]["transferred"]["successes"]) for p in points] == [(2000, 1)]
+    assert [(p["step"], p["counts"]["transferred"]) for p in points] == [
+        (2000, {"successes": 1, "episodes": 2})
+    ]
     # Held-out curves by short task name; the work dir's own focal_cvae curve wins over the report's.
     assert collected.offline == {
         "transfer_cube": {"focal_cvae": _curve([0.3, 0.15]), "act": _curve([0.2, 0.1])}
     }
     assert collected.measurements["cost"] == {"act": {**COST, "measured_in": "old/results.json"}}
-    assert measurements == {"cost": {}, "attention": []}  # the caller's dict is left as it was
     assert collected.provenance == {"focal_cvae/transfer_cube": {"commit": "abc", "demo_fingerprint": "f"}}
     assert collected.taken_from == {"old/results.json": {"act"}}
     assert collected.from_reports == {"old/results.json": 1}  # focal_cvae's training is the work dir's
@@ -97,8 +97,8 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
 
 
 def test_stages_a_report_took_from_an_earlier_one_count_for_the_report_included():
-    from lerobot_focal.bench.collect import Collected
-    from lerobot_focal.bench.included import merged_status
+    from lerobot_focal.bench.report.collect.collected import Collected
+    from lerobot_focal.bench.report.collect.included import merged_status
 
     # The committed report continued an older one: its stages say where they first came from.
     report = {
@@ -114,7 +114,7 @@ def test_stages_a_report_took_from_an_earlier_one_count_for_the_report_included(
         },
     }
     status = merged_status({"train/focal_cvae/transfer_cube": {"status": "done"}}, [report])
-    collected = Collected(*[None] * 10, status=status, pending=[], included=[report], taken_from={})
+    collected = Collected(*[None] * 9, status=status, pending=[], included=[report], taken_from={})
     assert collected.from_reports == {report["path"]: 2}
     assert status["train/act/transfer_cube"]["from"] == "docs/benchmarks/cpu/results.json"  # its origin kept
     assert status["train/act/transfer_cube"]["given_by"] == report["path"]  # the report included here

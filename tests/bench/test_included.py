@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench.included import REBUILT, continued_runs, run_label_of
 from lerobot_focal.bench.presets import get_preset
-from lerobot_focal.bench.report import write_eval_env
+from lerobot_focal.bench.report.render.record import REBUILT
+from lerobot_focal.bench.run.continued import continued_runs
 from lerobot_focal.bench.run.runner import Benchmark
+from lerobot_focal.bench.workdir import run_label_of, write_eval_env
 from tests.scripts.test_report import write_eval_info
 
 TASK = "AlohaTransferCube-v0"
@@ -100,7 +101,7 @@ def test_records_without_checkpoints_or_seeds_are_named_not_filled_in(tmp_path):
     assert "| act_trainable_norm | each episode's checkpoint, each episode's environment seed |" in md
     # Runs an earlier version rebuilt from phase counts stay named as such when continued.
     held = json.loads((tmp_path / "report" / "results.json").read_text())
-    held["episodes"]["reconstructed_runs"] = ["focal_cvae"]
+    held["episodes"]["rebuilt_runs"] = ["focal_cvae"]
     (tmp_path / "report" / "results.json").write_text(json.dumps(held))
     again = _report(tmp_path / "empty", tmp_path / "again", "--include-report", str(tmp_path / "report"))
     assert REBUILT in again["incomplete_records"]["focal_cvae"]

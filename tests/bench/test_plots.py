@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench import plots
+from lerobot_focal.bench.report.render import plots
 from lerobot_focal.cli.bench import main
 
 REPO = Path(__file__).resolve().parents[2]

@@ -95,7 +95,7 @@ def test_runs_of_other_demos_or_presets_are_refused_or_marked():
 
 
 def test_the_report_says_which_machines_the_runs_trained_on():
-    from lerobot_focal.bench.render import _provenance_lines
+    from lerobot_focal.bench.report.render.markdown import _provenance_lines
 
     def record(machine, precision="bf16 autocast", commit="abc"):
         return {

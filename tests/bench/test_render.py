@@ -1,15 +1,16 @@
 """results.json has one layout whatever the number of tasks (held-out curves keyed by gym id, as the
-protocol), and a report continued from it reads its curves back; reports of the older layout still read."""
+protocol), and a report continued from it reads its curves back; a report of the older layout is refused."""
 
 import json
 
 import pytest
 
-from lerobot_focal.bench.collect import collect
-from lerobot_focal.bench.included import SCHEMA_VERSION, offline_by_task
 from lerobot_focal.bench.presets import get_preset
-from lerobot_focal.bench.results import write_results
+from lerobot_focal.bench.report.collect.collected import collect
+from lerobot_focal.bench.report.collect.included import SCHEMA_VERSION
+from lerobot_focal.bench.report.write import write_report
 from lerobot_focal.constants import INSERTION, TRANSFER_CUBE
+from lerobot_focal.errors import UserError
 from tests.scripts.test_report import write_eval_info
 
 
@@ -32,9 +33,9 @@ def test_held_out_curves_are_keyed_by_gym_id_for_one_task_or_two(tmp_path, prese
         write_eval_info(work / "eval" / "act" / gym_id / "normal", [4, 2, 1, 0])
     offline = {task: OFFLINE[task] for task in preset.tasks}
     shift = {task: SHIFT[task] for task in preset.tasks if task in SHIFT}
-    write_results(
-        preset, work, out, command="test", status={}, measurements={}, offline=offline, offline_shift=shift
-    )
+    (work / "offline.json").write_text(json.dumps(offline))
+    (work / "offline_shift.json").write_text(json.dumps(shift))
+    write_report(preset, work, out, command="test")
     results = json.loads((out / "results.json").read_text())
 
     assert results["schema_version"] == SCHEMA_VERSION == 2
@@ -50,18 +51,14 @@ def test_held_out_curves_are_keyed_by_gym_id_for_one_task_or_two(tmp_path, prese
         assert "### transfer_cube" in md and "### insertion" in md  # one held-out section per task
 
     # A report continued from this one gets the same curves back, by short task name.
-    again = collect(
-        preset, tmp_path / "empty", status={}, measurements={}, included=[{**results, "path": "r"}]
-    )
+    again = collect(preset, tmp_path / "empty", included=[{**results, "path": "r"}])
     assert again.offline == offline and again.offline_shift == shift
 
 
-def test_reports_of_the_older_layout_are_read_by_task():
-    cube = {"act": _curve([0.3, 0.2], [None, None])}
-    # Without "schema_version": a one-task report holds its task's curves unwrapped, several by short name.
-    assert offline_by_task({"offline": cube}, "offline", get_preset("cpu")) == {"transfer_cube": cube}
-    assert offline_by_task({"offline": {}}, "offline", get_preset("cpu")) == {}
-    assert offline_by_task({"offline": OFFLINE}, "offline", get_preset("gpu")) == OFFLINE
-    current = {"schema_version": 2, "offline": {TRANSFER_CUBE: cube}}
-    assert offline_by_task(current, "offline", get_preset("cpu")) == {"transfer_cube": cube}
-    assert offline_by_task(current, "offline_shift", get_preset("cpu")) == {}
+def test_a_report_of_the_older_layout_is_refused(tmp_path):
+    # Without "schema_version" 2 (held-out curves unwrapped, no episode records): it cannot be continued.
+    older = {"path": "r", "preset": "cpu", "offline": {"act": _curve([0.3, 0.2], [None, None])}}
+    with pytest.raises(UserError, match="holds no episode records"):
+        collect(get_preset("cpu"), tmp_path / "empty", included=[older])
+    with pytest.raises(UserError, match="holds no episode records"):
+        collect(get_preset("cpu"), tmp_path / "empty", included=[{**older, "episodes": {}}])

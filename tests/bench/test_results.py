@@ -6,15 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench.report import phase_rate
-from lerobot_focal.bench.results import (
-    offline_table,
-    pooled_seeds,
-    report_curves,
-    rollout_curve_section,
-    seed_table,
-    shift_table,
-)
+from lerobot_focal.bench.report.analyse.curves import analyse_rollout_curves, pooled_seeds
+from lerobot_focal.bench.report.analyse.rates import phase_rate
+from lerobot_focal.bench.report.collect.collected import report_curves
+from lerobot_focal.bench.report.collect.included import report_curves_of
+from lerobot_focal.bench.report.render.markdown import rollout_curve_section
+from lerobot_focal.bench.report.render.tables import offline_table, seed_table, shift_table
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
 from lerobot_focal.errors import UserError
@@ -69,11 +66,11 @@ def test_seed_replicates_are_pooled_and_compared_with_act_over_every_pairing():
     assert pooled["act"]["mean"] == pytest.approx([0.25, 0.12])
     assert pooled["act"]["min"] == [0.2, 0.1] and pooled["act"]["max"] == [0.3, 0.14]
     assert pooled["focal_cvae"]["steps"] == [500]  # only the steps every replicate has scored
-    rows = {line.split(" | ")[0].removeprefix("| "): line for line in seed_table(curves).splitlines()[2:]}
+    rows = {line.split(" | ")[0].removeprefix("| "): line for line in seed_table(pooled).splitlines()[2:]}
     assert rows["act (2)"] == "| act (2) | 0.250 [0.200, 0.300] | 0.120 [0.100, 0.140] |"
     # 0.275 / 0.25; pairings 0.3/0.2, 0.3/0.3, 0.25/0.2, 0.25/0.3.
     assert rows["focal_cvae / act"] == "| focal_cvae / act | 1.10x [0.83, 1.50] | - |"
-    assert seed_table({"act": curves["act"], "focal_cvae": curves["focal_cvae"]}) == ""
+    assert seed_table(pooled_seeds({"act": curves["act"], "focal_cvae": curves["focal_cvae"]})) == ""
 
 
 def test_shift_table_gives_each_scene_and_its_ratio_to_the_training_scene():
@@ -113,7 +110,8 @@ def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_t
         "act_seed2": _rollout_curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
         "focal_cvae_seed2": _rollout_curve((2000, (12, 9, 7)), (4000, (16, 15, 12))),
     }
-    md = "\n".join(rollout_curve_section(curves, CPU, tmp_path))
+    counts = report_curves_of({"rollout_curve_contender": "act", "rollout_curve_compared": curves})
+    md = "\n".join(rollout_curve_section(analyse_rollout_curves(counts, CPU), CPU, tmp_path))
     assert "ACT, training seed 2000) trained on the same demos" in md
     assert "Fisher p against `act_seed2`:" in md  # the second-seed focal_cvae against the second-seed ACT
     assert "| n | Fisher p vs act_seed2 (touched / lifted / transferred) |" in md
@@ -125,8 +123,8 @@ def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_t
     assert md.count("smallest step") == 1  # the budget is ACT's (seed 1000) only
 
     # Only the second-seed pair (e.g. a rebuilt work dir): each is still tested against the other.
-    seeds_only = {k: v for k, v in curves.items() if k.endswith("seed2")}
-    md = "\n".join(rollout_curve_section(seeds_only, CPU, tmp_path / "seeds"))
+    seeds_only = {k: v for k, v in counts.items() if k.endswith("seed2")}
+    md = "\n".join(rollout_curve_section(analyse_rollout_curves(seeds_only, CPU), CPU, tmp_path / "seeds"))
     assert "_No rollout-curve point finished._" in md and "(`act` has no curve here)" in md
     assert "Fisher p vs act_seed2" in md and "pooled" not in md
 
@@ -142,7 +140,8 @@ def test_curves_of_two_reports_are_merged_but_never_replaced(tmp_path):
     second.write_text(
         json.dumps({"preset": "cpu", "rollout_curve": {}, "rollout_curve_compared": {"act_seed2": seed2}})
     )
-    assert report_curves([first, second]) == {"act": act, "focal_cvae": focal, "act_seed2": seed2}
+    merged = {"rollout_curve_compared": {"act": act, "focal_cvae": focal, "act_seed2": seed2}}
+    assert report_curves([first, second]) == report_curves_of(merged)
     with pytest.raises(UserError, match="'act' has a rollout curve in both .*first.json and .*first.json"):
         report_curves([first, first])
 
@@ -299,7 +298,11 @@ def test_two_processes_updating_one_results_file_keep_every_entry(tmp_path):
 def test_the_report_gives_each_cell_over_seeds_and_the_pre_registered_comparisons(tmp_path):
     """Two seeds of focal_cvae and act_trainable_norm, each run evaluated at two checkpoints: the cells
     pool a run's checkpoints, average its seeds, and the Table 2 comparison pairs the seeds."""
-    from lerobot_focal.bench.analysis import DIRECTION_REPRODUCED, seed_level_test, stratified_test
+    from lerobot_focal.bench.report.analyse.protocol import (
+        DIRECTION_REPRODUCED,
+        seed_level_test,
+        stratified_test,
+    )
     from lerobot_focal.cli.bench import main
     from tests.scripts.test_report import write_eval_info
 

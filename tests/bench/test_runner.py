@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import get_preset
+from lerobot_focal.bench.run import runner
 from lerobot_focal.bench.run.runner import Benchmark
 from lerobot_focal.bench.run.scheduler import Stage, StageError, after_their_needs, core
 from lerobot_focal.bench.run.stages import measurement_stages, offline_stages
@@ -341,8 +341,8 @@ def test_runs_are_evaluated_at_the_budget_even_when_trained_beyond_it(tmp_path):
 def test_every_seed_is_a_run_and_every_run_is_evaluated_at_its_last_k_checkpoints(tmp_path, monkeypatch):
     from dataclasses import replace
 
-    from lerobot_focal.bench import runner as runner_module
     from lerobot_focal.bench.presets import contender_of, same_demos_label, seed_of
+    from lerobot_focal.bench.run import runner as runner_module
 
     preset = replace(SMALL, seeds=(1000, 2000), eval_checkpoints=2, curve_points=2)
     runs = preset.runs(contenders=("act", "focal_cvae"))

@@ -1,4 +1,5 @@
-"""The budget rule on the rollout curve and the cell-by-cell Fisher comparison of results.md."""
+"""The budget rule on the rollout curve, its Fisher tests and pooling, and the cell-by-cell Fisher
+comparison of results.md."""
 
 import math
 from dataclasses import replace
@@ -6,18 +7,16 @@ from dataclasses import replace
 import pytest
 
 from lerobot_focal.bench.presets import SMOKE
-from lerobot_focal.bench.report import phase_rate
-from lerobot_focal.bench.verdict import (
+from lerobot_focal.bench.report.analyse.curves import (
     choose_budget,
-    compare_cells,
-    compare_with_rivals,
-    comparison_table,
+    curve_rates,
     curve_rival,
-    fisher_p,
+    curve_tests,
     pool_replicates,
-    rival_pairings,
-    rollout_curve_table,
 )
+from lerobot_focal.bench.report.analyse.per_run import compare_cells, compare_with_rivals, rival_pairings
+from lerobot_focal.bench.report.analyse.rates import fisher_p, phase_rate
+from lerobot_focal.bench.report.render.tables import rollout_curve_table, run_comparisons_table
 from lerobot_focal.constants import TRANSFER_CUBE
 from lerobot_focal.envs.phases import phase_names
 from tests.bench.curve_preset import CPU  # the curve's settings these tests were written against
@@ -27,6 +26,13 @@ CUBE = TRANSFER_CUBE
 
 def _rates(*successes: int, episodes: int = 20) -> dict:
     return {name: vars(phase_rate(k, episodes)) for name, k in zip(phase_names(CUBE), successes, strict=True)}
+
+
+def _counts(*successes: int, episodes: int = 20) -> dict:
+    return {
+        name: {"successes": k, "episodes": episodes}
+        for name, k in zip(phase_names(CUBE), successes, strict=True)
+    }
 
 
 def _fisher_two_sided(a: int, n1: int, b: int, n2: int) -> float:
@@ -125,14 +131,14 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
     assert normal["transferred"]["p"] == pytest.approx(_fisher_two_sided(12, 20, 2, 20), rel=1e-9)
     assert (normal["transferred"]["contender"], normal["transferred"]["rival"]) == (60.0, 10.0)
 
-    table = comparison_table(cells).splitlines()
+    table = run_comparisons_table(cells).splitlines()
     assert table[2].endswith(
         "| 20 / 20 | touched: focal_cvae better; lifted: focal_cvae better; transferred: focal_cvae better |"
     )
     assert table[4].endswith("| no phase differs (data cannot tell) |")  # dim: 1 vs 0 of 20
     assert "transferred 60 vs 10 (p=0.0022)" in table[2] and "(p=1)" in table[4]
     tiny = {**cells[0], "phases": {"transferred": {**normal["transferred"], "p": 7.8e-13}}}
-    assert "transferred 60 vs 10 (p<0.001)" in comparison_table([tiny])  # not "p=0.00"
+    assert "transferred 60 vs 10 (p<0.001)" in run_comparisons_table([tiny])  # not "p=0.00"
 
     # Every contender is compared with the rivals it names: the colour-jitter run with the ACT trained
     # with the same augmentation, then plain ACT; the plain rows as before.
@@ -150,7 +156,7 @@ def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
         ("focal_cvae_color_jitter", "act_color_jitter", "dim"),
         ("focal_cvae_color_jitter", "act", "dim"),
     ]
-    jitter = comparison_table(compare_with_rivals(rows)[4:]).splitlines()
+    jitter = run_comparisons_table(compare_with_rivals(rows)[4:]).splitlines()
     assert jitter[2].endswith("transferred: focal_cvae_color_jitter better |")  # 9 vs 1 of 20
 
 
@@ -163,21 +169,23 @@ def test_a_compared_curve_gives_fisher_p_against_the_curve_contender_at_each_ste
             {"step": 6000, "rates": _rates(20, 18, 18)},  # no ACT point at this step
         ]
     }
-    header, rule, *rows = rollout_curve_table(focal, CPU, "focal_cvae", against=act).strip().splitlines()
+    tests = curve_tests(focal, act)
+    header, rule, *rows = rollout_curve_table(focal, CPU, tests=tests).strip().splitlines()
     assert header.endswith("| n | Fisher p vs act (touched / lifted / transferred) |")
     assert rule.count("---") == 1 + 3 + 1 + 1
     assert rows[0].endswith("| 20 | 1 / 1 / 1 |")  # identical counts
     expected = " / ".join(f"{_fisher_two_sided(a, 20, b, 20):.2g}" for a, b in ((20, 4), (18, 0), (17, 0)))
     assert rows[1].endswith(f"| 20 | {expected} |") and rows[2].endswith("| 20 | - |")
-    assert "smallest step" not in rollout_curve_table(focal, CPU, "focal_cvae")  # the budget is ACT's
+    assert "smallest step" not in rollout_curve_table(focal, CPU)  # the budget line is the contender's
+    target = {CUBE: choose_budget(act[CUBE], CUBE, CPU.rollout_curve_target)}
     assert "no step up to 4000 reaches 50% transferred; the best is **2000** (10%)" in rollout_curve_table(
-        act, CPU
+        act, CPU, target_step=target
     )
 
 
 def test_replicate_curves_are_tested_against_the_same_seed_rival_and_pooled_over_seeds():
     def curve(*points):
-        return {CUBE: [{"step": step, "rates": _rates(*successes)} for step, successes in points]}
+        return {CUBE: [{"step": step, "counts": _counts(*successes)} for step, successes in points]}
 
     curves = {
         "act": curve((2000, (5, 3, 2)), (4000, (4, 0, 0))),
@@ -190,7 +198,7 @@ def test_replicate_curves_are_tested_against_the_same_seed_rival_and_pooled_over
     assert curve_rival("focal_cvae", curves, CPU) == "act"
     assert curve_rival("act_seed2", curves, CPU) == "act"  # seed against seed: the spread of one policy
 
-    pooled = pool_replicates(curves)
+    pooled = curve_rates(pool_replicates(curves))
     assert set(pooled) == {"act", "focal_cvae"}
     assert [p["step"] for p in pooled["act"][CUBE]] == [2000, 4000]
     assert [p["step"] for p in pooled["focal_cvae"][CUBE]] == [2000]  # only where every seed has a point
@@ -199,9 +207,8 @@ def test_replicate_curves_are_tested_against_the_same_seed_rival_and_pooled_over
     assert rate["percent"] == pytest.approx(42.5)
     assert pool_replicates({"act": curves["act"], "focal_cvae": curves["focal_cvae"]}) == {}
 
-    table = rollout_curve_table(
-        pooled["focal_cvae"], CPU, "focal_cvae, pooled", against=pooled["act"], against_label="act, pooled"
-    )
+    tests = curve_tests(pooled["focal_cvae"], pooled["act"])
+    table = rollout_curve_table(pooled["focal_cvae"], CPU, tests=tests, against_label="act, pooled")
     header, _, row = table.strip().splitlines()
     assert header.endswith("| n | Fisher p vs act, pooled (touched / lifted / transferred) |")
     expected = " / ".join(

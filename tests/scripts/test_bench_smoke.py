@@ -265,7 +265,7 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
 @pytest.mark.slow
 def test_smoke_report_figures_are_readable(smoke_run, tmp_path, monkeypatch):
     """Every figure of the smoke report, drawn again from its work dir, passes `layout_problems`."""
-    from lerobot_focal.bench import plots
+    from lerobot_focal.bench.report.render import plots
     from lerobot_focal.cli.bench import main
 
     work, *_ = smoke_run

@@ -14,8 +14,8 @@ import pytest
 import torch
 from lerobot.configs.default import EvalConfig
 
-from lerobot_focal.bench import runner, stages
 from lerobot_focal.bench.presets import CPU, GPU, GPU_WINDOW, BenchPreset, get_preset
+from lerobot_focal.bench.run import runner, stages
 from lerobot_focal.bench.run.datasets import view_root
 from lerobot_focal.bench.run.runner import Benchmark
 from lerobot_focal.bench.run.scheduler import StageError

@@ -7,10 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_focal.bench import runner
 from lerobot_focal.bench.presets import SMOKE
-from lerobot_focal.bench.report import build_report, to_markdown, wilson_interval, write_eval_env
+from lerobot_focal.bench.report.analyse.rates import phase_rows, wilson_interval
+from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards
+from lerobot_focal.bench.report.render.tables import phase_table
+from lerobot_focal.bench.run import runner
 from lerobot_focal.bench.run.runner import Benchmark
+from lerobot_focal.bench.workdir import write_eval_env
 from lerobot_focal.cli.report import main
 from lerobot_focal.constants import TASK_IDS
 from lerobot_focal.errors import UserError
@@ -27,6 +30,12 @@ def write_eval_info(folder: Path, max_rewards: list[float]) -> None:
     }
     info = {"per_task": [{"task_group": "aloha_rgbd", "task_id": 0, "metrics": metrics}], "overall": {}}
     (folder / "eval_info.json").write_text(json.dumps(info))
+
+
+def build_report(paths: list[Path], *, task=None, scene=None, policy=None) -> list[dict]:
+    """lerobot-focal-report's rows: the eval folders collected, then their phase rates."""
+    check_labels(task, scene)
+    return phase_rows(collect_rewards(paths, task=task, scene=scene, policy=policy))
 
 
 def test_wilson_interval_known_values():
@@ -58,7 +67,7 @@ def test_phases_per_task_and_pooling(tmp_path):
     }
     insertion = rows[0]["tasks"]["AlohaInsertion-v0"]
     assert {k: v["successes"] for k, v in insertion.items()} == {"grasped": 3, "contact": 2, "inserted": 1}
-    table = to_markdown(rows)
+    table = phase_table(rows)
     assert "| act | dim | 62.5 [30.6, 86.3] |" in table
     assert table.count("\n") == 3
 
@@ -75,7 +84,7 @@ def test_rows_ordered_by_policy_then_scene_and_missing_task(tmp_path):
         ("focal", "shadow"),
     ]
     assert rows[0]["tasks"]["AlohaInsertion-v0"] is None
-    table = to_markdown(rows)
+    table = phase_table(rows)
     assert "Insertion" not in table  # no row was evaluated on it: no columns
     assert table.splitlines()[0] == (
         "| policy | scene | Cube transfer: touched % | Cube transfer: lifted % | Cube transfer: transferred % "
@@ -86,7 +95,7 @@ def test_rows_ordered_by_policy_then_scene_and_missing_task(tmp_path):
     assert rows[1]["tasks"]["AlohaInsertion-v0"] is None  # act in shadow: no insertion episodes
     assert (
         "| act | shadow | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 50.0 [9.5, 90.5] | 2 | - | - | - | - |"
-        in (to_markdown(rows))
+        in (phase_table(rows))
     )
 
 

@@ -1,7 +1,7 @@
 """Stages that score what the runner's stages produced: the cost and attention measurements of each
 contender's checkpoint, and the held-out action error of every saved checkpoint (the learning curves).
 
-The runner (`bench.runner.Benchmark.plan`) plans the record, view, train and eval stages; these come after
+The runner (`bench.run.runner.Benchmark.plan`) plans the record, view, train and eval stages; these come after
 them, and `lerobot-focal-bench` runs both lists.
 """
 

@@ -1,5 +1,5 @@
 """The bench's generic stage scheduler and its executors; it knows nothing of LeRobot (an import-linter
-contract says so): `bench.runner.Benchmark` plans LeRobot's commands as stages, and this runs them.
+contract says so): `bench.run.runner.Benchmark` plans LeRobot's commands as stages, and this runs them.
 
     stages (done? ready? needs) --Scheduler.execute--> executor.start(stage)
         InProcess        one at a time, in this process (the default)
