@@ -15,7 +15,7 @@ def _efficiency_main():
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[2] / "studies" / "efficiency.py"
+    path = Path(__file__).resolve().parents[3] / "studies" / "efficiency.py"
     spec = importlib.util.spec_from_file_location("efficiency_study", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -53,7 +53,7 @@ def test_efficiency_script_measures_every_size_in_one_run(tmp_path):
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[2] / "studies" / "efficiency.py"
+    script = Path(__file__).resolve().parents[3] / "studies" / "efficiency.py"
     out = tmp_path / "cost.json"
     cmd = [sys.executable, str(script), "--preset", "smoke", "--sizes", "48x64", "64x96", "--cameras", "1"]
     cmd += ["--repeats", "2", "--train-step", "--dtype", "bf16", "--threads", "1", "--json", str(out)]
@@ -93,7 +93,7 @@ def test_efficiency_script_measures_trained_checkpoints_side_by_side(tmp_path, c
         FocalCVAEPolicy(config).save_pretrained(paths[name])
         for processor in make_focal_cvae_pre_post_processors(config, dataset_stats=None):
             processor.save_pretrained(paths[name])
-    script = Path(__file__).resolve().parents[2] / "studies" / "efficiency.py"
+    script = Path(__file__).resolve().parents[3] / "studies" / "efficiency.py"
     out = tmp_path / "cost.json"
     cmd = [sys.executable, str(script), "--checkpoints", *(f"{n}={p}" for n, p in paths.items())]
     cmd += ["--reference", "rgb", "--repeats", "1", "--train-step", "--threads", "1", "--json", str(out)]

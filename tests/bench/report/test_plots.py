@@ -10,7 +10,7 @@ import pytest
 from lerobot_focal.bench.report.render import plots
 from lerobot_focal.cli.bench import main
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 CAMPAIGN_1 = REPO / "docs" / "benchmarks" / "cpu"
 
 
