@@ -9,7 +9,7 @@ import pytest
 
 from lerobot_focal.bench.presets import SMOKE
 from lerobot_focal.bench.report.analyse.rates import phase_rows, wilson_interval
-from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards
+from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards, count_phases
 from lerobot_focal.bench.report.render.tables import phase_table
 from lerobot_focal.bench.run import runner
 from lerobot_focal.bench.run.runner import Benchmark
@@ -35,7 +35,7 @@ def write_eval_info(folder: Path, max_rewards: list[float]) -> None:
 def build_report(paths: list[Path], *, task=None, scene=None, policy=None) -> list[dict]:
     """lerobot-focal-report's rows: the eval folders collected, then their phase rates."""
     check_labels(task, scene)
-    return phase_rows(collect_rewards(paths, task=task, scene=scene, policy=policy))
+    return phase_rows(count_phases(collect_rewards(paths, task=task, scene=scene, policy=policy)))
 
 
 def test_wilson_interval_known_values():

@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 
 from lerobot_focal.bench.report.analyse.rates import phase_rows
-from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards
+from lerobot_focal.bench.report.collect.evals import check_labels, collect_rewards, count_phases
 from lerobot_focal.bench.report.render.tables import phase_table
 from lerobot_focal.constants import TASK_IDS, task_name
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
         rewards = collect_rewards(args.paths, task=args.task, scene=args.scene, policy=args.policy_label)
     except UserError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
-    rows = phase_rows(rewards)
+    rows = phase_rows(count_phases(rewards))
     table = phase_table(rows)
     if args.markdown is None:
         sys.stdout.write(table)

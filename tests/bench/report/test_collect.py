@@ -60,7 +60,7 @@ def test_a_small_work_dir_and_an_included_report_are_collected(tmp_path):
         work / "eval" / "focal_cvae" / CUBE / "normal",
         work / "eval-checkpoints" / "003500" / "focal_cvae" / CUBE / "normal",
     ]
-    rows = {(r["policy"], r["scene"]): r["tasks"][CUBE]["transferred"] for r in phase_rows(collected.rewards)}
+    rows = {(r["policy"], r["scene"]): r["tasks"][CUBE]["transferred"] for r in phase_rows(collected.counts)}
     assert {key: (r["successes"], r["episodes"]) for key, r in rows.items()} == {
         ("act", "normal"): (1, 2),  # the included report's run, from its episodes
         ("focal_cvae", "normal"): (3, 6),  # both checkpoints pooled

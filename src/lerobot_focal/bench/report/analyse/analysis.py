@@ -60,7 +60,12 @@ def analyse(
         for task in preset.tasks
     }
     attempts = results.attempts
-    rows = phase_rows(results.rewards)
+    attempt_entries = {
+        TASK_IDS[task]: entries
+        for task in preset.tasks
+        if (entries := attempt_comparisons(preset, results.rewards, attempts, TASK_IDS[task]))
+    }
+    rows = phase_rows(results.counts)
     return Analysis(
         protocol={task: parts for task, parts in protocol.items() if parts["cells"]},
         rows=rows,
@@ -69,9 +74,5 @@ def analyse(
         rollout=analyse_rollout_curves(results.rollout_curves, preset),
         provenance_differences=provenance_notes,
         attempts=list(attempts),
-        attempt_comparisons={
-            TASK_IDS[task]: entries
-            for task in preset.tasks
-            if (entries := attempt_comparisons(preset, results.rewards, attempts, TASK_IDS[task]))
-        },
+        attempt_comparisons=attempt_entries,
     )

@@ -71,7 +71,7 @@ def pool_replicates(curves: Curves) -> Curves:
                             "successes": sum(b[step][name]["successes"] for b in by_step),
                             "episodes": sum(b[step][name]["episodes"] for b in by_step),
                         }
-                        for name in phase_names(task)
+                        for name in by_step[0][step]
                     },
                 }
                 for step in steps
@@ -102,7 +102,7 @@ def curve_tests(curve: dict[str, list[dict]], against: dict[str, list[dict]] | N
         if reference:
             tests[task] = {
                 point["step"]: (
-                    {n: fisher_p(point["rates"][n], rival[n]) for n in phase_names(task)}
+                    {n: fisher_p(rate, rival[n]) for n, rate in point["rates"].items()}
                     if (rival := reference.get(point["step"]))
                     else None
                 )

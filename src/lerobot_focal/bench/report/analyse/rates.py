@@ -5,7 +5,7 @@ rates. `ALPHA` is the one significance threshold of every test in the reports.
 
 from dataclasses import asdict, dataclass
 
-from lerobot_focal.bench.report.collect.evals import Rewards, phase_counts
+from lerobot_focal.bench.report.collect.evals import Counts
 from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import TASKS
 
@@ -51,14 +51,15 @@ def rates_of(counts: dict[str, dict[str, int]]) -> dict[str, dict]:
     return {name: asdict(phase_rate(c["successes"], c["episodes"])) for name, c in counts.items()}
 
 
-def phase_rows(rewards: Rewards) -> list[dict]:
-    """Rows (one per policy x scene, sorted) with each task's phase rates, or None where not evaluated."""
+def phase_rows(counts: Counts) -> list[dict]:
+    """Rows (one per policy x scene, sorted) with each task's phase rates, or None where not evaluated,
+    from the phase counts of each (policy, task, scene) (`evals.count_phases`)."""
     rows = []
-    for policy, scene in sorted({(p, s) for p, _, s in rewards}, key=lambda k: (k[0], SCENES.index(k[1]))):
+    for policy, scene in sorted({(p, s) for p, _, s in counts}, key=lambda k: (k[0], SCENES.index(k[1]))):
         row = {"policy": policy, "scene": scene, "tasks": {}}
         for task in TASKS:
-            episodes = rewards.get((policy, task, scene))
-            row["tasks"][task] = rates_of(phase_counts(task, episodes)) if episodes else None
+            found = counts.get((policy, task, scene))
+            row["tasks"][task] = rates_of(found) if found else None
         rows.append(row)
     return rows
 

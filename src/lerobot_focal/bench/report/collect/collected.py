@@ -17,9 +17,11 @@ from lerobot_focal.bench.contenders import known_contenders
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.provenance import read_provenance
 from lerobot_focal.bench.report.collect.evals import (
+    Counts,
     Rewards,
     collect_episode_meta,
     collect_rewards,
+    count_phases,
     phase_counts,
 )
 from lerobot_focal.bench.report.collect.included import (
@@ -41,7 +43,7 @@ from lerobot_focal.envs.configuration_aloha_rgbd import SCENES
 from lerobot_focal.envs.phases import TASKS
 from lerobot_focal.errors import UserError
 
-Curves = dict[str, dict[str, list[dict]]]  # {policy: {gym id: [{"step", "counts": {phase: counts}}]}}
+CurveCounts = dict[str, dict[str, list[dict]]]  # {policy: {gym id: [{"step", "counts": {phase: counts}}]}}
 
 
 @dataclass
@@ -57,7 +59,7 @@ class Collected:
     rewards: Rewards  # (run label, task, scene) -> highest reward per episode, all evaluated checkpoints
     budget_rewards: Rewards  # the same at each run's budget checkpoint alone
     by_severity: dict[float, Rewards]  # the same per robustness severity
-    rollout_curves: Curves  # phase counts per curve step (`read_rollout_curves`)
+    rollout_curves: CurveCounts  # phase counts per curve step (`read_rollout_curves`)
     offline: dict[str, dict[str, dict]]  # {task: {run label: held-out curve}}
     offline_shift: dict[str, dict[str, dict[str, dict]]]  # {task: {run label: {scene: curve}}}
     measurements: dict  # {"cost": {contender: cost}, "attention": [episodes], ...}
@@ -73,6 +75,8 @@ class Collected:
     attempts: list[dict] = field(default_factory=list)
     # The runs taken from included reports whose episodes an earlier version rebuilt from phase counts.
     rebuilt: list[str] = field(default_factory=list)
+    # Each phase's successes and episodes per key of `rewards` (`evals.count_phases`): the per-run rows.
+    counts: Counts = field(default_factory=dict)
 
     @property
     def from_reports(self) -> dict[str, int]:
@@ -104,12 +108,12 @@ def curve_policies(preset: BenchPreset) -> list[str]:
     return policies + [name for name, c in known_contenders().items() if c.replicates in policies]
 
 
-def read_rollout_curves(work: Path, preset: BenchPreset) -> Curves:
+def read_rollout_curves(work: Path, preset: BenchPreset) -> CurveCounts:
     """{policy: {gym task id: [{"step": s, "counts": {phase: {"successes", "episodes"}}}, ...] by step}}
     of the finished `curve/*` stages (folders `<work>/curve/<step>/<label>/<task>/normal`), for each of
     `curve_policies(preset)` that has a point (their normal-trained runs)."""
     policies = curve_policies(preset)
-    curves: Curves = {}
+    curves: CurveCounts = {}
     for step_dir in sorted((work / "curve").glob("[0-9]*")):
         if not any(step_dir.glob(f"*/*/normal/{EVAL_INFO}")):
             continue
@@ -212,6 +216,7 @@ def collect(
         meta=(meta, budget_meta, severity_meta),
         attempts=read_attempts(report_dir) if report_dir is not None else [],
         rebuilt=rebuilt,
+        counts=count_phases(rewards),
     )
 
 
@@ -241,7 +246,7 @@ def read_attempts(report_dir: Path) -> list[dict]:
     return attempts
 
 
-def report_curves(reports: list[Path]) -> Curves:
+def report_curves(reports: list[Path]) -> CurveCounts:
     """The rollout curves in several results.json files (`included.report_curves_of`), e.g. a second-seed
     pair trained in another work dir beside the first. A policy may have its curve in one report only, so
     that no curve is silently replaced by another's."""

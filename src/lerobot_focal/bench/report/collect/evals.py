@@ -31,6 +31,8 @@ from lerobot_focal.envs.phases import TASKS, phase_names, phases_reached
 from lerobot_focal.errors import UserError
 
 Rewards = Mapping[tuple[str, str, str], Sequence[float]]  # (policy or run label, task, scene) -> max rewards
+# (policy or run label, task, scene) -> {phase: {"successes", "episodes"}}
+Counts = dict[tuple[str, str, str], dict[str, dict[str, int]]]
 
 
 def find_eval_infos(paths: list[Path]) -> list[Path]:
@@ -168,3 +170,8 @@ def phase_counts(task: str, episodes: Sequence[float]) -> dict[str, dict[str, in
         name: {"successes": sum(r[name] for r in reached), "episodes": len(episodes)}
         for name in phase_names(task)
     }
+
+
+def count_phases(rewards: Rewards) -> Counts:
+    """`phase_counts` of every (policy, task, scene) of `rewards` that has episodes."""
+    return {key: phase_counts(key[1], episodes) for key, episodes in rewards.items() if episodes}
