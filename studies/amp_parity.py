@@ -28,10 +28,10 @@ from lerobot_focal.video_backend import quiet_dataset_writing
 quiet_dataset_writing()
 
 from lerobot_focal.bench.presets import load_preset_file  # noqa: E402
+from lerobot_focal.bench.run.runner import Benchmark  # noqa: E402
+from lerobot_focal.bench.run.stages import offline_stages  # noqa: E402
 
 CPU = load_preset_file(Path(__file__).resolve().parent / "presets" / "cpu_one_seed.yaml")
-from lerobot_focal.bench.runner import Benchmark  # noqa: E402
-from lerobot_focal.bench.stages import offline_stages  # noqa: E402
 
 CONTENDERS = ("act", "focal_cvae")
 DTYPES = ("fp32", "bf16")

@@ -5,7 +5,7 @@ import json
 import re
 from pathlib import Path
 
-from lerobot_focal.bench.tables import comparisons_table
+from lerobot_focal.bench.report.render.protocol_tables import registered_comparisons_table
 
 REPO = Path(__file__).resolve().parents[1]
 BENCHMARKS = REPO / "docs/benchmarks/README.md"
@@ -101,7 +101,7 @@ def test_the_cpu_presets_comparisons_in_full_are_the_reports():
     ]
     expected = [
         [cell.strip() for cell in line.strip("|").split("|")]
-        for line in comparisons_table(comparisons).splitlines()[2:]
+        for line in registered_comparisons_table(comparisons).splitlines()[2:]
     ]
     table = _table_after(BENCHMARKS.read_text(), "### Campaign 1")
     assert table == expected

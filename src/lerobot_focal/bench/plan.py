@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lerobot_focal.bench.presets import BenchPreset, Run, contender_of
-from lerobot_focal.bench.scheduler import Stage
+from lerobot_focal.bench.run.scheduler import Stage
 from lerobot_focal.constants import TASK_IDS
 
 
@@ -209,7 +209,8 @@ def describe_jobs(stages: list[Stage], executor) -> str:
 def _power_lines(preset: BenchPreset) -> list[str]:
     """What the design can resolve: the smallest difference the seed-level test detects in 80% of
     simulated campaigns at Holm's strictest level, against the paper's differences."""
-    from lerobot_focal.bench.analysis import ALPHA, detectable_difference
+    from lerobot_focal.bench.report.analyse.protocol import detectable_difference
+    from lerobot_focal.bench.report.analyse.rates import ALPHA
 
     seeds = len(preset.seeds)
     episodes = preset.eval_checkpoints * preset.eval_episodes
@@ -300,8 +301,8 @@ def speed_factors(preset: BenchPreset, stages: list[Stage]) -> Callable[[str], f
     (`calibrate.seconds_per_step`, timed once, on first use) over the committed reports' (the mean over
     their training stages of it); for a non-contender key (recording, views, measurements), the median of
     the contenders' factors measured so far, or None before any."""
-    from lerobot_focal.bench.calibrate import seconds_per_step
     from lerobot_focal.bench.contenders import known_contenders
+    from lerobot_focal.bench.run.calibrate import seconds_per_step
 
     reference = measured_rates(stages, reference_statuses())
     contenders = known_contenders()
