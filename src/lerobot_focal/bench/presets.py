@@ -95,8 +95,8 @@ class BenchPreset:
     batch_size: int = 8
     eval_episodes: int = 20
     eval_batch_size: int = 1
-    # The between-seed SD of a run's success rate, in points, that `--plan` assumes to say which
-    # difference the seeds resolve (`analysis.detectable_difference`): campaign 1's, measured over its
+    # The between-seed SD of a run's success rate, in points, that `--plan` assumes to say which difference
+    # the seeds resolve (`report.analyse.protocol.detectable_difference`): campaign 1's, measured over its
     # six primary cells (docs/benchmarks/README.md, "Protocol").
     seed_sd_points: float = 12.3
     # Whether `eval_batch_size` envs run in worker processes (--eval.use_async_envs); LeRobot's default,
@@ -120,9 +120,9 @@ class BenchPreset:
     attention_scenes: tuple[str, ...] = ("normal", "background_color")
     # Processes that record demonstrations in parallel (lerobot-focal-record-sim --num-workers).
     record_workers: int = 1
-    # Held-out demonstrations per task and training scene for the offline action error (bench/offline.py);
-    # their seeds start at `heldout_seed`, disjoint from the training demos' (from 0) and the evaluation
-    # episodes' (from 100000).
+    # Held-out demonstrations per task and training scene for the offline action error
+    # (bench/run/offline.py); their seeds start at `heldout_seed`, disjoint from the training demos' (from
+    # 0) and the evaluation episodes' (from 100000).
     heldout_demos: int = 10
     heldout_seed: int = 10_000
     # Which training attempt of a run the pre-registered analysis uses when a run was trained more than
@@ -414,7 +414,8 @@ def get_preset(name: str) -> BenchPreset:
 
 
 def find_preset(name: str, folder: Path) -> BenchPreset:
-    """The preset a report names (its results.json's "preset"): a library preset, else `<folder>/<name>.yaml`."""
+    """The preset a report names (its results.json's "preset"): a library preset, else
+    `<folder>/<name>.yaml`."""
     return PRESETS[name] if name in PRESETS else load_preset_file(folder / f"{name}.yaml")
 
 
