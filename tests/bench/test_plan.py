@@ -93,23 +93,14 @@ def test_runs_of_another_seed_or_training_scene_give_their_contenders_rates(tmp_
     }
 
 
+def _plan(work, *args: str) -> str:
+    """What `lerobot-focal-bench ... --plan --work-dir work` prints; it must succeed."""
+    cmd = [sys.executable, "-m", "lerobot_focal.cli.bench", *args, "--plan", "--work-dir", str(work)]
+    return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+
+
 def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lerobot_focal.cli.bench",
-            "--preset",
-            "cpu",
-            "--plan",
-            "--work-dir",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    out = result.stdout
+    out = _plan(tmp_path, "--preset", "cpu")
     assert "| act_trainable_norm | 1000, 2000, 3000 | normal, background_color | 4000 | 6 |" in out
     assert "| act | 1000 | normal, background_color | 4000 | 2 |" in out
     assert "checkpoints [3000, 3500, 4000] x 10 episodes" in out
@@ -117,21 +108,27 @@ def test_cpu_plan_lists_the_campaign_and_its_comparisons(tmp_path):
     assert not (tmp_path / "status.json").exists()  # it ran nothing
 
 
-def test_a_slurm_plan_lists_the_jobs_and_what_each_requests(tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lerobot_focal.cli.bench",
-            *("--preset", "smoke", "--plan", "--work-dir", str(tmp_path), "--executor", "slurm"),
-            *("--slurm-partition", "gpu", "--slurm-gpus-per-job", "2", "--slurm-cpus-per-job", "3"),
-            *("--slurm-time", "90", "--max-jobs", "5"),
-        ],
+def test_a_study_preset_file_plans_its_pilot_rows(tmp_path, monkeypatch):
+    monkeypatch.delenv("LEROBOT_FOCAL_PILOTS", raising=False)
+    out = _plan(tmp_path, "--preset", "studies/presets/cpu_screen.yaml", "--seeds", "1000")
+    assert "| focal_cvae_gate_embed | 1000 | normal | 2000 | 1 |" in out
+    bad = subprocess.run(
+        [sys.executable, "-m", "lerobot_focal.cli.bench", "--preset", "cpu_screen", "--plan"],
         capture_output=True,
         text=True,
-        check=True,
     )
-    out = result.stdout
+    assert (
+        bad.returncode == 2 and "or a preset file (.yaml), e.g. studies/presets/cpu_screen.yaml" in bad.stderr
+    )
+
+
+def test_a_slurm_plan_lists_the_jobs_and_what_each_requests(tmp_path):
+    out = _plan(
+        tmp_path,
+        *("--preset", "smoke", "--executor", "slurm"),
+        *("--slurm-partition", "gpu", "--slurm-gpus-per-job", "2", "--slurm-cpus-per-job", "3"),
+        *("--slurm-time", "90", "--max-jobs", "5"),
+    )
     # The smoke preset: 6 runs (two rivals with two seeds, ACT + depth in two training scenes); 4
     # recordings (demos and held-out demos, in both training scenes), which ask for no GPU.
     assert "| train | 6 | a SLURM job on partition gpu: 3 CPU(s), 2 GPU(s), 90 min |" in out
