@@ -1,9 +1,8 @@
 # The learning-speed screen: the cpu preset's demos and sizes, rows of focal_cvae's parts and candidate
 # fixes against ACT with the trainable trunk norm, 4 training seeds each (8 for the finalists: pass
-# `--seeds`), 2000 steps, every run rolled out
-# in 20 normal episodes at 1000 and 2000 steps and scored on the held-out demos at both. Run it in a work
-# dir of its own; its recording is the cpu preset's (the same seeds, so the same fingerprint). The rows
-# beyond ACT and focal_cvae are pilot contenders.
+# `--seeds`), 2000 steps, every run rolled out in 20 normal episodes at 1000 and 2000 steps and scored on
+# the held-out demos at both. Run it in a work dir of its own; its recording is the cpu preset's (the same
+# seeds, so the same fingerprint). The rows beyond ACT and focal_cvae are pilot contenders.
 base: cpu_one_seed.yaml
 contenders_file: ../pilot_contenders.yaml
 name: cpu_screen
