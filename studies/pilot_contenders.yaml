@@ -2,12 +2,12 @@
 # (the cpu_pilot preset), to check an augmentation against ACT given the same one, and second training
 # seeds. The library's contenders (`CONTENDERS` in src/lerobot_focal/bench/contenders.py) are the ones the
 # README's tables and the other presets use; `get_contender(name)` looks there first, then here. The
-# environment variable LEROBOT_FOCAL_PILOTS names another file instead of this one.
+study presets name it (`contenders_file` in studies/presets/*.yaml); LEROBOT_FOCAL_PILOTS names another.
 #
 # One entry per contender, keyed by its name, with the fields of `Contender`:
 #   paper_row, policy_type (act | act_trainable_norm | focal_cvae), view (rgbd | rgb | depth_rgb): required
 #   use_depth, use_mfa, use_saliency: focal_cvae switches, default true (ignored for ACT)
-#   overrides: focal_cvae settings that differ from the preset's (`ModelSize`), field name -> value
+#   overrides: focal_cvae settings that differ from the preset's policy preset (configs/policy/), field -> value
 #   extra_flags: further `lerobot-train` flags, each written out (`--seed=2000`) or a named token:
 #     augmentation -> --dataset.image_transforms.enable=true (LeRobot's image augmentation: up to three of
 #                     brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees
