@@ -2,7 +2,7 @@
 # (the cpu_pilot preset), to check an augmentation against ACT given the same one, and second training
 # seeds. The library's contenders (`CONTENDERS` in src/lerobot_focal/bench/contenders.py) are the ones the
 # README's tables and the other presets use; `get_contender(name)` looks there first, then here. The
-study presets name it (`contenders_file` in studies/presets/*.yaml); LEROBOT_FOCAL_PILOTS names another.
+# study presets name it (`contenders_file` in studies/presets/*.yaml); LEROBOT_FOCAL_PILOTS names another.
 #
 # One entry per contender, keyed by its name, with the fields of `Contender`:
 #   paper_row, policy_type (act | act_trainable_norm | focal_cvae), view (rgbd | rgb | depth_rgb): required
