@@ -19,6 +19,10 @@ if workers := int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0")):
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
+# The bench's stage CLIs (lerobot-train, lerobot-eval, the recorder) start from a fork of an interpreter
+# that has imported LeRobot once, not a fresh one each (`lerobot_focal.bench.forkserver`); the tests that
+# start a CLI as a user does, and one bench run (tests/scripts/test_bench_smoke.py), leave it out.
+os.environ.setdefault("LEROBOT_FOCAL_FORK_SERVER", "1")
 
 
 def pytest_collection_modifyitems(config, items):

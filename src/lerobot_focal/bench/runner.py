@@ -24,6 +24,7 @@ from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
 from lerobot_focal.bench.datasets import ensure_view, repo_id_for, view_root
+from lerobot_focal.bench.forkserver import run_forked
 from lerobot_focal.bench.presets import BenchPreset, Run
 from lerobot_focal.bench.provenance import run_provenance, write_provenance, write_training_provenance
 from lerobot_focal.bench.report import write_eval_env
@@ -67,14 +68,19 @@ EVAL_INDEX_FILE = "eval-index.json"
 
 
 def run_logged(cmd: list[str], log: Path) -> None:
-    """Run `cmd` with its output appended to `log`; raise StageError naming the log on failure."""
+    """Run `cmd` with its output appended to `log`; raise StageError naming the log on failure.
+
+    With `LEROBOT_FOCAL_FORK_SERVER=1` (the tests), a console script of this environment runs from a fork
+    of an interpreter that has imported LeRobot already (`lerobot_focal.bench.forkserver`)."""
     log.parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, WANDB_MODE="disabled", HF_HUB_OFFLINE=os.environ.get("HF_HUB_OFFLINE", "1"))
     env.setdefault("MUJOCO_GL", "egl")
     with log.open("a") as out:
         out.write(f"\n$ {' '.join(cmd)}\n")
         out.flush()
-        code = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env).returncode
+        code = run_forked(cmd, log, env)
+        if code is None:
+            code = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env).returncode
     if code:
         tail = "".join(log.read_text().splitlines(keepends=True)[-15:])
         raise StageError(f"exit code {code}; log {log}\n{tail}")
