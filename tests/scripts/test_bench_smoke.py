@@ -16,6 +16,7 @@ import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_focal.bench.forkserver import ENV_FLAG as FORK_SERVER_FLAG
 from lerobot_focal.constants import TRANSFER_CUBE
 
 BIN = Path(sys.executable).parent
@@ -37,10 +38,10 @@ def smoke_cmd(work: Path, out: Path) -> list[str]:
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
-    """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) once
-    each stage's log has content, i.e. its command has started: mid-recording, mid-evaluation (focal_cvae's
-    second seed) and mid-training (ACT + depth, the reference, after both rivals' seeds have finished);
-    each time restarted with the same command, the last time to the end. Returns (work dir, output dir,
+    """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) at
+    each of `KILL_POINTS`: mid-recording, mid-evaluation (focal_cvae's second seed) and mid-training (ACT +
+    depth, the reference, after both rivals' seeds have finished) once its first checkpoint is saved; each
+    time restarted with the same command, the last time to the end. Returns (work dir, output dir,
     command, the stderr of all four processes)."""
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
@@ -57,14 +58,18 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
             )
             deadline = time.time() + 900
             log = logs / f"{marker}.log"
-            while not (log.exists() and log.stat().st_size > 0):
-                assert proc.poll() is None, f"the bench ended before {log.name} began"
-                assert time.time() < deadline, f"no {log.name} after 900 s"
-                time.sleep(0.2)
-            time.sleep(1.0)  # let the stage's command get going
+            while not KILL_POINTS[marker](work, log):
+                assert proc.poll() is None, f"the bench ended before the kill point of {marker}"
+                assert time.time() < deadline, f"no kill point of {marker} after 900 s"
+                time.sleep(0.01)
+            if marker.startswith(("record_", "eval_")):
+                time.sleep(1.0)  # let the stage's command get going
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
         assert proc.returncode == -signal.SIGKILL
+        if marker.startswith("train_"):  # killed between its checkpoints, not before or after them
+            checkpoints = work / "train" / KILLED_TRAINING / "checkpoints"
+            assert _step(checkpoints / "last") == 2 and not (checkpoints / "000004").exists()
         stderrs.append(stderr_file.read_text())
         status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
         assert marker not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
@@ -79,12 +84,32 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
 # Where the run killed mid-training keeps its provenance record until it finishes.
 TRAINING_RECORD = "act_depth_trainable_norm/AlohaTransferCube-v0.training-provenance.json"
 
-# The stages the fixture kills, by their log's name.
-KILL_POINTS = (
-    "record_transfer_cube_normal",
-    "eval_focal_cvae~seed2000_transfer_cube_normal",
-    "train_act_depth_trainable_norm_transfer_cube",
-)
+# The training the fixture kills after its first checkpoint (step 2 of 4), and resumes.
+KILLED_TRAINING = "act_depth_trainable_norm/AlohaTransferCube-v0"
+
+
+def _step(checkpoint: Path) -> int | None:
+    """The step in a checkpoint's training state, None before that state is complete."""
+    state = checkpoint / "training_state" / "training_step.json"
+    return json.loads(state.read_text())["step"] if state.exists() else None
+
+
+def _log_started(work: Path, log: Path) -> bool:
+    return log.exists() and log.stat().st_size > 0
+
+
+def _first_checkpoint_saved(work: Path, log: Path) -> bool:
+    # LeRobot points `last` at a checkpoint once its training state is written.
+    return _step(work / "train" / KILLED_TRAINING / "checkpoints" / "last") is not None
+
+
+# The stages the fixture kills, by their log's name, and when: once the stage's log has content (its
+# command has started; then one more second), or, for the training, once it has saved a checkpoint.
+KILL_POINTS = {
+    "record_transfer_cube_normal": _log_started,
+    "eval_focal_cvae~seed2000_transfer_cube_normal": _log_started,
+    "train_act_depth_trainable_norm_transfer_cube": _first_checkpoint_saved,
+}
 
 
 @pytest.mark.slow
@@ -263,6 +288,28 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
 
 
 @pytest.mark.slow
+def test_smoke_training_killed_after_its_first_checkpoint_resumed_from_it(smoke_run):
+    """The training the fixture killed once its step-2 checkpoint was saved was started again with
+    `--resume=true` from that checkpoint: it trained steps 3 and 4 only, where the data order had got to,
+    and was not restarted from scratch."""
+    work, *_ = smoke_run
+    checkpoints = work / "train" / KILLED_TRAINING / "checkpoints"
+    assert (_step(checkpoints / "000002"), _step(checkpoints / "000004"), _step(checkpoints / "last")) == (
+        2,
+        4,
+        4,
+    )
+    assert not list(checkpoints.parents[1].glob("*.failed-*"))  # no attempt set aside and begun anew
+    log = (work / "logs" / "train_act_depth_trainable_norm_transfer_cube.log").read_text()
+    killed, resumed = log.split("\n$ ")[1:]  # the two lerobot-train commands
+    assert "--resume=true" not in killed.splitlines()[0]
+    assert "--resume=true" in resumed.splitlines()[0] and "--steps=4" in resumed.splitlines()[0]
+    assert "Checkpoint policy after step 2" in killed and "Checkpoint policy after step 4" not in killed
+    assert "Resuming data order at epoch" in resumed
+    assert "Checkpoint policy after step 2" not in resumed and "Checkpoint policy after step 4" in resumed
+
+
+@pytest.mark.slow
 def test_smoke_report_figures_are_readable(smoke_run, tmp_path, monkeypatch):
     """Every figure of the smoke report, drawn again from its work dir, passes `layout_problems`."""
     from lerobot_focal.bench import plots
@@ -304,8 +351,9 @@ def _done_stages(stderr: str) -> list[str]:
 @pytest.mark.slow
 def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run, tmp_path):
     """The training and the evaluation that were killed, run again uninterrupted in another work dir
-    from the same demos (and, for the evaluation, the same checkpoints): the same weights, held-out
-    errors and episode rewards."""
+    from the same demos (and, for the evaluation, the same checkpoints), with LeRobot's CLIs started as
+    true subprocesses: the same weights (the resumed training's too), held-out errors and episode
+    rewards."""
     from safetensors.torch import load_file
 
     work, out, _, _ = smoke_run
@@ -315,8 +363,14 @@ def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run,
     task = "AlohaTransferCube-v0"
     shutil.copytree(work / "train" / evaluated, fresh / "train" / evaluated)
     selected = (f"train/{label}/*", f"offline/{label}/*", f"eval/{evaluated}/transfer_cube/normal*")
+    # As a user runs it: every CLI a true subprocess, where the smoke run forked them from its fork server.
+    env = {k: v for k, v in os.environ.items() if k != FORK_SERVER_FLAG}
     done = subprocess.run(
-        [*smoke_cmd(fresh, fresh_out), "--only", *selected], capture_output=True, text=True, timeout=900
+        [*smoke_cmd(fresh, fresh_out), "--only", *selected],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
     )
     assert done.returncode == 0, done.stderr[-4000:]
     for only in selected:
