@@ -25,6 +25,7 @@ import contextlib
 import importlib.metadata
 import json
 import os
+import select
 import subprocess
 import sys
 import tempfile
@@ -59,52 +60,74 @@ class _Server:
             stderr=subprocess.DEVNULL,
             env=env,
             cwd="/",
+            bufsize=0,  # unbuffered replies, for `select` to see each
         )
         self.ready = json.loads(self.proc.stdout.readline() or b'{"ready": false}')["ready"]
 
-    def run(self, cmd: list[str], log: Path) -> int:
+    def run(self, cmd: list[str], log: Path, stderr: Path | None, timeout: float | None) -> int:
         request = {"argv": cmd, "cwd": os.getcwd(), "log": str(log.resolve())}
-        self.proc.stdin.write(json.dumps(request).encode() + b"\n")
-        self.proc.stdin.flush()
+        if stderr is not None:
+            request["stderr"] = str(stderr.resolve())
+        data = json.dumps(request).encode() + b"\n"
+        while data:
+            data = data[self.proc.stdin.write(data) :]
         pid = None
         try:
             started = self.proc.stdout.readline()
             pid = json.loads(started)["pid"] if started else None
+            if pid is not None and timeout is not None:
+                ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+                if not ready:
+                    raise subprocess.TimeoutExpired(cmd, timeout)
             ended = self.proc.stdout.readline()
             if not ended:
                 raise OSError("the fork server ended before the command")
             pid = None
             return json.loads(ended)["code"]
         finally:
-            if pid is not None:  # interrupted while the command runs: end it, as subprocess.run does
+            if pid is not None:  # interrupted or timed out: end the command, as subprocess.run does
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, 9)
+                self.proc.stdout.readline()  # its exit status: the server is ready for the next
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self.proc.stdin.close()
 
 
-_servers: dict[tuple, _Server] = {}
+_servers: dict[tuple, _Server] = {}  # by environment, the most recently used last
+_MAX_SERVERS = 2  # per process
 _lock = threading.Lock()
 
 
-def run_forked(cmd: list[str], log: Path, env: dict[str, str]) -> int | None:
-    """Run `cmd` from a preloaded fork with its output appended to `log`; its exit code (negative: the
-    signal that ended it), or None when it cannot run that way (not opted in, not one of this
-    environment's console scripts, or a server that is not safe to fork): then run it as a subprocess."""
+def run_forked(
+    cmd: list[str],
+    log: Path,
+    env: dict[str, str],
+    *,
+    stderr: Path | None = None,
+    timeout: float | None = None,
+) -> int | None:
+    """Run `cmd` from a preloaded fork with its output appended to `log` (its stderr to `stderr`, if
+    given); its exit code (negative: the signal that ended it), or None when it cannot run that way (not
+    opted in, not one of this environment's console scripts, or a server that is not safe to fork): then
+    run it as a subprocess. Past `timeout` seconds the command is killed and `subprocess.TimeoutExpired`
+    raised."""
     if os.environ.get(ENV_FLAG) != "1" or entry_point(cmd) is None:
         return None
     key = tuple(sorted(env.items()))
     with _lock:
-        server = _servers.get(key)
-        if server is None or server.owner != os.getpid() or server.proc.poll() is not None:
-            for other in [k for k, s in _servers.items() if s.owner == os.getpid()]:
-                _servers.pop(other).close()  # one server per process: the environment changed
-            server = _servers[key] = _Server(env)
+        for other in [k for k, s in _servers.items() if s.owner != os.getpid()]:
+            del _servers[other]  # a forked caller's: its parent's server, not this process's
+        server = _servers.pop(key, None)
+        if server is None or server.proc.poll() is not None:
+            server = _Server(env)
+        _servers[key] = server
+        while len(_servers) > _MAX_SERVERS:
+            _servers.pop(next(iter(_servers))).close()
         if not server.ready:
             return None
-        return server.run(cmd, log)
+        return server.run(cmd, log, stderr, timeout)
 
 
 def _threads_other_than_main() -> list[str]:
@@ -157,13 +180,13 @@ def serve():
 
 
 def _child(request: dict, preamble: bytes, devnull: int):
-    log = os.open(request["log"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-    os.dup2(log, 1)
-    os.dup2(log, 2)
-    os.close(log)
+    for fd, path in ((1, request["log"]), (2, request.get("stderr", request["log"]))):
+        opened = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        os.dup2(opened, fd)
+        os.close(opened)
     os.dup2(devnull, 0)
     os.close(devnull)
-    os.write(1, preamble)
+    os.write(2, preamble)
     os.chdir(request["cwd"])
     argv = request["argv"]
     sys.argv = list(argv)
