@@ -16,6 +16,7 @@ from lerobot_focal.cli.record_sim import main
 from lerobot_focal.demos.recorder import RecordingSpec
 from lerobot_focal.demos.rollout import DemoGenerator
 from lerobot_focal.demos.store import RecordingStore
+from tests.cli import run_cli
 from tests.demos.conftest import REPO_ID
 
 BIN = Path(sys.executable).parent
@@ -167,7 +168,7 @@ def test_push_to_hub_goes_through_lerobot_after_recording(tiny_recording):
 def test_lerobot_dataset_viz_saves_a_recording(tiny_recording, tmp_path):
     """LeRobot's own viewer (the `viz` extra: rerun-sdk) reads our RGB-D recording and writes an .rrd."""
     out = tmp_path / "rrd"
-    proc = subprocess.run(
+    proc = run_cli(
         [
             str(BIN / "lerobot-dataset-viz"),
             f"--repo-id={REPO_ID}",
@@ -178,8 +179,6 @@ def test_lerobot_dataset_viz_saves_a_recording(tiny_recording, tmp_path):
             "--num-workers=0",
             "--batch-size=100",
         ],
-        capture_output=True,
-        text=True,
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from tests.cli import run_cli
 from tests.demos.conftest import REPO_ID, snapshot
 
 BIN = Path(sys.executable).parent
@@ -27,7 +28,7 @@ TRAIN_ARGS = [
 
 
 def _run(args: list[str], timeout: int = 300) -> subprocess.CompletedProcess:
-    result = subprocess.run(args, capture_output=True, text=True, timeout=timeout, check=False)
+    result = run_cli(args, timeout=timeout)
     assert result.returncode == 0, result.stderr[-4000:]
     return result
 
@@ -69,7 +70,7 @@ def test_act_trains_on_an_rgb_only_copy(tiny_recording, tmp_path):
 
 @pytest.mark.slow
 def test_act_cannot_read_the_depth_stream(tiny_recording, tmp_path):
-    result = subprocess.run(
+    result = run_cli(
         [
             str(BIN / "lerobot-train"),
             f"--dataset.repo_id={REPO_ID}",
@@ -79,10 +80,7 @@ def test_act_cannot_read_the_depth_stream(tiny_recording, tmp_path):
             f"--output_dir={tmp_path / 'act_depth'}",
             *TRAIN_ARGS,
         ],
-        capture_output=True,
-        text=True,
         timeout=300,
-        check=False,
     )
     assert result.returncode != 0
     assert "expected input[2, 1, 48, 64] to have 3 channels" in result.stderr

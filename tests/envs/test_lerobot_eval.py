@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.cli import run_cli
 from tests.policy.tiny import TINY_POLICY_FLAGS
 
 BIN = Path(sys.executable).parent
@@ -42,8 +43,7 @@ def test_lerobot_eval_batched_async_on_the_shadow_scene(tmp_path):
     assert len(list((out_dir / "videos").rglob("*.mp4"))) == 2
     assert "'scene': 'shadow'" in proc.stdout + proc.stderr  # the preset's scene, as lerobot-eval logs it
 
-    report = subprocess.run(
-        [str(BIN / "lerobot-focal-report"), str(tmp_path)], capture_output=True, text=True, check=True
-    )
+    report = run_cli([str(BIN / "lerobot-focal-report"), str(tmp_path)])
+    assert report.returncode == 0, report.stderr[-3000:]
     row = next(line for line in report.stdout.splitlines() if line.startswith("| focal_cvae | shadow |"))
     assert row.rstrip(" |").endswith("| 2")  # the insertion episode count

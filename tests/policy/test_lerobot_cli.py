@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.cli import run_cli
 from tests.policy.tiny import TINY_POLICY_FLAGS
 from tests.policy.tiny_dataset import write_tiny_rgbd_dataset
 
@@ -29,7 +30,7 @@ def _train_tiny(root: Path, repo_id: str, out_dir: Path, steps: int, *flags: str
         "--wandb.enable=false",
         *TINY_POLICY_FLAGS,
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    proc = run_cli(cmd, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return out_dir / "checkpoints" / "last" / "pretrained_model"
 
@@ -49,7 +50,7 @@ def test_help_lists_every_focal_cvae_field(command):
 
     from lerobot_focal.policy.configuration_focal_cvae import FocalCVAEConfig
 
-    proc = subprocess.run([str(BIN / command[0]), *command[1:]], capture_output=True, text=True, timeout=300)
+    proc = run_cli([str(BIN / command[0]), *command[1:]], timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for field in dataclasses.fields(FocalCVAEConfig):
         if field.init:
@@ -178,7 +179,7 @@ def test_lerobot_train_prints_why_the_policy_config_is_invalid(flags, expected):
         "--policy.push_to_hub=false",
         *flags,
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    proc = run_cli(cmd, timeout=300)
     output = proc.stdout + proc.stderr
     assert proc.returncode != 0, output[-3000:]
     assert expected in output, output[-3000:]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_focal.bench.forkserver import ENV_FLAG as FORK_SERVER_FLAG
 from lerobot_focal.bench.scheduler import Scheduler, SlurmExecutor, SlurmResources, Stage
 from lerobot_focal.bench.scheduler.slurm import ACTIVE_STATES, job_state
 from tests.scripts.test_bench_smoke import smoke_cmd
@@ -160,7 +161,8 @@ def _tables(report: Path) -> dict:
 
 
 def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_run(slurm, tmp_path):
-    env = dict(os.environ)
+    # As a user runs it: the stage CLIs true subprocesses (inside the jobs too), not forked from a server.
+    env = {k: v for k, v in os.environ.items() if k != FORK_SERVER_FLAG}
     local = subprocess.run(
         _bench(tmp_path / "local", tmp_path / "local-report", "--workers", "2"),
         capture_output=True,
@@ -173,7 +175,7 @@ def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_ru
     flags = ["--executor", "slurm", "--slurm-cpus-per-job", "1", "--max-jobs", "2"]
     # The first invocation: one training is cancelled with scancel while its lerobot-train runs.
     first = subprocess.Popen(
-        _bench(work, report, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        _bench(work, report, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
     )
     victim = "train_act_trainable_norm_transfer_cube"
     job_file, log = work / "slurm" / "jobs" / f"{victim}.json", work / "logs" / f"{victim}.log"
