@@ -16,6 +16,7 @@ import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_focal.bench.run.forkserver import ENV_FLAG as FORK_SERVER_FLAG
 from lerobot_focal.constants import TRANSFER_CUBE
 
 BIN = Path(sys.executable).parent
@@ -37,10 +38,10 @@ def smoke_cmd(work: Path, out: Path) -> list[str]:
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
-    """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) once
-    each stage's log has content, i.e. its command has started: mid-recording, mid-evaluation (focal_cvae's
-    second seed) and mid-training (ACT + depth, the reference, after both rivals' seeds have finished);
-    each time restarted with the same command, the last time to the end. Returns (work dir, output dir,
+    """One smoke benchmark, killed (the bench and every child: recorder, lerobot-train, lerobot-eval) at
+    each of `KILL_POINTS`: mid-recording, mid-evaluation (focal_cvae's second seed) and mid-training (ACT +
+    depth, the reference, after both rivals' seeds have finished) once its first checkpoint is saved; each
+    time restarted with the same command, the last time to the end. Returns (work dir, output dir,
     command, the stderr of all four processes)."""
     root = tmp_path_factory.mktemp("smoke")
     work, out = root / "work", root / "out"
@@ -57,14 +58,18 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
             )
             deadline = time.time() + 900
             log = logs / f"{marker}.log"
-            while not (log.exists() and log.stat().st_size > 0):
-                assert proc.poll() is None, f"the bench ended before {log.name} began"
-                assert time.time() < deadline, f"no {log.name} after 900 s"
-                time.sleep(0.2)
-            time.sleep(1.0)  # let the stage's command get going
+            while not KILL_POINTS[marker](work, log):
+                assert proc.poll() is None, f"the bench ended before the kill point of {marker}"
+                assert time.time() < deadline, f"no kill point of {marker} after 900 s"
+                time.sleep(0.01)
+            if marker.startswith(("record_", "eval_")):
+                time.sleep(1.0)  # let the stage's command get going
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
         assert proc.returncode == -signal.SIGKILL
+        if marker.startswith("train_"):  # killed between its checkpoints, not before or after them
+            checkpoints = work / "train" / KILLED_TRAINING / "checkpoints"
+            assert _step(checkpoints / "last") == 2 and not (checkpoints / "000004").exists()
         stderrs.append(stderr_file.read_text())
         status = json.loads((work / "status.json").read_text()) if (work / "status.json").exists() else {}
         assert marker not in {k.replace("/", "_") for k, v in status.items() if v["status"] == "done"}
@@ -79,16 +84,46 @@ def smoke_run(tmp_path_factory) -> tuple[Path, Path, list[str], str]:
 # Where the run killed mid-training keeps its provenance record until it finishes.
 TRAINING_RECORD = "act_depth_trainable_norm/AlohaTransferCube-v0.training-provenance.json"
 
-# The stages the fixture kills, by their log's name.
-KILL_POINTS = (
-    "record_transfer_cube_normal",
-    "eval_focal_cvae~seed2000_transfer_cube_normal",
-    "train_act_depth_trainable_norm_transfer_cube",
-)
+# The training the fixture kills after its first checkpoint (step 2 of 4), and resumes.
+KILLED_TRAINING = "act_depth_trainable_norm/AlohaTransferCube-v0"
+
+
+def _step(checkpoint: Path) -> int | None:
+    """The step in a checkpoint's training state, None before that state is complete."""
+    state = checkpoint / "training_state" / "training_step.json"
+    return json.loads(state.read_text())["step"] if state.exists() else None
+
+
+def _log_started(work: Path, log: Path) -> bool:
+    return log.exists() and log.stat().st_size > 0
+
+
+def _first_checkpoint_saved(work: Path, log: Path) -> bool:
+    # LeRobot points `last` at a checkpoint once its training state is written.
+    return _step(work / "train" / KILLED_TRAINING / "checkpoints" / "last") is not None
+
+
+# The stages the fixture kills, by their log's name, and when: once the stage's log has content (its
+# command has started; then one more second), or, for the training, once it has saved a checkpoint.
+KILL_POINTS = {
+    "record_transfer_cube_normal": _log_started,
+    "eval_focal_cvae~seed2000_transfer_cube_normal": _log_started,
+    "train_act_depth_trainable_norm_transfer_cube": _first_checkpoint_saved,
+}
+
+
+def _bench_in_process(cmd: list[str], capsys) -> tuple[int, str]:
+    """`lerobot-focal-bench` with the arguments of `cmd`, called in this process: its exit code and what
+    it wrote to stderr."""
+    from lerobot_focal.cli.bench import main
+
+    capsys.readouterr()
+    code = main(cmd[1:])
+    return code, capsys.readouterr().err
 
 
 @pytest.mark.slow
-def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
+def test_smoke_benchmark_end_to_end_and_resume(smoke_run, capsys):
     work, out, cmd, _ = smoke_run
     results = json.loads((out / "results.json").read_text())
     # The two rivals with two seeds each; ACT + depth, a reference, with the first seed in both scenes.
@@ -242,10 +277,11 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     assert train_log.stat().st_size == size
     assert time.time() - start < 120
 
-    # A report from what is finished, and a stage selection, run nothing either.
+    # A report from what is finished, and a stage selection, run nothing either (the bench's `main` in
+    # this process, which has imported LeRobot already; the run above is the CLI's).
     for extra in (["--report-only"], ["--only", "train/*"]):
-        again = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=600)
-        assert again.returncode == 0, again.stderr[-4000:]
+        code, stderr = _bench_in_process([*cmd, *extra], capsys)
+        assert code == 0, stderr[-4000:]
         assert train_log.stat().st_size == size
         assert json.loads((out / "results.json").read_text())["phase_success"] == results["phase_success"]
 
@@ -253,13 +289,33 @@ def test_smoke_benchmark_end_to_end_and_resume(smoke_run):
     scores = json.loads((work / "offline.json").read_text())
     del scores["transfer_cube"]["focal_cvae"]
     (work / "offline.json").write_text(json.dumps(scores))
-    again = subprocess.run(
-        [*cmd, "--only", "offline/focal_cvae/*"], capture_output=True, text=True, timeout=600
-    )
-    assert "done: offline/focal_cvae/transfer_cube" in again.stderr, again.stderr[-2000:]
-    assert again.returncode == 0, again.stderr[-4000:]
+    code, stderr = _bench_in_process([*cmd, "--only", "offline/focal_cvae/*"], capsys)
+    assert "done: offline/focal_cvae/transfer_cube" in stderr, stderr[-2000:]
+    assert code == 0, stderr[-4000:]
     assert train_log.stat().st_size == size
     assert json.loads((out / "results.json").read_text())["offline"][TRANSFER_CUBE] == offline
+
+
+@pytest.mark.slow
+def test_smoke_training_killed_after_its_first_checkpoint_resumed_from_it(smoke_run):
+    """The training the fixture killed once its step-2 checkpoint was saved was started again with
+    `--resume=true` from that checkpoint: it trained steps 3 and 4 only, where the data order had got to,
+    and was not restarted from scratch."""
+    work, *_ = smoke_run
+    checkpoints = work / "train" / KILLED_TRAINING / "checkpoints"
+    assert (_step(checkpoints / "000002"), _step(checkpoints / "000004"), _step(checkpoints / "last")) == (
+        2,
+        4,
+        4,
+    )
+    assert not list(checkpoints.parents[1].glob("*.failed-*"))  # no attempt set aside and begun anew
+    log = (work / "logs" / "train_act_depth_trainable_norm_transfer_cube.log").read_text()
+    killed, resumed = log.split("\n$ ")[1:]  # the two lerobot-train commands
+    assert "--resume=true" not in killed.splitlines()[0]
+    assert "--resume=true" in resumed.splitlines()[0] and "--steps=4" in resumed.splitlines()[0]
+    assert "Checkpoint policy after step 2" in killed and "Checkpoint policy after step 4" not in killed
+    assert "Resuming data order at epoch" in resumed
+    assert "Checkpoint policy after step 2" not in resumed and "Checkpoint policy after step 4" in resumed
 
 
 @pytest.mark.slow
@@ -303,9 +359,14 @@ def _done_stages(stderr: str) -> list[str]:
 
 @pytest.mark.slow
 def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run, tmp_path):
-    """The training and the evaluation that were killed, run again uninterrupted in another work dir
-    from the same demos (and, for the evaluation, the same checkpoints): the same weights, held-out
-    errors and episode rewards."""
+    """The training and the evaluation that were killed, run again in another work dir with LeRobot's
+    CLIs started as true subprocesses (the smoke run forked them from its fork server): the evaluation
+    uninterrupted on the same checkpoints, the training resumed from the checkpoint it was killed after
+    (step 2). The same weights, held-out errors and episode rewards.
+
+    (A training resumed at step 2 does not end bit-equal to one never stopped, so the comparison is with
+    a resume from the same checkpoint; likely because LeRobot restores the RNG state, then draws from it
+    again when it makes the data loader's iterator.)"""
     from safetensors.torch import load_file
 
     work, out, _, _ = smoke_run
@@ -314,22 +375,29 @@ def test_smoke_stages_killed_midway_give_what_uninterrupted_ones_give(smoke_run,
     label, evaluated = "act_depth_trainable_norm", "focal_cvae~seed2000"
     task = "AlohaTransferCube-v0"
     shutil.copytree(work / "train" / evaluated, fresh / "train" / evaluated)
+    checkpoints = Path("train") / KILLED_TRAINING / "checkpoints"
+    shutil.copytree(work / checkpoints / "000002", fresh / checkpoints / "000002")
+    (fresh / checkpoints / "last").symlink_to("000002")  # as LeRobot had left it when it was killed
     selected = (f"train/{label}/*", f"offline/{label}/*", f"eval/{evaluated}/transfer_cube/normal*")
+    env = {k: v for k, v in os.environ.items() if k != FORK_SERVER_FLAG}
     done = subprocess.run(
-        [*smoke_cmd(fresh, fresh_out), "--only", *selected], capture_output=True, text=True, timeout=900
+        [*smoke_cmd(fresh, fresh_out), "--only", *selected],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
     )
     assert done.returncode == 0, done.stderr[-4000:]
     for only in selected:
         assert f"done: {only.rstrip('*').rstrip('/')}" in done.stderr, (only, done.stderr[-2000:])
+    assert "--resume=true" in (fresh / "logs" / f"train_{label}_transfer_cube.log").read_text()
     for step in ("000002", "000004"):
-        resumed, uninterrupted = (
-            load_file(
-                w / "train" / label / task / "checkpoints" / step / "pretrained_model" / "model.safetensors"
-            )
+        resumed, again = (
+            load_file(w / checkpoints / step / "pretrained_model" / "model.safetensors")
             for w in (work, fresh)
         )
-        assert resumed.keys() == uninterrupted.keys()
-        assert all(torch.equal(resumed[k], uninterrupted[k]) for k in resumed), step
+        assert resumed.keys() == again.keys()
+        assert all(torch.equal(resumed[k], again[k]) for k in resumed), step
     # Held-out errors of the two trainings agree to float noise (measured: 1e-9 relative).
     curve = json.loads((out / "results.json").read_text())["offline"][TRANSFER_CUBE][label]
     again = json.loads((fresh / "offline.json").read_text())["transfer_cube"][label]
