@@ -143,10 +143,10 @@ def test_a_job_still_running_is_adopted_by_the_next_invocation(slurm, tmp_path):
     assert len(starts) == 1 and job_state(handle.job_id) not in ACTIVE_STATES
 
 
-# The smoke preset's two rivals, both seeds, in the normal scene: every stage kind (record, view, train,
-# rollout-curve and checkpoint evaluations, offline scoring, measurements, the report with its
-# comparison) at two thirds of the full preset's stages (the local smoke test runs them all).
-SELECTION = ("--contenders", "focal_cvae", "act_trainable_norm", "--scenes", "normal")
+# The smoke preset's two rivals, first seed, in the normal scene: every stage kind (record, view, train,
+# rollout-curve and checkpoint evaluations, offline scoring, measurements, the report) with one run per
+# rival (the local smoke test runs the whole preset, both seeds and the seed-level comparison).
+SELECTION = ("--contenders", "focal_cvae", "act_trainable_norm", "--scenes", "normal", "--seeds", "1000")
 
 
 def _bench(work: Path, out: Path, *flags: str) -> list[str]:

@@ -8,10 +8,10 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from lerobot_focal.bench.runner import run_logged
-from lerobot_focal.bench.scheduler import StageError
 
 from lerobot_focal.bench.run import forkserver
+from lerobot_focal.bench.run.runner import run_logged
+from lerobot_focal.bench.run.scheduler import StageError
 
 SCRIPT = Path(sys.executable).parent / "lerobot-focal-test-fake"
 
