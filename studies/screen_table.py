@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_focal.bench.presets import contender_of, find_preset, seed_of
+from lerobot_focal.bench.presets import RunId, contender_of, find_preset, seed_of
 from lerobot_focal.bench.report.analyse.protocol import seed_level_test
 from lerobot_focal.envs.phases import phase_names, phases_reached
 
@@ -85,7 +85,8 @@ def main() -> None:
         for step in steps:
             values = []
             for label, curve in offline.items():
-                if contender_of(label) == contender and "@" not in label and step in curve["steps"]:
+                run = RunId.parse(label)
+                if (run.contender, run.train_scene) == (contender, "normal") and step in curve["steps"]:
                     value = curve["action_l1"][curve["steps"].index(step)]
                     if value is not None:
                         values.append(value)

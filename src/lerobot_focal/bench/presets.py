@@ -21,6 +21,66 @@ SEED_TAG = "~seed"
 
 
 @dataclass(frozen=True)
+class RunId:
+    """A run's identity: `contender` trained with `seed` on demos recorded in `train_scene`.
+
+    Its one string form is `label`, the row name of the tables and the folder name of the work dir's
+    stages; `parse` reads it back. The label is the contender, tagged with its training scene when not
+    normal and with its seed when not DEFAULT_SEED: "focal_cvae", "focal_cvae@background_color",
+    "focal_cvae~seed2000", "focal_cvae@background_color~seed2000".
+    """
+
+    contender: str
+    train_scene: str = "normal"
+    seed: int = DEFAULT_SEED
+
+    def __post_init__(self):
+        for name, value in (("contender", self.contender), ("train_scene", self.train_scene)):
+            if not value or "@" in value or SEED_TAG in value:
+                raise ValueError(
+                    f"RunId: `{name}` must be a non-empty name without '@' or {SEED_TAG!r}. Got {value!r}."
+                )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"RunId: `seed` must be a non-negative int. Got {self.seed!r}.")
+
+    @property
+    def label(self) -> str:
+        label = self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
+        return label if self.seed == DEFAULT_SEED else f"{label}{SEED_TAG}{self.seed}"
+
+    @classmethod
+    def parse(cls, label: str) -> "RunId":
+        """The RunId whose `label` is `label`.
+
+        Raises:
+            ValueError: `label` is not a run label: an empty contender or scene, a seed that is not a
+                number, or a form `label` never writes ("x@normal", "x~seed1000" for the default seed).
+        """
+        rest, tag, seed = label.partition(SEED_TAG)
+        contender, at, scene = rest.partition("@")
+        if (at and not scene) or (tag and not seed.isdigit()):
+            raise ValueError(_malformed(label))
+        try:
+            run_id = cls(contender, scene or "normal", int(seed) if tag else DEFAULT_SEED)
+        except ValueError as error:
+            raise ValueError(_malformed(label)) from error
+        if run_id.label != label:
+            raise ValueError(_malformed(label) + f" Its canonical form is {run_id.label!r}.")
+        return run_id
+
+    def without_seed(self) -> "RunId":
+        """This run with the default seed: the identity its training seeds (its replicates) share."""
+        return replace(self, seed=DEFAULT_SEED)
+
+
+def _malformed(label: str) -> str:
+    return (
+        f"A run label must be `contender[@train_scene][{SEED_TAG}<N>]`, e.g. "
+        f"'focal_cvae@background_color{SEED_TAG}2000'. Got {label!r}."
+    )
+
+
+@dataclass(frozen=True)
 class Run:
     """One training: `contender` trained with `seed` on demos of `task` recorded in `train_scene`."""
 
@@ -31,35 +91,35 @@ class Run:
     seed: int = DEFAULT_SEED
 
     @property
+    def id(self) -> RunId:
+        """The run's identity, the same for every task."""
+        return RunId(self.contender, self.train_scene, self.seed)
+
+    @property
     def label(self) -> str:
-        """Row name in the tables: the contender, tagged with its training scene when not normal and with
-        its seed when not DEFAULT_SEED ("focal_cvae@background_color~seed2000")."""
-        label = self.contender if self.train_scene == "normal" else f"{self.contender}@{self.train_scene}"
-        return label if self.seed == DEFAULT_SEED else f"{label}{SEED_TAG}{self.seed}"
+        """Row name in the tables (`RunId.label`)."""
+        return self.id.label
 
 
 def contender_of(label: str) -> str:
     """The contender of a run label ("focal_cvae@background_color~seed2000" -> "focal_cvae")."""
-    return label.partition(SEED_TAG)[0].partition("@")[0]
+    return RunId.parse(label).contender
 
 
 def train_scene_of(label: str) -> str:
     """The training scene of a run label ("focal_cvae@background_color~seed2000" -> "background_color")."""
-    return label.partition(SEED_TAG)[0].partition("@")[2] or "normal"
+    return RunId.parse(label).train_scene
 
 
 def seed_of(label: str) -> int:
     """The training seed of a run label (DEFAULT_SEED when it names none)."""
-    _, tag, seed = label.partition(SEED_TAG)
-    return int(seed) if tag else DEFAULT_SEED
+    return RunId.parse(label).seed
 
 
 def same_demos_label(contender: str, label: str) -> str:
     """The label of `contender` trained on the same demonstrations, with the same seed, as run `label`
     ("x@scene~seed2" -> "contender@scene~seed2", "x" -> "contender")."""
-    rest, tag, seed = label.partition(SEED_TAG)
-    _, at, scene = rest.partition("@")
-    return f"{contender}{at}{scene}{tag}{seed}"
+    return replace(RunId.parse(label), contender=contender).label
 
 
 @dataclass(frozen=True)
