@@ -1,20 +1,21 @@
 # The benchmark's pilot contenders: variants run to choose focal_cvae's settings with the held-out signal
-# (the cpu_pilot preset), to check an augmentation against ACT given the same one, and second training
-# seeds. The library's contenders (`CONTENDERS` in src/lerobot_focal/bench/contenders.py) are the ones the
-# README's tables and the other presets use; `get_contender(name)` looks there first, then here. The
-# study presets name it (`contenders_file` in studies/presets/*.yaml); LEROBOT_FOCAL_PILOTS names another.
+# (the cpu_pilot preset) and to check an augmentation against ACT given the same one. Training seeds are no
+# contenders: a preset's `seeds` trains every run once per seed. The library's contenders (`CONTENDERS` in
+# src/lerobot_focal/bench/contenders.py) are the ones the README's tables and the other presets use;
+# `get_contender(name)` looks there first, then here. The study presets name it (`contenders_file` in
+# studies/presets/*.yaml); LEROBOT_FOCAL_PILOTS names another.
 #
 # One entry per contender, keyed by its name, with the fields of `Contender`:
 #   paper_row, policy_type (act | act_trainable_norm | focal_cvae), view (rgbd | rgb | depth_rgb): required
 #   use_depth, use_mfa, use_saliency: focal_cvae switches, default true (ignored for ACT)
 #   overrides: focal_cvae settings that differ from the preset's policy preset (configs/policy/), field -> value
-#   extra_flags: further `lerobot-train` flags, each written out (`--seed=2000`) or a named token:
+#   extra_flags: further `lerobot-train` flags, each written out (`--name=value`; never `--seed`, which the
+#                preset's `seeds` set) or a named token:
 #     augmentation -> --dataset.image_transforms.enable=true (LeRobot's image augmentation: up to three of
 #                     brightness, contrast, saturation, hue, sharpness and a small affine warp, +-5 degrees
 #                     and +-5% shift, on colour frames only, so the warp also moves RGB against depth)
 #     photometric  -> --dataset.image_transforms.tfs=<LeRobot's default transforms less the affine warp>:
 #                     the colour frame stays aligned with the (never augmented) depth map and the actions
-#   replicates: the contender this one repeats with another training seed (results pool their curves)
 #   rivals: the contenders its rollouts are compared with, cell by cell (Fisher test in results.md)
 
 # Variants of focal_cvae, the same everything else.
@@ -110,24 +111,6 @@ act_photometric:
   policy_type: act
   view: rgb
   extra_flags: [augmentation, photometric]
-
-# A second training seed of the two headline runs (`lerobot-train --seed` sets the initial weights and the
-# batch order; a run whose label names no seed trains with 1000): the seed-to-seed spread of the held-out
-# curve, against which a ratio between one run of each policy is read.
-act_seed2:
-  paper_row: ACT, training seed 2000
-  policy_type: act
-  view: rgb
-  extra_flags: [--seed=2000]
-  replicates: act
-
-focal_cvae_seed2:
-  paper_row: Focal-CVAE (ours), training seed 2000
-  policy_type: focal_cvae
-  view: rgbd
-  extra_flags: [--seed=2000]
-  replicates: focal_cvae
-  rivals: [act_seed2]
 
 # The learning-speed screen's candidate fixes (the cpu_screen preset), each alone on the cpu preset's
 # focal_cvae, then all together.

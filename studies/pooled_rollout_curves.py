@@ -6,8 +6,12 @@ in its own results.json; this reads the curves of every report given (`rollout_c
 with Fisher p against its same-seed rival, and each policy pooled over its seeds against ACT pooled
 likewise (`lerobot_focal.bench.report.analyse.curves.pool_replicates`), with the plot.
 
-    python studies/pooled_rollout_curves.py docs/benchmarks/cpu/results.json \\
-        <work dir>/report-seed2/results.json --preset cpu --output docs/benchmarks/cpu/seeds
+Protocol v1's reports (docs/benchmarks/cpu_v1/) name a second seed as a contender of its own
+(`act_seed2`, trained with `--seed=2000`); this reads those names as the run labels of today's protocol,
+where the seed is part of the label (`act~seed2000`), so that the seeds pool.
+
+    python studies/pooled_rollout_curves.py docs/benchmarks/cpu_v1/results.json \\
+        docs/benchmarks/cpu_v1/seed2/results.json --preset cpu --output docs/benchmarks/cpu_v1/seeds_pooled
 """
 
 import argparse
@@ -18,6 +22,9 @@ from lerobot_focal.bench.report.analyse.curves import analyse_rollout_curves
 from lerobot_focal.bench.report.collect.collected import report_curves
 from lerobot_focal.bench.report.render.markdown import rollout_curve_section
 from lerobot_focal.errors import UserError
+
+# Protocol v1's second-seed contenders and the run labels they are today.
+SUPERSEDED_LABELS = {"act_seed2": "act~seed2000", "focal_cvae_seed2": "focal_cvae~seed2000"}
 
 
 def main() -> None:
@@ -32,6 +39,7 @@ def main() -> None:
         curves = report_curves(args.reports)
     except UserError as err:
         parser.error(str(err))
+    curves = {SUPERSEDED_LABELS.get(label, label): curve for label, curve in curves.items()}
     args.output.mkdir(parents=True, exist_ok=True)
     preset = get_preset(args.preset)
     md = rollout_curve_section(analyse_rollout_curves(curves, preset), preset, args.output)

@@ -1,5 +1,5 @@
-"""A cpu-size preset with a rollout curve beyond its budget and a second-seed contender pair, as the
-curve's tests need (the cpu preset's own curve ends at its budget)."""
+"""A cpu-size preset with a rollout curve beyond its budget, as the curve's tests need (the cpu preset's
+own curve ends at its budget)."""
 
 from dataclasses import replace
 from pathlib import Path

@@ -107,12 +107,13 @@ EXPECTED_PILOT_FLAGS = {
         "--dataset.image_transforms.enable=true",
         _PHOTOMETRIC_FLAG,
     ],
-    "act_seed2": [
+    "act_photometric": [
         "--policy.type=act",
         *_SHARED_FLAGS,
         "--policy.n_action_steps=50",
         "--policy.n_encoder_layers=2",
-        "--seed=2000",
+        "--dataset.image_transforms.enable=true",
+        _PHOTOMETRIC_FLAG,
     ],
     "focal_cvae_paper": [
         "--policy.type=focal_cvae",
@@ -135,10 +136,8 @@ def test_pilot_fields_read_from_the_file():
     pilots = pilot_contenders()
     assert pilots["focal_cvae_photometric"].rivals == ("act_photometric", "act")
     assert pilots["focal_cvae_photometric"].extra_flags[1] == PHOTOMETRIC_TRANSFORMS
-    assert (pilots["focal_cvae_seed2"].replicates, pilots["focal_cvae_seed2"].rivals) == (
-        "focal_cvae",
-        ("act_seed2",),
-    )
+    # Training seeds are the presets' `seeds`, never a pilot's flag.
+    assert not [p.name for p in pilots.values() if any(f.startswith("--seed") for f in p.extra_flags)]
     assert pilots["focal_cvae_dense"].use_saliency is False
     assert pilots["focal_cvae_dense_vae"].overrides == {"saliency_sites": ("encoder", "decoder_self")}
     assert pilots["act_color_jitter"].view == "rgb" and pilots["act_color_jitter"].policy_type == "act"
@@ -189,7 +188,7 @@ def test_an_unknown_contender_lists_the_library_and_the_pilots():
     ) as error:
         get_contender("nope")
     assert f"the pilot contenders of {DEFAULT_PILOTS}: ['focal_cvae_all_sites'," in str(error.value)
-    assert "act_seed2" in str(error.value)
+    assert "'act_photometric'" in str(error.value)
 
 
 def test_without_the_pilot_file_only_library_contenders_exist(tmp_path, monkeypatch):
@@ -197,31 +196,31 @@ def test_without_the_pilot_file_only_library_contenders_exist(tmp_path, monkeypa
     assert get_contender("act") is CONTENDERS["act"]
     assert known_contenders() == CONTENDERS
     with pytest.raises(
-        ValueError, match=r"'act_seed2'\. Library contenders: .*no pilot file \(.*absent\.yaml does not"
+        ValueError, match=r"'act_photometric'\. Library contenders: .*no pilot file \(.*absent\.yaml does not"
     ):
-        get_contender("act_seed2")
+        get_contender("act_photometric")
 
 
 def test_the_environment_variable_names_another_pilot_file(tmp_path, monkeypatch):
     path = tmp_path / "pilots.yaml"
     path.write_text(
-        "act_photometric_seed2:\n"
-        "  paper_row: ACT, photometric, seed 2000\n  policy_type: act\n  view: rgb\n"
-        "  extra_flags: [augmentation, photometric, --seed=2000]\n  replicates: act\n"
+        "act_photometric_two:\n"
+        "  paper_row: ACT, photometric, two transforms\n  policy_type: act\n  view: rgb\n"
+        "  extra_flags: [augmentation, photometric, --dataset.image_transforms.max_num_transforms=2]\n"
     )
     monkeypatch.setenv(PILOTS_ENV, str(path))
-    pilot = get_contender("act_photometric_seed2")
+    pilot = get_contender("act_photometric_two")
     assert pilot.extra_flags == (
         "--dataset.image_transforms.enable=true",
         PHOTOMETRIC_TRANSFORMS,
-        "--seed=2000",
+        "--dataset.image_transforms.max_num_transforms=2",
     )
     assert (pilot.use_depth, pilot.overrides, pilot.rivals) == (True, {}, ())
-    assert list(known_contenders()) == [*CONTENDERS, "act_photometric_seed2"]
+    assert list(known_contenders()) == [*CONTENDERS, "act_photometric_two"]
     with pytest.raises(
-        ValueError, match="the pilot contenders of .*pilots.yaml: \\['act_photometric_seed2'\\]"
+        ValueError, match="the pilot contenders of .*pilots.yaml: \\['act_photometric_two'\\]"
     ):
-        get_contender("act_seed2")
+        get_contender("act_photometric")
 
 
 @pytest.mark.parametrize(
@@ -242,6 +241,14 @@ def test_the_environment_variable_names_another_pilot_file(tmp_path, monkeypatch
         (
             "p: {paper_row: x, policy_type: act, view: rgb, extra_flags: [jitter]}",
             "`--flag` or one of .*'jitter'",
+        ),
+        (
+            "p: {paper_row: x, policy_type: act, view: rgb, extra_flags: [--seed=2000]}",
+            "must not set `--seed`; a preset's `seeds` train every run once per seed. Got '--seed=2000'",
+        ),
+        (
+            "p: {paper_row: x, policy_type: act, view: rgb, replicates: act}",
+            "its fields must be among .*Got .*'replicates'",
         ),
         ("p: {paper_row: x, policy_type: act, view: rgb, rivals: [ghost]}", "must name contenders.*'ghost'"),
         ("p: {paper_row: x, policy_type: act, view: rgb, overrides: [a]}", "`overrides` must map"),

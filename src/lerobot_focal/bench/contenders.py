@@ -14,7 +14,7 @@
 | `focal_cvae_paper` | Focal-CVAE, the paper's settings | `focal_cvae` with the paper's loss and saliency sites | RGB-D |
 
 The library's presets train these. Pilot variants (settings of `focal_cvae` chosen with the held-out
-signal, augmentations, second training seeds) are data, read by name after this table from the pilot file
+signal, augmentations) are data, read by name after this table from the pilot file
 a study preset names (`contenders_file` of studies/presets/*.yaml; lerobot-focal-bench sets
 `$LEROBOT_FOCAL_PILOTS` to it), else the checkout's `studies/pilot_contenders.yaml`.
 
@@ -35,7 +35,7 @@ from typing import Literal, get_args
 import yaml
 from lerobot.transforms.transforms import ImageTransformsConfig
 
-from lerobot_focal.bench.presets import BenchPreset, contender_of, same_demos_label
+from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.policy.presets import preset_policy_fields, resolved_policy_fields
 
 DatasetView = Literal["rgbd", "rgb", "depth_rgb"]
@@ -80,8 +80,6 @@ class Contender:
     overrides: dict[str, object] = field(default_factory=dict)
     # Further `lerobot-train` flags of this variant (e.g. LeRobot's image augmentation).
     extra_flags: tuple[str, ...] = ()
-    # The contender this one repeats with another training seed (results pool the replicates' curves).
-    replicates: str | None = None
     # The contenders its rollouts are compared with, cell by cell (Fisher test in results.md).
     rivals: tuple[str, ...] = ()
 
@@ -206,7 +204,7 @@ def pilot_contenders(path: Path | None = None) -> dict[str, Contender]:
 
     Raises:
         ValueError: an entry is not a contender (a missing or unknown field, a bad value, a library
-            contender's name, replicates or rivals that name no contender).
+            contender's name, rivals that name no contender).
     """
     path = pilots_path() if path is None else path
     if not path.is_file():
@@ -225,10 +223,10 @@ def _read_pilots(path: Path, mtime_ns: int) -> dict[str, Contender]:
     pilots = {name: _pilot(name, entry, path) for name, entry in entries.items()}
     known = {**CONTENDERS, **pilots}
     for pilot in pilots.values():
-        unknown = [n for n in (pilot.replicates, *pilot.rivals) if n is not None and n not in known]
+        unknown = [n for n in pilot.rivals if n not in known]
         if unknown:
             raise ValueError(
-                f"Pilot contender {pilot.name!r} in {path}: `replicates` and `rivals` must name contenders. "
+                f"Pilot contender {pilot.name!r} in {path}: `rivals` must name contenders. "
                 f"Got unknown {unknown}."
             )
     return pilots
@@ -274,21 +272,18 @@ def _expand_flag(flag: object, where: str) -> str:
         raise ValueError(
             f"{where}: each of `extra_flags` must be a `--flag` or one of {list(FLAG_TOKENS)}. Got {flag!r}."
         )
+    # One seed mechanism: the runner passes each run's seed (`BenchPreset.seeds`, in the run's label).
+    if flag.split("=")[0] == "--seed":
+        raise ValueError(
+            f"{where}: `extra_flags` must not set `--seed`; a preset's `seeds` train every run once per "
+            f"seed. Got {flag!r}."
+        )
     return FLAG_TOKENS.get(flag, flag)
 
 
 def known_contenders() -> dict[str, Contender]:
     """The library's contenders, then the pilot file's."""
     return {**CONTENDERS, **pilot_contenders()}
-
-
-def replicated_contender(label: str) -> str:
-    """The run label with its contender replaced by the one it replicates ("focal_cvae_seed2@dim" ->
-    "focal_cvae@dim"); labels of other contenders, known or not, are returned as they are."""
-    contender = known_contenders().get(contender_of(label))
-    if contender is None or contender.replicates is None:
-        return label
-    return same_demos_label(contender.replicates, label)
 
 
 def get_contender(name: str) -> Contender:

@@ -280,18 +280,17 @@ class BenchPreset:
             and run.seed == self.seeds[0]
         )
 
-    def curve_steps(self, run: Run, replicates: str | None = None) -> tuple[int, ...]:
-        """The rollout-curve steps at which `run`'s checkpoints are rolled out (none for most runs).
-
-        `replicates`: the contender that `run`'s contender repeats with another training seed
-        (`Contender.replicates`). A replicate of the curve contender or of a compared one is rolled out
-        like a compared contender, so that a gap between two curves can be read against the gap between
-        two seeds of one policy."""
+    def curve_steps(self, run: Run) -> tuple[int, ...]:
+        """The rollout-curve steps at which `run`'s checkpoints are rolled out (none for most runs): every
+        curve step for the curve's run, those up to `steps` for a compared contender's run on normal demos
+        with the first seed."""
         if self.is_curve_run(run):
             return self.rollout_curve_steps
-        curve_policies = (self.rollout_curve_contender, *self.rollout_curve_compared)
-        compared = run.contender in self.rollout_curve_compared or replicates in curve_policies
-        if compared and run.train_scene == "normal" and run.seed == self.seeds[0]:
+        if (
+            run.contender in self.rollout_curve_compared
+            and run.train_scene == "normal"
+            and run.seed == self.seeds[0]
+        ):
             return tuple(step for step in self.rollout_curve_steps if step <= self.steps)
         return ()
 

@@ -92,13 +92,14 @@ def test_a_compared_contender_is_rolled_out_at_the_curve_steps_up_to_the_budget(
     assert CPU.curve_steps(runs["focal_cvae@background_color"]) == ()  # the curve is of normal demos
     assert CPU.curve_steps(runs["act_depth"]) == ()
     assert replace(CPU, rollout_curve_compared=()).curve_steps(runs["focal_cvae"]) == ()
-    # A second-seed replicate of either curve policy: rolled out up to the budget, never trained beyond.
-    seeds = {r.label: r for r in CPU.runs(contenders=("act_seed2", "focal_cvae_seed2"))}
-    assert CPU.curve_steps(seeds["act_seed2"], replicates="act") == (2000, 4000, 6000, 8000)
-    assert CPU.curve_steps(seeds["focal_cvae_seed2"], replicates="focal_cvae") == (2000, 4000, 6000, 8000)
-    assert CPU.train_steps(seeds["act_seed2"]) == CPU.steps
-    assert CPU.curve_steps(seeds["act_seed2"]) == ()  # without its replicated contender: not a curve run
-    assert CPU.curve_steps(runs["act_depth"], replicates="act_depth") == ()
+    # The curves are drawn from the first seed: the other seeds of both curve policies train to the
+    # budget and are rolled out there only.
+    two_seeds = replace(CPU, seeds=(1000, 2000))
+    seeds = {r.label: r for r in two_seeds.runs(contenders=("act", "focal_cvae"))}
+    assert two_seeds.curve_steps(seeds["act"]) == CPU.rollout_curve_steps
+    assert two_seeds.curve_steps(seeds["focal_cvae"]) == (2000, 4000, 6000, 8000)
+    for label in ("act~seed2000", "focal_cvae~seed2000"):
+        assert two_seeds.curve_steps(seeds[label]) == () and two_seeds.train_steps(seeds[label]) == CPU.steps
 
 
 def test_focal_cvae_is_compared_with_rivals_trained_on_the_same_demos():
@@ -183,20 +184,21 @@ def test_a_compared_curve_gives_fisher_p_against_the_curve_contender_at_each_ste
     )
 
 
-def test_replicate_curves_are_tested_against_the_same_seed_rival_and_pooled_over_seeds():
+def test_curves_of_other_seeds_are_tested_against_the_same_seed_rival_and_pooled_over_seeds():
     def curve(*points):
         return {CUBE: [{"step": step, "counts": _counts(*successes)} for step, successes in points]}
 
     curves = {
         "act": curve((2000, (5, 3, 2)), (4000, (4, 0, 0))),
         "focal_cvae": curve((2000, (14, 14, 10)), (4000, (18, 18, 17))),
-        "act_seed2": curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
-        "focal_cvae_seed2": curve((2000, (12, 9, 7))),  # its 4000 checkpoint not rolled out yet
+        "act~seed2000": curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
+        "focal_cvae~seed2000": curve((2000, (12, 9, 7))),  # its 4000 checkpoint not rolled out yet
+        "act@background_color": curve((2000, (1, 1, 1))),  # other demos: no seed of `act`
     }
-    assert curve_rival("focal_cvae_seed2", curves, CPU) == "act_seed2"
-    assert curve_rival("focal_cvae_seed2", {"act": curves["act"]}, CPU) == "act"  # no second-seed ACT yet
+    assert curve_rival("focal_cvae~seed2000", curves, CPU) == "act~seed2000"
+    assert curve_rival("focal_cvae~seed2000", {"act": curves["act"]}, CPU) == "act"  # no second-seed ACT yet
     assert curve_rival("focal_cvae", curves, CPU) == "act"
-    assert curve_rival("act_seed2", curves, CPU) == "act"  # seed against seed: the spread of one policy
+    assert curve_rival("act~seed2000", curves, CPU) == "act"  # seed against seed: the spread of one policy
 
     pooled = curve_rates(pool_replicates(curves))
     assert set(pooled) == {"act", "focal_cvae"}

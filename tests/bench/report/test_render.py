@@ -19,7 +19,10 @@ def _curve(l1: list[float], blanked: list[float | None]) -> dict:
 
 
 OFFLINE = {
-    "transfer_cube": {"act": _curve([0.3, 0.2], [None, None]), "act_seed2": _curve([0.4, 0.1], [None, None])},
+    "transfer_cube": {
+        "act": _curve([0.3, 0.2], [None, None]),
+        "act~seed2000": _curve([0.4, 0.1], [None, None]),
+    },
     "insertion": {"focal_cvae": _curve([0.5, 0.4], [0.6, 0.5])},
 }
 SHIFT = {"insertion": {"focal_cvae": {"dim": {"steps": [2], "action_l1": [0.45]}}}}
@@ -42,8 +45,8 @@ def test_held_out_curves_are_keyed_by_gym_id_for_one_task_or_two(tmp_path, prese
     gym_ids = {"transfer_cube": TRANSFER_CUBE, "insertion": INSERTION}
     assert results["offline"] == {gym_ids[task]: curves for task, curves in offline.items()}
     assert results["offline_shift"] == {gym_ids[task]: curves for task, curves in shift.items()}
-    pooled = results["offline_seeds"][TRANSFER_CUBE]["act"]  # act and its replicate act_seed2
-    assert pooled["runs"] == ["act", "act_seed2"] and pooled["mean"] == pytest.approx([0.35, 0.15])
+    pooled = results["offline_seeds"][TRANSFER_CUBE]["act"]  # act's two training seeds
+    assert pooled["runs"] == ["act", "act~seed2000"] and pooled["mean"] == pytest.approx([0.35, 0.15])
     assert set(results["offline_seeds"]) == set(results["offline"])
     assert set(results["protocol"]) == set(results["offline"])  # the protocol is keyed by gym id too
     md = (out / "results.md").read_text()

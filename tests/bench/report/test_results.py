@@ -51,17 +51,18 @@ def test_offline_table_gives_the_rgb_reliance_at_the_last_step():
     assert rows["act_color_jitter"].endswith("| 1.00x | - (no depth) | 1.04x |")  # 0.104 / 0.1
 
 
-def test_seed_replicates_are_pooled_and_compared_with_act_over_every_pairing():
+def test_training_seeds_are_pooled_and_compared_with_act_over_every_pairing():
     curves = {
         "act": _curve([0.2, 0.1], [None, None]),
-        "act_seed2": _curve([0.3, 0.14], [None, None]),
+        "act~seed2000": _curve([0.3, 0.14], [None, None]),
         "focal_cvae": _curve([0.3, 0.12], [0.5, 0.36]),
-        "focal_cvae_seed2": {"steps": [500], "action_l1": [0.25], "action_l1_depth_blanked": [0.5]},
-        "focal_cvae_dense": _curve([0.3, 0.12], [0.5, 0.36]),  # no replicate: not pooled
+        "focal_cvae~seed2000": {"steps": [500], "action_l1": [0.25], "action_l1_depth_blanked": [0.5]},
+        "focal_cvae_dense": _curve([0.3, 0.12], [0.5, 0.36]),  # one seed: not pooled
+        "focal_cvae@background_color~seed2000": _curve([0.4, 0.2], [0.5, 0.3]),  # other demos: not pooled
     }
     pooled = pooled_seeds(curves)
     assert set(pooled) == {"act", "focal_cvae"}
-    assert pooled["act"]["runs"] == ["act", "act_seed2"]
+    assert pooled["act"]["runs"] == ["act", "act~seed2000"]
     assert pooled["act"]["steps"] == [500, 1000]
     assert pooled["act"]["mean"] == pytest.approx([0.25, 0.12])
     assert pooled["act"]["min"] == [0.2, 0.1] and pooled["act"]["max"] == [0.3, 0.14]
@@ -107,14 +108,14 @@ def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_t
     curves = {
         "act": _rollout_curve((2000, (5, 4, 2)), (4000, (4, 0, 0))),
         "focal_cvae": _rollout_curve((2000, (14, 14, 10)), (4000, (18, 18, 17))),
-        "act_seed2": _rollout_curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
-        "focal_cvae_seed2": _rollout_curve((2000, (12, 9, 7)), (4000, (16, 15, 12))),
+        "act~seed2000": _rollout_curve((2000, (6, 2, 1)), (4000, (9, 5, 3))),
+        "focal_cvae~seed2000": _rollout_curve((2000, (12, 9, 7)), (4000, (16, 15, 12))),
     }
     counts = report_curves_of({"rollout_curve_contender": "act", "rollout_curve_compared": curves})
     md = "\n".join(rollout_curve_section(analyse_rollout_curves(counts, CPU), CPU, tmp_path))
-    assert "ACT, training seed 2000) trained on the same demos" in md
-    assert "Fisher p against `act_seed2`:" in md  # the second-seed focal_cvae against the second-seed ACT
-    assert "| n | Fisher p vs act_seed2 (touched / lifted / transferred) |" in md
+    assert "`act~seed2000` (ACT, training seed 2000) trained on the same demos" in md
+    assert "Fisher p against `act~seed2000`:" in md  # the second-seed focal_cvae against the second-seed ACT
+    assert "| n | Fisher p vs act~seed2000 (touched / lifted / transferred) |" in md
     assert "`focal_cvae` pooled over its 2 training seeds" in md and "against `act` pooled likewise" in md
     assert "| n | Fisher p vs act, pooled (touched / lifted / transferred) |" in md
     # 34, 33 and 29 of 40 pooled (18 + 16, 18 + 15, 17 + 12), with 95% Wilson intervals.
@@ -123,10 +124,10 @@ def test_the_rollout_curve_section_tests_each_seed_against_its_rival_and_pools_t
     assert md.count("smallest step") == 1  # the budget is ACT's (seed 1000) only
 
     # Only the second-seed pair (e.g. a rebuilt work dir): each is still tested against the other.
-    seeds_only = {k: v for k, v in counts.items() if k.endswith("seed2")}
+    seeds_only = {k: v for k, v in counts.items() if k.endswith("~seed2000")}
     md = "\n".join(rollout_curve_section(analyse_rollout_curves(seeds_only, CPU), CPU, tmp_path / "seeds"))
     assert "_No rollout-curve point finished._" in md and "(`act` has no curve here)" in md
-    assert "Fisher p vs act_seed2" in md and "pooled" not in md
+    assert "Fisher p vs act~seed2000" in md and "pooled" not in md
 
 
 def test_curves_of_two_reports_are_merged_but_never_replaced(tmp_path):
@@ -138,9 +139,9 @@ def test_curves_of_two_reports_are_merged_but_never_replaced(tmp_path):
     )
     # A rebuilt work dir with only the second-seed pair: no curve of ACT's first seed.
     second.write_text(
-        json.dumps({"preset": "cpu", "rollout_curve": {}, "rollout_curve_compared": {"act_seed2": seed2}})
+        json.dumps({"preset": "cpu", "rollout_curve": {}, "rollout_curve_compared": {"act~seed2000": seed2}})
     )
-    merged = {"rollout_curve_compared": {"act": act, "focal_cvae": focal, "act_seed2": seed2}}
+    merged = {"rollout_curve_compared": {"act": act, "focal_cvae": focal, "act~seed2000": seed2}}
     assert report_curves([first, second]) == report_curves_of(merged)
     with pytest.raises(UserError, match="'act' has a rollout curve in both .*first.json and .*first.json"):
         report_curves([first, first])

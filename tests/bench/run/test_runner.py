@@ -1,5 +1,6 @@
 """Stage bookkeeping of the benchmark: resume from what is done, report failures, skip dependants."""
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -193,12 +194,11 @@ def test_rollout_curve_stages_evaluate_the_reference_run_at_each_checkpoint(tmp_
         points = [names.index(f"curve/{contender}/transfer_cube/{s}") for s in (2, 4)]
         assert names.index(f"train/{contender}/transfer_cube") < points[0] < points[1]
     assert stages["curve/focal_cvae/transfer_cube/4"].needs == ["train/focal_cvae/transfer_cube"]
-    # Second-seed replicates of the two curve policies get curves too; other contenders do not.
-    replicates = Benchmark(
-        SMALL, SMALL.runs(contenders=("act_seed2", "focal_cvae_seed2", "baseline")), tmp_path
-    )
-    assert sorted(n for n in (s.name for s in replicates.plan()) if n.startswith("curve/")) == [
-        f"curve/{c}/transfer_cube/{s}" for c in ("act_seed2", "focal_cvae_seed2") for s in (2, 4)
+    # With two seeds, the first seed of the two curve policies draws the curves; other runs never do.
+    two_seeds = dataclasses.replace(SMALL, seeds=(1000, 2000), contenders=("act", "focal_cvae", "baseline"))
+    plan = Benchmark(two_seeds, two_seeds.runs(), tmp_path).plan()
+    assert sorted(n for n in (s.name for s in plan) if n.startswith("curve/")) == [
+        f"curve/{c}/transfer_cube/{s}" for c in ("act", "focal_cvae") for s in (2, 4)
     ]
 
     stage = stages["curve/act/transfer_cube/2"]

@@ -159,7 +159,7 @@ class Benchmark(Scheduler):
                     if view != "rgbd":
                         add(self._view_stage(run.task, scene, view, heldout=True))
             add(self._train_stage(run))
-            for step in self.preset.curve_steps(run, get_contender(run.contender).replicates):
+            for step in self.preset.curve_steps(run):
                 add(self._curve_stage(run, step))
             for scene in run.eval_scenes:
                 add(self._eval_stage(run, scene))

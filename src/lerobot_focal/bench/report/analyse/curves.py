@@ -6,10 +6,10 @@ A collected rollout curve is {gym id: [{"step", "counts": {phase: {"successes", 
 (`collect.collected.read_rollout_curves`); an analysed one holds "rates" (PhaseRate dicts) instead.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from lerobot_focal.bench.contenders import known_contenders, replicated_contender
-from lerobot_focal.bench.presets import BenchPreset
+from lerobot_focal.bench.contenders import known_contenders
+from lerobot_focal.bench.presets import BenchPreset, RunId
 from lerobot_focal.bench.report.analyse.rates import fisher_p, rates_of
 from lerobot_focal.envs.phases import phase_names
 
@@ -19,11 +19,22 @@ CurveTests = dict[str, dict[str, dict[int, dict[str, float] | None]]]
 
 
 def curve_rival(policy: str, curves: Curves, preset: BenchPreset) -> str:
-    """Whose curve `policy`'s rollouts are tested against: the first of its rivals (`Contender.rivals`)
-    that has a curve (a second-seed focal_cvae against the second-seed ACT), else the curve contender."""
-    contender = known_contenders().get(policy)
-    rivals = contender.rivals if contender is not None else ()
+    """Whose curve `policy`'s rollouts (a run label) are tested against: the first of its contender's
+    rivals (`Contender.rivals`) trained with the same seed that has a curve ("focal_cvae~seed2000" against
+    "act~seed2000"), else the curve contender."""
+    run = RunId.parse(policy)
+    contender = known_contenders().get(run.contender)
+    rivals = (replace(run, contender=r).label for r in (contender.rivals if contender is not None else ()))
     return next((r for r in rivals if r in curves), preset.rollout_curve_contender)
+
+
+def by_seedless_label(labels: list[str]) -> dict[str, list[str]]:
+    """Run labels grouped by their label without the seed: each group one policy's replicates (its
+    training seeds, on the same demos), in the order given ("act", "act~seed2000" -> {"act": both})."""
+    groups: dict[str, list[str]] = {}
+    for label in labels:
+        groups.setdefault(RunId.parse(label).without_seed().label, []).append(label)
+    return groups
 
 
 def curve_rates(curves: Curves) -> Curves:
@@ -46,15 +57,13 @@ def curve_rates(curves: Curves) -> Curves:
 
 
 def pool_replicates(curves: Curves) -> Curves:
-    """{policy: its curve with the episodes of every training seed summed} for each policy whose
-    replicates (`Contender.replicates`) have curves too: at the steps where all its seeds have a point,
-    successes and episodes added per phase (a rate over seeds and episodes alike; the per-seed tables
-    show how far the seeds differ). Points of collected curves in, points with counts and "seeds" out."""
-    groups: dict[str, list[str]] = {}
-    for label in curves:
-        groups.setdefault(replicated_contender(label), []).append(label)
+    """{policy: its curve with the episodes of every training seed summed} for each policy (a run label
+    without its seed) with curves of several seeds (`by_seedless_label`): at the steps where all its seeds
+    have a point, successes and episodes added per phase (a rate over seeds and episodes alike; the
+    per-seed tables show how far the seeds differ). Points of collected curves in, points with counts
+    and "seeds" out."""
     pooled: Curves = {}
-    for policy, seeds in groups.items():
+    for policy, seeds in by_seedless_label(list(curves)).items():
         if len(seeds) < 2:
             continue
         for task in curves[seeds[0]]:
@@ -147,17 +156,14 @@ def analyse_rollout_curves(curves: Curves, preset: BenchPreset) -> RolloutCurves
 
 
 def pooled_seeds(curves: dict[str, dict]) -> dict[str, dict]:
-    """The held-out curves of runs that repeat one contender with other training seeds, pooled.
+    """The held-out curves of the runs that differ only in training seed, pooled (`by_seedless_label`).
 
     Returns {label: {"runs": [...], "steps": [...], "action_l1": [[one per run] per step], "mean": [...],
-    "min": [...], "max": [...]}} for every label with at least two runs (itself and its replicates, e.g.
-    `act` and `act_seed2`), at the steps every one of those runs has scored.
+    "min": [...], "max": [...]}} for every label without a seed that has at least two runs (e.g. `act`
+    pools `act` and `act~seed2000`), at the steps every one of those runs has scored.
     """
-    groups: dict[str, list[str]] = {}
-    for label in curves:
-        groups.setdefault(replicated_contender(label), []).append(label)
     pooled = {}
-    for label, runs in groups.items():
+    for label, runs in by_seedless_label(list(curves)).items():
         if len(runs) < 2:
             continue
         by_run = [dict(zip(curves[r]["steps"], curves[r]["action_l1"], strict=True)) for r in runs]

@@ -13,7 +13,6 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lerobot_focal.bench.contenders import known_contenders
 from lerobot_focal.bench.presets import BenchPreset
 from lerobot_focal.bench.provenance import read_provenance
 from lerobot_focal.bench.report.collect.evals import (
@@ -102,10 +101,9 @@ def finished_evaluations(work: Path) -> list[Path]:
 
 
 def curve_policies(preset: BenchPreset) -> list[str]:
-    """The policies with a rollout curve: the curve contender, the compared contenders, then the
-    contenders that replicate one of those with another training seed."""
-    policies = [preset.rollout_curve_contender, *preset.rollout_curve_compared]
-    return policies + [name for name, c in known_contenders().items() if c.replicates in policies]
+    """The policies with a rollout curve: the curve contender, then the compared contenders
+    (`BenchPreset.curve_steps`)."""
+    return [preset.rollout_curve_contender, *preset.rollout_curve_compared]
 
 
 def read_rollout_curves(work: Path, preset: BenchPreset) -> CurveCounts:

@@ -12,7 +12,7 @@ from collections import Counter
 from pathlib import Path
 
 from lerobot_focal.bench.contenders import get_contender
-from lerobot_focal.bench.presets import ABLATIONS, BenchPreset, contender_of
+from lerobot_focal.bench.presets import ABLATIONS, DEFAULT_SEED, BenchPreset, RunId, contender_of
 from lerobot_focal.bench.provenance import machine_description
 from lerobot_focal.bench.report.analyse.analysis import Analysis
 from lerobot_focal.bench.report.analyse.curves import RolloutCurves
@@ -128,8 +128,8 @@ def protocol_section(protocol: dict, out: Path, task_labels: dict[str, str], cla
 
 def rollout_curve_section(rollout: RolloutCurves, preset: BenchPreset, out: Path) -> list[str]:
     """results.md's budget section from the analysed rollout curves (`analyse_rollout_curves`): the curve
-    contender's curve and target step, each compared or replicate curve with Fisher p against its rival,
-    the curves pooled over training seeds, and rollout_curve.png."""
+    contender's curve and target step, each other curve with Fisher p against its rival, the curves
+    pooled over training seeds, and rollout_curve.png."""
     curves = rollout.curves
     compared = {p: c for p, c in curves.items() if p != rollout.contender}
     curve = curves.get(rollout.contender, {})
@@ -149,7 +149,7 @@ def rollout_curve_section(rollout: RolloutCurves, preset: BenchPreset, out: Path
         rival = rollout.rivals[other]
         against = f"; Fisher p against `{rival}`" if rival in curves else f" (`{rival}` has no curve here)"
         md += [
-            f"`{other}` ({get_contender(other).paper_row}) trained on the same demos, its checkpoints at "
+            f"`{other}` ({_run_title(other)}) trained on the same demos, its checkpoints at "
             f"the same steps up to the budget, the same episodes{against}:",
             "",
             rollout_curve_table(points, preset, tests=rollout.tests[other], against_label=rival),
@@ -175,6 +175,13 @@ def rollout_curve_section(rollout: RolloutCurves, preset: BenchPreset, out: Path
         )
         md += ["![rollout curve](rollout_curve.png)", ""]
     return md
+
+
+def _run_title(label: str) -> str:
+    """A run's contender as the paper names it, and its training seed when not the default one."""
+    run = RunId.parse(label)
+    title = get_contender(run.contender).paper_row
+    return title if run.seed == DEFAULT_SEED else f"{title}, training seed {run.seed}"
 
 
 def _provenance_lines(provenance: dict[str, dict | None], notes: list[str]) -> list[str]:
@@ -337,9 +344,10 @@ def _heldout_section(preset: BenchPreset, results: Collected, analysis: Analysis
             ]
         if seeds := seed_table(analysis.offline_seeds.get(task, {})):
             md += [
-                "Runs repeated with other training seeds (`<contender>_seed<k>`), pooled: mean [min, max] "
-                "over seeds, and against LeRobot ACT the ratio of the means [range over every pairing of "
-                "one seed of each]. A single-seed ratio inside that range says nothing the seeds do not.",
+                "Runs that differ only in training seed (`<run>~seed<N>` under `<run>`), pooled: mean "
+                "[min, max] over seeds, and against LeRobot ACT the ratio of the means [range over every "
+                "pairing of one seed of each]. A single-seed ratio inside that range says nothing the seeds "
+                "do not.",
                 "",
                 seeds,
             ]
