@@ -11,7 +11,8 @@ Protocol v1's reports (docs/benchmarks/cpu_v1/) name a second seed as a contende
 where the seed is part of the label (`act~seed2000`), so that the seeds pool.
 
     python studies/pooled_rollout_curves.py docs/benchmarks/cpu_v1/results.json \\
-        docs/benchmarks/cpu_v1/seed2/results.json --preset cpu --output docs/benchmarks/cpu_v1/seeds_pooled
+        docs/benchmarks/cpu_v1/seed2/results.json --preset studies/presets/cpu_v1_curves.yaml \\
+        --output docs/benchmarks/cpu_v1/seeds_pooled
 """
 
 import argparse

@@ -14,9 +14,10 @@
 | `focal_cvae_paper` | Focal-CVAE, the paper's settings | `focal_cvae` with the paper's loss and saliency sites | RGB-D |
 
 The library's presets train these. Pilot variants (settings of `focal_cvae` chosen with the held-out
-signal, augmentations) are data, read by name after this table from the pilot file
-a study preset names (`contenders_file` of studies/presets/*.yaml; lerobot-focal-bench sets
-`$LEROBOT_FOCAL_PILOTS` to it), else the checkout's `studies/pilot_contenders.yaml`.
+signal, augmentations) are data, read by name after this table from the pilot file a study preset names
+(`contenders_file` of studies/presets/*.yaml; lerobot-focal-bench sets `$LEROBOT_FOCAL_PILOTS` to it),
+else the checkout's `studies/pilot_contenders.yaml`. A training seed is no contender: a preset's `seeds`
+train every run once per seed.
 
 How depth reaches ACT's 3-channel ResNet in `act_depth`: each depth map (mm) is clipped to
 [DEPTH_RGB_NEAR_MM, DEPTH_RGB_FAR_MM], scaled linearly to 0-255 and repeated over three channels
