@@ -25,6 +25,12 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("LEROBOT_FOCAL_FORK_SERVER", "1")
 
 
+# Modules with a heavy test that go after the slow modules, not with the two benchmark modules: under
+# pytest-xdist each process starts with two modules, so a third heavy one would queue behind the SLURM
+# module's minutes instead of going to the process that finishes the smoke module first.
+AFTER_THE_SLOW = ("test_gpu_window.py",)
+
+
 def pytest_collection_modifyitems(config, items):
     """In one process, fast tests first: a broken unit shows in seconds, before the minutes of real CLI
     runs (`slow`), and the benchmark runs (`heavy`) last. Under pytest-xdist, the other way round: the
@@ -32,7 +38,9 @@ def pytest_collection_modifyitems(config, items):
     (scripts/test.sh keeps this order: --no-loadscope-reorder). The sort is stable, so each group keeps
     pytest's order."""
 
-    def rank(item) -> int:
+    def rank(item) -> float:
+        if item.path.name in AFTER_THE_SLOW:
+            return 0.5
         return 2 if item.get_closest_marker("heavy") else 1 if item.get_closest_marker("slow") else 0
 
     items.sort(key=(lambda item: -rank(item)) if workers > 0 else rank)
