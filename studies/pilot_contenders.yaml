@@ -136,6 +136,15 @@ focal_cvae_gate_embed:  # (a) + (b): the two fixes that did not cost rollouts al
     depth_gate: true
     modality_embedding: true
 
+focal_cvae_gate_embed_valid_depth:  # (a) + (b) + (c): depth standardised over valid pixels, holes marked
+  paper_row: Focal-CVAE, depth gate + modality embedding + valid-pixel depth
+  policy_type: focal_cvae
+  view: rgbd
+  overrides:
+    depth_gate: true
+    modality_embedding: true
+    depth_normalization: valid
+
 focal_cvae_act_like:  # (f) on the paper's model: ACT's proprioception projection and final decoder norm
   paper_row: Focal-CVAE, ACT's proprioception projection and final decoder norm
   policy_type: focal_cvae

@@ -18,6 +18,7 @@ contenders:
   - focal_cvae_depth_gate
   - focal_cvae_modality_embed
   - focal_cvae_gate_embed
+  - focal_cvae_gate_embed_valid_depth
   - focal_cvae_act_like
   - focal_cvae_equal_encoder
   - focal_cvae_saliency_scs

@@ -1,6 +1,7 @@
 """Contender flags parse into the configs lerobot-train builds, with equal budgets for every contender; the
 pilot contenders are read from studies/pilot_contenders.yaml."""
 
+import re
 from pathlib import Path
 
 import draccus
@@ -19,6 +20,7 @@ from lerobot_focal.bench.contenders import (
     pilot_contenders,
 )
 from lerobot_focal.bench.presets import CPU, GPU, PRESETS, SMOKE, get_preset
+from lerobot_focal.bench.provenance import preset_hash
 from tests.bench.curve_preset import STUDIES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -124,12 +126,32 @@ EXPECTED_PILOT_FLAGS = {
         "--policy.modality_embedding=false",
         "--policy.reconstruction_loss=mse",
     ],
+    "focal_cvae_gate_embed_valid_depth": [
+        "--policy.type=focal_cvae",
+        *_SHARED_FLAGS,
+        *_FOCAL_FLAGS,
+        "--policy.depth_gate=true",
+        "--policy.modality_embedding=true",
+        "--policy.depth_normalization=valid",
+    ],
 }
 
 
 @pytest.mark.parametrize("name", list(EXPECTED_PILOT_FLAGS))
 def test_pilot_flags_are_written_out(name):
     assert get_contender(name).train_flags(CPU) == EXPECTED_PILOT_FLAGS[name]
+
+
+def test_the_valid_depth_pilot_reaches_the_policy_lerobot_train_builds():
+    screen = get_preset(str(STUDIES / "cpu_screen.yaml"))
+    assert "focal_cvae_gate_embed_valid_depth" in screen.contenders
+    policy = _parse(get_contender("focal_cvae_gate_embed_valid_depth").train_flags(screen)).policy
+    assert (policy.depth_normalization, policy.depth_gate, policy.modality_embedding) == ("valid", True, True)
+    leading = _parse(get_contender("focal_cvae_gate_embed").train_flags(screen)).policy
+    assert leading.depth_normalization == "dataset"
+    # A new row leaves the screen's training settings, and so its runs' comparability, as they were.
+    report = (REPO / "docs/benchmarks/cpu_screen/results.json").read_text()
+    assert set(re.findall(r'"preset_hash": "([0-9a-f]+)"', report)) == {preset_hash(screen)}
 
 
 def test_pilot_fields_read_from_the_file():

@@ -18,7 +18,7 @@ from lerobot_focal.policy.processor_focal_cvae import (
     ImputeInvalidDepthProcessorStep,
     make_focal_cvae_pre_post_processors,
 )
-from tests.policy.tiny import STATE_DIM, make_config, make_features
+from tests.policy.tiny import STATE_DIM, make_config, make_features, make_stats
 
 HW = (48, 64)
 RGB, DEPTH, STATE, VELOCITY = (
@@ -40,13 +40,7 @@ def _config(**overrides) -> FocalCVAEConfig:
 
 
 def _stats(config: FocalCVAEConfig) -> dict[str, dict[str, torch.Tensor]]:
-    stats = {}
-    for key, ft in config.input_features.items():
-        shape = (ft.shape[0], 1, 1) if len(ft.shape) == 3 else ft.shape
-        stats[key] = {"mean": torch.full(shape, 0.5), "std": torch.full(shape, 0.25)}
-    stats[DEPTH] = {"mean": torch.full((1, 1, 1), DEPTH_MEAN), "std": torch.full((1, 1, 1), DEPTH_STD)}
-    stats["action"] = {"mean": torch.zeros(STATE_DIM), "std": torch.ones(STATE_DIM)}
-    return stats
+    return make_stats(config, depth_mean=DEPTH_MEAN, depth_std=DEPTH_STD)
 
 
 @functools.cache

@@ -77,3 +77,18 @@ def make_batch(config: FocalCVAEConfig, batch_size: int = 2, *, seed: int = 0, w
         pad[0, -3:] = True  # the end of one episode
         batch["action_is_pad"] = pad
     return batch
+
+
+def make_stats(
+    config: FocalCVAEConfig, *, depth_mean: float, depth_std: float
+) -> dict[str, dict[str, torch.Tensor]]:
+    """Dataset statistics for `config`'s features: mean 0.5 / std 0.25 for RGB and proprioception, the
+    given ones for every depth stream, mean 0 / std 1 for the action."""
+    stats = {}
+    for key, ft in config.input_features.items():
+        shape = (ft.shape[0], 1, 1) if len(ft.shape) == 3 else ft.shape
+        stats[key] = {"mean": torch.full(shape, 0.5), "std": torch.full(shape, 0.25)}
+    for key in config.depth_features:
+        stats[key] = {"mean": torch.full((1, 1, 1), depth_mean), "std": torch.full((1, 1, 1), depth_std)}
+    stats["action"] = {"mean": torch.zeros(STATE_DIM), "std": torch.ones(STATE_DIM)}
+    return stats

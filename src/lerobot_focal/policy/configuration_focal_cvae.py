@@ -26,6 +26,7 @@ from lerobot_focal.cpu_features import emulated_bf16_warning
 SALIENCY_SITES = ("vae_encoder", "encoder", "decoder_self", "decoder_cross")
 BACKBONE_NORMS = ("auto", "frozen_batch_norm", "batch_norm", "group_norm")
 PROPRIO_PROJECTIONS = ("mlp", "linear")
+DEPTH_NORMALIZATIONS = ("dataset", "valid")
 # Depth units a dataset may record, and their size in mm (the unit everything after the preprocessor uses).
 DEPTH_UNITS = {"mm": 1.0, "m": 1000.0}
 
@@ -146,13 +147,21 @@ class FocalCVAEConfig(PreTrainedConfig):
     # RealSense recordings, uint16) or "m" (a pyrealsense2 depth scale, some sim envs). The preprocessor
     # converts "m" to mm, the dataset statistics with it, so that everything after it is in mm.
     depth_unit: str = "mm"
-    # Depth readings at or below this value (mm) or non-finite mean "no measurement" and are imputed with
-    # the dataset mean (normalised: 0). Sensors write 0, which LeRobot's depth-video quantiser stores as
-    # its depth_min of 0.01 m, hence 10 mm.
+    # Depth readings at or below this value (mm) or non-finite mean "no measurement": holes, imputed as
+    # `depth_normalization` says. Sensors write 0, which LeRobot's depth-video quantiser stores as its
+    # depth_min of 0.01 m, hence 10 mm.
     depth_min_valid: float = MIN_VALID_DEPTH_MM
     # Readings above this (mm) are no measurement either: float overflow or sensor error codes,
     # which normalised would overflow the depth trunk. 1e6 mm = 1 km; uint16's 65535 stays valid.
     depth_max_valid: float = 1e6
+    # How depth is standardised, one of DEPTH_NORMALIZATIONS. "dataset": with the dataset statistics'
+    # mean and std, which count holes as distances, and holes imputed with that mean (0 once
+    # normalised). "valid" (not in the paper): the preprocessor leaves depth in mm with holes at 0, and
+    # the network standardises it with the mean and std of valid pixels, accumulated over training
+    # batches and saved with the checkpoint; holes are 0 and a second channel into the depth trunk,
+    # the validity mask, marks them (its stem filters start at zero), so that a hole is neither a
+    # distance nor pulls the statistics.
+    depth_normalization: str = "dataset"
 
     # Token width of every transformer block, MFA included (ACT: 512).
     dim_model: int = 512
@@ -335,6 +344,11 @@ class FocalCVAEConfig(PreTrainedConfig):
             raise ValueError(
                 f"`depth_unit` must be one of {list(DEPTH_UNITS)} (the unit the dataset records depth in). "
                 f"Got {self.depth_unit!r}."
+            )
+        if self.depth_normalization not in DEPTH_NORMALIZATIONS:
+            raise ValueError(
+                f"`depth_normalization` must be one of {list(DEPTH_NORMALIZATIONS)}. "
+                f"Got {self.depth_normalization!r}."
             )
         if not self.depth_max_valid > self.depth_min_valid:
             raise ValueError(

@@ -38,6 +38,7 @@ from lerobot_focal.policy.layers.gate import TanhGate
 from lerobot_focal.policy.layers.mixed_focal_attention import FocalSpec, MixedFocalAttention
 from lerobot_focal.policy.layers.saliency_attention import SaliencyAttention
 from lerobot_focal.policy.layers.transformer import DecoderLayer, Encoder, EncoderLayer, LayerSpec
+from lerobot_focal.policy.layers.valid_depth import ValidDepthNorm
 
 
 class ModalityAttentionShare(NamedTuple):
@@ -331,7 +332,9 @@ class RGBDTokenizer(nn.Module):
         self.depth_downsample = config.depth_downsample
         dim = config.dim_model
 
-        def trunk(name: str, in_channels: int, norm: str, stages: int = 4) -> ResNetTrunk:
+        def trunk(
+            name: str, in_channels: int, norm: str, stages: int = 4, mask_channels: int = 0
+        ) -> ResNetTrunk:
             return ResNetTrunk(
                 name=name,
                 in_channels=in_channels,
@@ -339,13 +342,21 @@ class RGBDTokenizer(nn.Module):
                 replace_final_stride_with_dilation=config.replace_final_stride_with_dilation,
                 norm=norm,
                 stages=stages,
+                mask_channels=mask_channels,
             )
 
         self.rgb_backbone = trunk(config.vision_backbone, 3, config.trunk_norm)
         self.rgb_proj = nn.Conv2d(self.rgb_backbone.out_channels, dim, kernel_size=1)
+        # Depth in mm with holes at 0 -> [depth standardised over valid pixels, validity mask].
+        valid_depth = self.use_depth and config.depth_normalization == "valid"
+        self.depth_norm = ValidDepthNorm() if valid_depth else None
         if self.use_depth:
             self.depth_backbone = trunk(
-                config.depth_backbone, 1, config.depth_trunk_norm, config.depth_backbone_stages
+                config.depth_backbone,
+                1,
+                config.depth_trunk_norm,
+                config.depth_backbone_stages,
+                mask_channels=1 if valid_depth else 0,
             )
             self.depth_proj = nn.Conv2d(self.depth_backbone.out_channels, dim, kernel_size=1)
         self.pos_2d = ACTSinusoidalPositionEmbedding2d(dim // 2)
@@ -370,8 +381,9 @@ class RGBDTokenizer(nn.Module):
         self.depth_gate = TanhGate() if self.use_depth and config.depth_gate else None
 
     def forward(self, rgb_images: list[Tensor], depth_images: list[Tensor | None]) -> VisualTokens:
-        """rgb_images: per camera (B, 3, H_c, W_c); depth_images: per camera its (B, 1, H_c, W_c) normalised
-        depth map, or None for an RGB-only camera (whose tokens skip the cross-modal attention)."""
+        """rgb_images: per camera (B, 3, H_c, W_c); depth_images: per camera its (B, 1, H_c, W_c) depth map
+        from the preprocessor (normalised, or in mm with holes at 0 under `depth_normalization="valid"`),
+        or None for an RGB-only camera (whose tokens skip the cross-modal attention)."""
         tokens, positions, is_depth = [], [], []
         for rgb, depth in zip(rgb_images, depth_images, strict=True):
             rgb_map = self.rgb_proj(self.rgb_backbone(rgb))  # (B, D, h, w)
@@ -379,6 +391,10 @@ class RGBDTokenizer(nn.Module):
             depth_map = depth_pos = None
             has_depth = self.use_depth and depth is not None
             if has_depth:
+                if self.depth_norm is not None:
+                    # At full resolution, so that the statistics are over valid pixels, not blends of
+                    # readings and holes; area-downsampled, the mask becomes each cell's valid share.
+                    depth = self.depth_norm(depth)  # (B, 2, H_c, W_c)
                 if self.depth_downsample > 1:
                     depth = F.avg_pool2d(depth, self.depth_downsample, ceil_mode=True)
                 depth_map = self.depth_proj(self.depth_backbone(depth))  # (B, D, h', w')
@@ -437,7 +453,9 @@ class FocalCVAE(nn.Module):
     ```
 
     With `use_mfa=False` the ResNet tokens go straight into the encoder (ACT); with `use_saliency=False`
-    every attention is dense; with depth off the depth branch and the cross-attention are absent.
+    every attention is dense; with depth off the depth branch and the cross-attention are absent. With
+    `depth_normalization="valid"` the depth trunk reads two channels, the depth standardised over its
+    valid pixels (`ValidDepthNorm`, before the downsampling) and the validity mask.
     """
 
     def __init__(self, config: FocalCVAEConfig):

@@ -2,7 +2,8 @@
 
 Pre-processing: Rename -> ConvertInputDtypes -> Batch (+ velocity) -> CheckInputs -> Device ->
 ImputeInvalidDepth -> Normalize (dataset stats, mean/std for RGB, depth, state, velocity and action). Post-processing:
-Unnormalize -> Device(cpu).
+Unnormalize -> Device(cpu). With `depth_normalization="valid"` the normaliser leaves depth in mm and holes
+become 0: the network standardises depth over its valid pixels and marks the holes (`ValidDepthNorm`).
 
 `ConvertInputDtypesProcessorStep` is the one place where input dtypes are interpreted (uint8 RGB is
 0-255, float RGB is [0, 1], integer or float depth is in the dataset's unit; numpy arrays become
@@ -12,7 +13,8 @@ reach the network as the float32 values the dataset loader gives in training.
 `ImputeInvalidDepthProcessorStep` exists because depth sensors (and our
 renderer) mark "no measurement" with 0 and sometimes give non-finite values: normalising those as if
 they were distances would feed the network the largest-magnitude inputs of the image and NaN into the
-loss. Imputing the dataset's mean depth makes them exactly 0 after normalisation - a neutral value.
+loss. Imputing the dataset's mean depth makes them exactly 0 after normalisation - a neutral value; with
+`depth_normalization="valid"` they are written as 0 mm, the "no reading" the network's validity mask reads.
 """
 
 import copy
@@ -155,8 +157,9 @@ class ImputeInvalidDepthProcessorStep(_ValueStep):
     per-stream fill value.
 
     Attributes:
-        fill_values: depth key -> value in the stream's unit (the dataset mean, so that the normaliser
-            maps invalid pixels to 0).
+        fill_values: depth key -> value in the stream's unit: the dataset mean, so that the normaliser
+            maps invalid pixels to 0, or 0 with `depth_normalization="valid"` (depth stays in mm, and 0
+            is the "no reading" that the network masks).
         min_valid_depth: readings at or below this are "no measurement". Sensors write 0; LeRobot's
             depth-video quantiser then stores 0 as its `depth_min` (0.01 m), so 10 mm is the default.
         max_valid_depth: readings above this are no measurement either (float overflow, error codes):
@@ -285,6 +288,15 @@ def _scaled_stats(name: str, value: Any, scale: float) -> Any:
     return value * scale if isinstance(value, torch.Tensor | np.ndarray) else np.asarray(value) * scale
 
 
+def _identity_stats(stats: dict[str, Any]) -> dict[str, Any]:
+    """Mean 0 and std 1 of the shapes of `stats`' own: a mean/std normaliser that changes nothing."""
+    return {
+        name: (torch.zeros if name == "mean" else torch.ones)(np.shape(stats[name]))
+        for name in ("mean", "std")
+        if name in stats
+    }
+
+
 def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -> None:
     """One line per depth stream at training start: the statistics normalisation uses, in mm. Refuses
     statistics whose largest reading is a hole (at most `depth_min_valid` mm): every pixel would be
@@ -300,7 +312,14 @@ def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -
                 "blind. Depth in metres needs --policy.depth_unit=m; a camera that recorded nothing needs "
                 "another recording (or --policy.use_depth=false)."
             )
-        if "mean" in stats and "std" in stats:
+        if config.depth_normalization == "valid":
+            logger.info(
+                "focal_cvae: `%s` standardised by the network over its valid pixels; holes (<= %g mm) set "
+                "to 0 and marked by a validity channel.",
+                key,
+                config.depth_min_valid,
+            )
+        elif "mean" in stats and "std" in stats:
             mean = float(torch.as_tensor(stats["mean"]).float().mean())
             std = float(torch.as_tensor(stats["std"]).float().mean())
             logger.info(
@@ -316,6 +335,9 @@ def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -
 def _depth_fill_values(
     config: FocalCVAEConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None
 ) -> dict[str, float]:
+    """Per depth stream the value holes are written as: the dataset mean ("dataset"), or 0 ("valid")."""
+    if config.depth_normalization == "valid":
+        return dict.fromkeys(config.depth_features, 0.0)
     fill_values = {}
     for key in config.depth_features:
         mean = (dataset_stats or {}).get(key, {}).get("mean")
@@ -352,7 +374,21 @@ def make_focal_cvae_pre_post_processors(
             for key, stats in dataset_stats.items()
         }
     _log_depth_statistics(config, dataset_stats)
+    valid_depth = config.depth_normalization == "valid"
+    if valid_depth and dataset_stats is not None:
+        # The statistics count holes as distances; the network standardises depth itself. Identity
+        # statistics say so in the checkpoint.
+        dataset_stats = {
+            key: ({**stats, **_identity_stats(stats)} if key in config.depth_features else stats)
+            for key, stats in dataset_stats.items()
+        }
     steps = make_default_policy_processor_steps(config, dataset_stats, normalizer_device=config.device)
+    if valid_depth:
+        # The keys the normaliser reads, saved with it: depth is left out even when LeRobot, fine-tuning
+        # a checkpoint, overwrites the normaliser's statistics with the dataset's.
+        steps.normalize.normalize_observation_keys = {
+            key for key in config.input_features if key not in config.depth_features
+        }
     convert_dtypes = ConvertInputDtypesProcessorStep(
         rgb_keys=list(config.rgb_features),
         depth_keys=list(config.depth_features),

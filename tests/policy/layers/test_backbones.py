@@ -121,3 +121,29 @@ def test_depth_stem_without_weights_is_initialised_like_torchvision():
     # Kaiming normal, fan-out mode: std = sqrt(2 / (64 * 7 * 7)) = 0.0253; PyTorch's default would be 0.083.
     assert stem.shape == (64, 1, 7, 7)
     assert abs(float(stem.std()) - (2 / (64 * 49)) ** 0.5) < 0.002
+
+
+@pytest.mark.parametrize("pretrained", [False, True])
+def test_mask_channels_start_at_zero_and_the_image_channel_keeps_its_init(tmp_path, pretrained):
+    weights = None
+    if pretrained:
+        torch.manual_seed(3)
+        weights = str(tmp_path / "resnet18.pth")
+        torch.save(torchvision.models.resnet18().state_dict(), weights)
+    torch.manual_seed(0)
+    plain = ResNetTrunk(in_channels=1, weights=weights, norm="batch_norm", stages=3)
+    torch.manual_seed(0)
+    masked = ResNetTrunk(in_channels=1, weights=weights, norm="batch_norm", stages=3, mask_channels=1)
+    stem = masked.body.conv1.weight.detach()
+    assert stem.shape == (64, 2, 7, 7) and masked.in_channels == 2
+    assert torch.equal(stem[:, 1:], torch.zeros_like(stem[:, 1:]))
+    assert torch.equal(stem[:, :1], plain.body.conv1.weight.detach())
+    # Everything after the stem starts the same too, so at init the mask changes nothing.
+    for (name, a), b in zip(plain.state_dict().items(), masked.state_dict().values(), strict=True):
+        if name != "body.conv1.weight":
+            assert torch.equal(a, b), name
+    x = torch.rand(2, 1, 32, 48)
+    mask = (torch.rand_like(x) > 0.5).float()
+    torch.testing.assert_close(masked.eval()(torch.cat([x, mask], 1)), plain.eval()(x))
+    with pytest.raises(ValueError, match=r"expects \(B, 2, H, W\)"):
+        masked(x)

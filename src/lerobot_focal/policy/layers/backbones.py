@@ -6,7 +6,9 @@ after ``layer3``: stride 16, half the channels, a quarter of resnet18's weights)
 (depth maps) the stem convolution is replaced; with pretrained weights its filters start as the RGB
 filters summed over colour channels (divided by the channel count), so a grey image gets the same
 first-layer response as the RGB image it came from; without them it is initialised as torchvision
-initialises every ResNet convolution (Kaiming normal, fan-out).
+initialises every ResNet convolution (Kaiming normal, fan-out). Mask channels (``mask_channels``, e.g.
+the validity mask of a depth map) come after the image's channels with stem filters that start at zero,
+so that at init the trunk computes what it would from the image alone.
 
 Normalisation (``norm``): ACT's frozen batch norm keeps pretrained statistics, but with random weights
 a ``FrozenBatchNorm2d`` is the identity, so a trunk trained from scratch would have no normalisation at
@@ -105,6 +107,7 @@ class ResNetTrunk(nn.Module):
         replace_final_stride_with_dilation: bool = False,
         norm: TrunkNorm = "frozen_batch_norm",
         stages: int = 4,
+        mask_channels: int = 0,
     ):
         """Args:
         name: torchvision ResNet, one of ``RESNET_NAMES``.
@@ -116,6 +119,8 @@ class ResNetTrunk(nn.Module):
             resnet50 only.
         norm: the trunk's normalisation layers, one of ``TRUNK_NORMS`` (see the module docstring).
         stages: residual stages kept, 3 or 4 (``layer3`` or ``layer4`` is the output).
+        mask_channels: input channels after the ``in_channels`` image channels that mark which pixels
+            hold a reading; their stem filters start at zero.
         """
         super().__init__()
         if name not in RESNET_NAMES:
@@ -128,6 +133,8 @@ class ResNetTrunk(nn.Module):
             raise ValueError("`replace_final_stride_with_dilation` dilates `layer4`: it needs `stages=4`.")
         if in_channels < 1:
             raise ValueError(f"`in_channels` must be >= 1. Got {in_channels!r}.")
+        if mask_channels < 0:
+            raise ValueError(f"`mask_channels` must be >= 0. Got {mask_channels!r}.")
         if replace_final_stride_with_dilation and name not in DILATABLE_NAMES:
             # torchvision's BasicBlock (resnet18/34) cannot dilate.
             raise ValueError(
@@ -153,7 +160,9 @@ class ResNetTrunk(nn.Module):
             _load_resnet_state(model, load_state_dict_file(weights), source=weights)
         if in_channels != 3:
             model.conv1 = _stem_for_channels(model.conv1, in_channels, pretrained=weights is not None)
-        self.in_channels = in_channels
+        if mask_channels:
+            model.conv1 = _with_zero_channels(model.conv1, mask_channels)
+        self.in_channels = in_channels + mask_channels
         self.norm = norm
         # Every ResNet stage doubles the channels: layer3 has half of layer4's (fc's input).
         self.out_channels: int = model.fc.in_features // 2 ** (4 - stages)
@@ -162,7 +171,7 @@ class ResNetTrunk(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """Args:
-            x: (B, C_in, H, W) images.
+            x: (B, C_in, H, W) images, C_in = in_channels + mask_channels.
 
         Returns:
             (B, out_channels, ceil(H / s), ceil(W / s)) feature map, s = ``downsampling``.
@@ -213,4 +222,24 @@ def _stem_for_channels(conv: nn.Conv2d, in_channels: int, *, pretrained: bool) -
             stem.weight.copy_(summed.expand(-1, in_channels, -1, -1))
     else:
         nn.init.kaiming_normal_(stem.weight, mode="fan_out", nonlinearity="relu")  # torchvision's ResNet init
+    return stem
+
+
+def _with_zero_channels(conv: nn.Conv2d, extra: int) -> nn.Conv2d:
+    """A copy of the stem conv with `extra` more input channels, whose filters are zero. Built without
+    drawing random numbers, so the modules built after it start as they would without the extra channels."""
+    stem = nn.utils.skip_init(
+        nn.Conv2d,
+        conv.in_channels + extra,
+        conv.out_channels,
+        kernel_size=conv.kernel_size,
+        stride=conv.stride,
+        padding=conv.padding,
+        bias=conv.bias is not None,
+    )
+    with torch.no_grad():
+        zeros = conv.weight.new_zeros(conv.out_channels, extra, *conv.kernel_size)
+        stem.weight.copy_(torch.cat([conv.weight, zeros], dim=1))  # (out, in + extra, k, k)
+        if conv.bias is not None:
+            stem.bias.copy_(conv.bias)
     return stem
