@@ -1,6 +1,7 @@
 """The learning-speed screen's table (docs/benchmarks/cpu_screen/screen.md) from its results.json: per
 row, each training seed's transfer rate at every evaluated checkpoint, their mean and spread, and the
-held-out action L1 over seeds, rows against ACT (trainable norm) on the seeds both have.
+held-out action L1 over seeds, rows against ACT (trainable norm) and against the paper's model on the
+seeds both have.
 
     python studies/screen_table.py docs/benchmarks/cpu_screen/results.json > docs/benchmarks/cpu_screen/screen.md
 
@@ -21,6 +22,7 @@ from lerobot_focal.envs.phases import phase_names, phases_reached
 
 TASK = "AlohaTransferCube-v0"
 REFERENCE = "act_trainable_norm"
+PAPER_MODEL = "focal_cvae"
 
 
 def per_seed_outcomes(results: dict) -> dict[str, dict[int, dict[int, list[int]]]]:
@@ -36,6 +38,17 @@ def per_seed_outcomes(results: dict) -> dict[str, dict[int, dict[int, list[int]]
         for step, outcomes in by_step.items():
             table[contender_of(row["run"])][step][seed_of(row["run"])] = outcomes
     return table
+
+
+def paired(outcomes: dict[int, list[int]], rival: dict[int, list[int]]) -> str:
+    """The seed-level difference of `outcomes` to `rival` (seed -> 0/1 outcomes) in points, over the seeds
+    both have, with its paired t interval, or "-" where they share no seed."""
+    common = sorted(set(outcomes) & set(rival))
+    if not common:
+        return "-"
+    test = seed_level_test([outcomes[s] for s in common], [rival[s] for s in common])
+    interval = f" [{test.low:+.1f}, {test.high:+.1f}]" if test.low is not None else f" ({test.reason})"
+    return f"{test.difference:+.1f}{interval}, {len(common)} seed(s)"
 
 
 def main() -> None:
@@ -70,18 +83,17 @@ def main() -> None:
         for step in steps:
             by_seed = table[contender].get(step, {})
             rates = [100 * np.mean(by_seed[seed]) for seed in seeds if seed in by_seed]
-            cells.append(" / ".join(f"{r:.0f}" for r in rates) or "-")
-            cells.append(f"{np.mean(rates):.1f} [{min(rates):.0f}, {max(rates):.0f}]" if rates else "-")
-            ref = table.get(REFERENCE, {}).get(step, {})
-            common = [seed for seed in seeds if seed in by_seed and seed in ref]
-            if contender == REFERENCE or not common:
-                cells.append("-")
-            else:
-                test = seed_level_test([by_seed[s] for s in common], [ref[s] for s in common])
-                interval = (
-                    f" [{test.low:+.1f}, {test.high:+.1f}]" if test.low is not None else f" ({test.reason})"
+            # One entry per seed of the row, "-" where that seed has no rollouts at this checkpoint yet.
+            cells.append(
+                " / ".join(
+                    f"{100 * np.mean(by_seed[seed]):.0f}" if seed in by_seed else "-" for seed in seeds
                 )
-                cells.append(f"{test.difference:+.1f}{interval}, {len(common)} seed(s)")
+                or "-"
+            )
+            cells.append(f"{np.mean(rates):.1f} [{min(rates):.0f}, {max(rates):.0f}]" if rates else "-")
+            cells.append(
+                "-" if contender == REFERENCE else paired(by_seed, table.get(REFERENCE, {}).get(step, {}))
+            )
         for step in steps:
             values = []
             for label, curve in offline.items():
@@ -92,6 +104,16 @@ def main() -> None:
                         values.append(value)
             cells.append(f"{np.mean(values):.4f} ({len(values)})" if values else "-")
         print(f"| {contender} | {', '.join(map(str, seeds))} | " + " | ".join(cells) + " |")
+    candidates = [c for c in rows if c not in (REFERENCE, PAPER_MODEL)]
+    print(
+        f"\nEach row against the paper's model (`{PAPER_MODEL}`) on the seeds both have: the difference in "
+        "transferred points, with the paired t interval.\n"
+    )
+    print("| row |" + "".join(f" {s}: vs {PAPER_MODEL}, points [95% t] |" for s in steps))
+    print("|" + "---|" * (1 + len(steps)))
+    for contender in candidates:
+        cells = [paired(table[contender].get(s, {}), table.get(PAPER_MODEL, {}).get(s, {})) for s in steps]
+        print(f"| {contender} | " + " | ".join(cells) + " |")
     provenance = results.get("provenance", {})
     fingerprints = sorted({r["demo_fingerprint"] for r in provenance.values() if r})
     commits = sorted({r["commit"] for r in provenance.values() if r})
