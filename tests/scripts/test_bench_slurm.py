@@ -143,10 +143,11 @@ def test_a_job_still_running_is_adopted_by_the_next_invocation(slurm, tmp_path):
     assert len(starts) == 1 and job_state(handle.job_id) not in ACTIVE_STATES
 
 
-# The smoke preset's two rivals, first seed, in the normal scene: every stage kind (record, view, train,
-# rollout-curve and checkpoint evaluations, offline scoring, measurements, the report) with one run per
-# rival (the local smoke test runs the whole preset, both seeds and the seed-level comparison).
-SELECTION = ("--contenders", "focal_cvae", "act_trainable_norm", "--scenes", "normal", "--seeds", "1000")
+# The smoke preset's focal_cvae, first seed, in the normal scene: every stage kind (record, view, train,
+# rollout-curve and checkpoint evaluations, offline scoring, measurements, the report) with one run, and
+# stages that go out as jobs side by side (the recordings, the views, the evaluations). The local smoke
+# test runs the whole preset: both rivals, both seeds and the seed-level comparison.
+SELECTION = ("--contenders", "focal_cvae", "--scenes", "normal", "--seeds", "1000")
 
 
 def _bench(work: Path, out: Path, *flags: str) -> list[str]:
@@ -161,23 +162,16 @@ def _tables(report: Path) -> dict:
 
 
 def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_run(slurm, tmp_path):
-    # As a user runs it: the stage CLIs true subprocesses (inside the jobs too), not forked from a server.
+    # Through SLURM as a user runs it: the stage CLIs true subprocesses inside the jobs, not forked from a
+    # server, so the local reference below also checks that the fork server gives what they give.
     env = {k: v for k, v in os.environ.items() if k != FORK_SERVER_FLAG}
-    local = subprocess.run(
-        _bench(tmp_path / "local", tmp_path / "local-report", "--workers", "2"),
-        capture_output=True,
-        text=True,
-        timeout=1200,
-        env=env,
-    )
-    assert local.returncode == 0, local.stderr[-4000:]
     work, report = tmp_path / "slurm", tmp_path / "slurm-report"
     flags = ["--executor", "slurm", "--slurm-cpus-per-job", "1", "--max-jobs", "2"]
     # The first invocation: one training is cancelled with scancel while its lerobot-train runs.
     first = subprocess.Popen(
         _bench(work, report, *flags), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
     )
-    victim = "train_act_trainable_norm_transfer_cube"
+    victim = "train_focal_cvae_transfer_cube"
     job_file, log = work / "slurm" / "jobs" / f"{victim}.json", work / "logs" / f"{victim}.log"
     deadline = time.time() + 900
     while not (job_file.exists() and log.exists() and "lerobot-train" in log.read_text()):
@@ -189,9 +183,9 @@ def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_ru
     _, stderr = first.communicate(timeout=1200)
     assert first.returncode == 1, stderr[-4000:]
     status = json.loads((work / "status.json").read_text())
-    assert status["train/act_trainable_norm/transfer_cube"]["status"] == "failed"
-    assert "run the bench again to resume" in status["train/act_trainable_norm/transfer_cube"]["error"]
-    assert status["eval/act_trainable_norm/transfer_cube/normal"]["status"] == "skipped"
+    assert status["train/focal_cvae/transfer_cube"]["status"] == "failed"
+    assert "run the bench again to resume" in status["train/focal_cvae/transfer_cube"]["error"]
+    assert status["eval/focal_cvae/transfer_cube/normal"]["status"] == "skipped"
     finished = {
         path.name: json.loads(path.read_text())["job_id"]
         for path in (work / "slurm" / "jobs").iterdir()
@@ -209,4 +203,19 @@ def test_smoke_through_slurm_resumes_a_cancelled_training_and_matches_a_local_ru
         f"{name.replace('/', '_')}.json" for name, s in status.items() if s["status"] in ("skipped", "failed")
     }
     assert set(resubmitted) <= skipped_before, resubmitted
-    assert _tables(report) == _tables(tmp_path / "local-report")
+    # The local reference, on the jobs' recordings (the demo fingerprint in both reports' provenance):
+    # every other stage again in one bench process, its CLIs forked from the fork server.
+    local, local_report = tmp_path / "local", tmp_path / "local-report"
+    shutil.copytree(work / "datasets", local / "datasets")
+    again = subprocess.run(_bench(local, local_report), capture_output=True, text=True, timeout=1200)
+    assert again.returncode == 0, again.stderr[-4000:]
+    assert "done: record" not in again.stderr and "done: train/focal_cvae" in again.stderr
+    assert _tables(report) == _tables(local_report)
+    fingerprints = [
+        {
+            run: p["demo_fingerprint"]
+            for run, p in json.loads((r / "results.json").read_text())["provenance"].items()
+        }
+        for r in (report, local_report)
+    ]
+    assert fingerprints[0] == fingerprints[1] and all(fingerprints[0].values())
