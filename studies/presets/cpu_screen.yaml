@@ -1,5 +1,5 @@
 # The learning-speed screen: the cpu preset's demos and sizes, rows of focal_cvae's parts and candidate
-# fixes against ACT with the trainable trunk norm, 4 training seeds each (8 for the finalists: pass
+# fixes against ACT with the trainable trunk norm, 4 training seeds each (8-10 for the finalists: pass
 # `--seeds`), 2000 steps, every run rolled out in 20 normal episodes at 1000 and 2000 steps and scored on
 # the held-out demos at both. Run it in a work dir of its own; its recording is the cpu preset's (the same
 # seeds, so the same fingerprint). The rows beyond ACT and focal_cvae are pilot contenders.
@@ -24,7 +24,7 @@ contenders:
   - focal_cvae_saliency_scs
 eval_scenes: [normal]
 extra_train_scenes: {}
-seeds: [1000, 2000, 3000, 4000, 5000, 6000, 7000, 8000]
+seeds: [1000, 2000, 3000, 4000, 5000, 6000, 7000, 8000, 9000, 10000]
 steps: 2000
 curve_points: 2
 eval_checkpoints: 2
