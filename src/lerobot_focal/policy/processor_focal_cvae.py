@@ -288,15 +288,6 @@ def _scaled_stats(name: str, value: Any, scale: float) -> Any:
     return value * scale if isinstance(value, torch.Tensor | np.ndarray) else np.asarray(value) * scale
 
 
-def _identity_stats(stats: dict[str, Any]) -> dict[str, Any]:
-    """Mean 0 and std 1 of the shapes of `stats`' own: a mean/std normaliser that changes nothing."""
-    return {
-        name: (torch.zeros if name == "mean" else torch.ones)(np.shape(stats[name]))
-        for name in ("mean", "std")
-        if name in stats
-    }
-
-
 def _log_depth_statistics(config: FocalCVAEConfig, dataset_stats: dict | None) -> None:
     """One line per depth stream at training start: the statistics normalisation uses, in mm. Refuses
     statistics whose largest reading is a hole (at most `depth_min_valid` mm): every pixel would be
@@ -374,17 +365,10 @@ def make_focal_cvae_pre_post_processors(
             for key, stats in dataset_stats.items()
         }
     _log_depth_statistics(config, dataset_stats)
-    valid_depth = config.depth_normalization == "valid"
-    if valid_depth and dataset_stats is not None:
-        # The statistics count holes as distances; the network standardises depth itself. Identity
-        # statistics say so in the checkpoint.
-        dataset_stats = {
-            key: ({**stats, **_identity_stats(stats)} if key in config.depth_features else stats)
-            for key, stats in dataset_stats.items()
-        }
     steps = make_default_policy_processor_steps(config, dataset_stats, normalizer_device=config.device)
-    if valid_depth:
-        # The keys the normaliser reads, saved with it: depth is left out even when LeRobot, fine-tuning
+    if config.depth_normalization == "valid":
+        # The dataset statistics count holes as distances; the network standardises depth itself. The
+        # keys the normaliser reads are saved with it, so depth stays out even when LeRobot, fine-tuning
         # a checkpoint, overwrites the normaliser's statistics with the dataset's.
         steps.normalize.normalize_observation_keys = {
             key for key in config.input_features if key not in config.depth_features
